@@ -1,0 +1,42 @@
+# Two commands do all the set-up on a fresh Debian machine with Python 3.11:
+#   make sim    a simulated session (creates .venv and installs the project on first use)
+#   make test   the whole test suite (also installs the Debian packages the tests need)
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+DURATION ?= 30
+ARGS ?=
+
+.PHONY: sim test bench lint system-deps plots screenshot schemas clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	$(BIN)/rerun analytics disable >/dev/null 2>&1 || true
+	touch $(STAMP)
+
+sim: $(STAMP)
+	$(BIN)/blimp sim --duration $(DURATION) $(ARGS)
+
+system-deps:
+	bash deploy/setup/system-deps.sh
+
+test: $(STAMP) system-deps
+	$(BIN)/python -m pytest $(ARGS)
+
+bench: $(STAMP)
+	$(BIN)/blimp bench
+
+lint: $(STAMP)
+	$(BIN)/ruff check schemas services dashboards tests
+
+plots: $(STAMP)
+	$(BIN)/blimp sim-plots docs/img
+
+schemas: $(STAMP)
+	$(BIN)/blimp schemas export build/schemas
+
+clean:
+	rm -rf $(VENV) build runs .pytest_cache

@@ -1,0 +1,21 @@
+"""Typed messages of the blimp system (pydantic v2), their key-expression table and codec."""
+
+from schemas.common import SCHEMA_VERSION, FailsafeState, Header, Mode, WindowPhase
+from schemas.controller import ControllerStatus
+from schemas.health import Heartbeat, ServiceState
+from schemas.imu import ImuSample
+from schemas.motors import MotorCommand
+from schemas.params import ParamReply, ParamRequest
+from schemas.pilot import PilotCommand
+from schemas.truth import VehicleTruth
+
+MESSAGE_MODELS = (
+    PilotCommand, ImuSample, MotorCommand, ControllerStatus, VehicleTruth, Heartbeat,
+    ParamRequest, ParamReply,
+)
+
+__all__ = [
+    "SCHEMA_VERSION", "ControllerStatus", "FailsafeState", "Header", "Heartbeat", "ImuSample",
+    "MESSAGE_MODELS", "Mode", "MotorCommand", "ParamReply", "ParamRequest", "PilotCommand",
+    "ServiceState", "VehicleTruth", "WindowPhase",
+]

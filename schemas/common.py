@@ -1,0 +1,84 @@
+"""Field types and the header shared by every message that leaves a process."""
+
+from __future__ import annotations
+
+import enum
+import math
+from typing import Annotated
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+SCHEMA_VERSION = 1
+"""Bumped on any incompatible change; decoders reject other versions."""
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Norm = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
+"""A normalised stick or actuator value in [-1, 1]."""
+UnitInterval = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+
+
+def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    norm = math.sqrt(sum(c * c for c in q))
+    if abs(norm - 1.0) > 1e-3:
+        raise ValueError(f"quaternion must have unit norm (got {norm:.6f})")
+    return q
+
+
+Quaternion = Annotated[
+    tuple[Finite, Finite, Finite, Finite], AfterValidator(_unit_quaternion)
+]
+"""Attitude quaternion (w, x, y, z), body FRD to world NED, unit norm within 1e-3."""
+
+VehicleId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")]
+"""Vehicle id: a single key-expression chunk, lower case, so `blimp/<id>/...` stays canonical."""
+
+ServiceName = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_-]{0,31}$")]
+
+
+class Frozen(BaseModel):
+    """Base of every message: immutable, unknown fields rejected, NaN/inf rejected."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+class Header(Frozen):
+    """Envelope carried by every message."""
+
+    schema_version: Annotated[int, Field(ge=1, description="Message schema version.")] = (
+        SCHEMA_VERSION
+    )
+    source: ServiceName = Field(description="Service that produced the message.")
+    seq: Annotated[int, Field(ge=0, lt=2**63, description="Per-source, per-topic sequence number.")]
+    stamp_s: NonNegative = Field(
+        description="Sample time, s, on the producer's clock: the vehicle clock (IMU sample time) "
+        "for vehicle messages, the ground station's monotonic clock for pilot input."
+    )
+
+
+class Mode(enum.StrEnum):
+    """Flight mode of the controller."""
+
+    DISARMED = "disarmed"
+    MANUAL = "manual"
+    ASSIST = "assist"
+    CONTINUOUS = "continuous"
+    FAILSAFE = "failsafe"
+
+
+class WindowPhase(enum.StrEnum):
+    """Phase of the preemptive interaction window."""
+
+    IDLE = "idle"
+    BALANCING = "balancing"
+    STABILISING = "stabilising"
+
+
+class FailsafeState(enum.StrEnum):
+    """Why the motors are (or are not) held neutral by the safety logic."""
+
+    OK = "ok"
+    PILOT_LOST = "pilot_lost"
+    IMU_LOST = "imu_lost"
+    SHUTDOWN = "shutdown"

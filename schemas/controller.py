@@ -1,0 +1,37 @@
+"""Controller status: the mode, the preemptive window and what each controller is doing."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from schemas.common import FailsafeState, Finite, Frozen, Header, Mode, NonNegative, Norm, WindowPhase
+
+
+class ControllerStatus(Frozen):
+    """Published every control step, alongside the MotorCommand it produced."""
+
+    header: Header
+    mode: Mode
+    armed: bool
+    window_phase: WindowPhase
+    time_in_window_s: NonNegative = Field(description="Time since the current window opened, s.")
+    window_count: int = Field(ge=0, description="Windows opened since start.")
+    command_surge_norm: Norm = Field(0.0, description="Surge of the command that opened the window.")
+    command_yaw_norm: Norm = Field(0.0, description="Yaw of the command that opened the window.")
+    pitch_rad: Finite = Field(description="Measured pitch, rad (nose up +).")
+    pitch_target_rad: Finite = Field(description="Balancing target theta0, rad.")
+    pitch_error_rad: Finite = Field(description="pitch - target, rad.")
+    omega_z_rad_s: Finite = Field(description="Measured yaw rate, rad/s.")
+    omega_y_rad_s: Finite = Field(description="Measured pitch rate, rad/s.")
+    stabiliser_torque_n_m: Finite = Field(description="Yaw torque the stabiliser asked for, N m.")
+    stabiliser_u_n_m: NonNegative = Field(description="Bang-bang amplitude u available, N m.")
+    balance_force_n: Finite = Field(description="Horizontal force the pitch PID added, N.")
+    throttle_norm: tuple[Norm, Norm, Norm, Norm, Norm, Norm] = Field(
+        description="The six motor outputs sent with this step."
+    )
+    saturated: bool = Field(description="The mixer could not meet the demand exactly.")
+    failsafe: FailsafeState = FailsafeState.OK
+    pilot_age_s: NonNegative | None = Field(None, description="Age of the latest pilot command, s.")
+    step_latency_s: NonNegative | None = Field(
+        None, description="Host time from the input's arrival to this output, s."
+    )

@@ -1,0 +1,127 @@
+"""The one table of key expressions: every key the system uses, with its model, QoS and rate.
+
+No key string literal appears anywhere else; services ask this table for keys.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from pydantic import BaseModel
+
+from schemas.common import Frozen
+from schemas.controller import ControllerStatus
+from schemas.health import Heartbeat
+from schemas.imu import ImuSample
+from schemas.motors import MotorCommand
+from schemas.params import ParamRequest
+from schemas.pilot import PilotCommand
+from schemas.truth import VehicleTruth
+
+ROOT = "blimp"
+
+
+class Qos(enum.Enum):
+    """QoS family; the bus maps each to zenoh priority, congestion control and express."""
+
+    COMMAND = "command"  # express, high priority, block rather than drop
+    STREAM = "stream"  # sensor data the controller reads latest-value
+    TELEMETRY = "telemetry"  # droppable under congestion
+
+
+class Direction(enum.Enum):
+    GROUND_TO_VEHICLE = "ground -> vehicle"
+    VEHICLE_INTERNAL = "vehicle internal"
+    VEHICLE_TO_GROUND = "vehicle -> ground"
+    ANY = "any -> ground"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the table. `suffix` may hold `{service}`, filled by `key()`."""
+
+    name: str
+    suffix: str
+    model: type[BaseModel]
+    qos: Qos
+    rate_hz: float | None
+    direction: Direction
+    publisher: str
+    description: str
+
+    def key(self, vehicle_id: str, **fill: str) -> str:
+        """The concrete key expression for one vehicle."""
+        suffix = self.suffix.format(**fill) if fill else self.suffix
+        return f"{ROOT}/{vehicle_id}/{suffix}"
+
+    def wildcard(self, vehicle_id: str = "*") -> str:
+        """A key expression matching this topic for every fill (and, with '*', every vehicle)."""
+        return f"{ROOT}/{vehicle_id}/{self.suffix.replace('{service}', '*')}"
+
+
+PILOT_COMMAND = Topic(
+    "pilot_command", "pilot/command", PilotCommand, Qos.COMMAND, 50.0,
+    Direction.GROUND_TO_VEHICLE, "pilot", "Normalised sticks and buttons; 50 Hz and on change.",
+)
+IMU = Topic(
+    "imu", "imu", ImuSample, Qos.STREAM, 100.0, Direction.VEHICLE_INTERNAL, "driver",
+    "Gyro, accelerometer, fused attitude; its stamp is the vehicle clock.",
+)
+MOTOR_COMMAND = Topic(
+    "motor_command", "motors/command", MotorCommand, Qos.COMMAND, 100.0,
+    Direction.VEHICLE_INTERNAL, "controller", "Six normalised motor commands, one per control step.",
+)
+CONTROLLER_STATUS = Topic(
+    "controller_status", "controller/status", ControllerStatus, Qos.TELEMETRY, 100.0,
+    Direction.VEHICLE_TO_GROUND, "controller", "Mode, window phase, PID and stabiliser state.",
+)
+SIM_TRUTH = Topic(
+    "sim_truth", "sim/truth", VehicleTruth, Qos.TELEMETRY, 100.0,
+    Direction.VEHICLE_TO_GROUND, "driver (sim)", "Simulator ground truth.",
+)
+HEARTBEAT = Topic(
+    "heartbeat", "health/{service}", Heartbeat, Qos.TELEMETRY, 1.0, Direction.ANY, "every service",
+    "Service state and counters.",
+)
+CONTROLLER_PARAMS = Topic(
+    "controller_params", "controller/params", ParamRequest, Qos.COMMAND, None,
+    Direction.GROUND_TO_VEHICLE, "controller (queryable)",
+    "Get/set runtime parameters; reply is a ParamReply.",
+)
+PRESENCE = Topic(
+    "presence", "presence/{service}", Frozen, Qos.TELEMETRY, None, Direction.ANY, "every service",
+    "Zenoh liveliness token per running service.",
+)
+
+TOPICS: tuple[Topic, ...] = (
+    PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
+    CONTROLLER_PARAMS, PRESENCE,
+)
+
+
+def topic_for_key(key: str) -> Topic | None:
+    """Which table row a concrete key belongs to (for telemetry's wildcard subscription)."""
+    parts = key.split("/")
+    if len(parts) < 3 or parts[0] != ROOT:
+        return None
+    rest = parts[2:]
+    for topic in TOPICS:
+        pattern = topic.suffix.split("/")
+        if len(pattern) == len(rest) and all(
+            p == r or (p.startswith("{") and p.endswith("}")) for p, r in zip(pattern, rest, strict=True)
+        ):
+            return topic
+    return None
+
+
+def markdown_table() -> str:
+    """The table as Markdown, for the README (kept in sync by a test)."""
+    rows = ["| key | direction | model | QoS | rate |", "|---|---|---|---|---|"]
+    for t in TOPICS:
+        rate = f"{t.rate_hz:g} Hz" if t.rate_hz else "on demand"
+        rows.append(
+            f"| `{ROOT}/<vehicle_id>/{t.suffix}` | {t.direction.value} | "
+            f"`{t.model.__name__}` | {t.qos.value} | {rate} |"
+        )
+    return "\n".join(rows)

@@ -1,0 +1,348 @@
+"""The `blimp` command line: one typer app; each subcommand parses, builds a config, calls run."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Human-assistive piloting of an indoor blimp: services, sim and tools.")
+schemas_app = typer.Typer(no_args_is_help=True, help="Message schemas.")
+param_app = typer.Typer(no_args_is_help=True, help="Read and change controller parameters live.")
+dashboard_app = typer.Typer(no_args_is_help=True, help="Dashboard tools.")
+experiment_app = typer.Typer(no_args_is_help=True, help="Experiments of the paper.")
+app.add_typer(schemas_app, name="schemas")
+app.add_typer(param_app, name="param")
+app.add_typer(dashboard_app, name="dashboard")
+app.add_typer(experiment_app, name="experiment")
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEPLOY = REPO_ROOT / "deploy"
+
+# --- shared options ---------------------------------------------------------------------------
+VehicleOpt = Annotated[str, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/...")]
+ModeOpt = Annotated[str, typer.Option("--mode", help="Zenoh session mode: peer, client or router.")]
+ConnectOpt = Annotated[list[str] | None, typer.Option("--connect", help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447.")]
+ListenOpt = Annotated[list[str] | None, typer.Option("--listen", help="Zenoh endpoint to listen on (repeatable).")]
+ZenohCfgOpt = Annotated[Path | None, typer.Option("--zenoh-config", help="Zenoh JSON5 config file (deploy/zenoh/).")]
+ConfigOpt = Annotated[Path | None, typer.Option("--config", help="Service config file (TOML).")]
+SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a config key: KEY=VALUE (repeatable).")]
+
+
+class CliError(Exception):
+    """Raised for a one-line user-facing error."""
+
+
+def fail(message: str, code: int = 2) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from services.common.config import ConfigError
+    from services.common.vehicle import VehicleParamsError
+    from services.common.zenoh_config import ZenohConfigError
+
+    errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
+                                         VehicleParamsError, FileNotFoundError]
+    try:
+        from services.pilot.script import ManeuverFileError
+
+        errors.append(ManeuverFileError)
+    except ImportError:
+        pass
+    return tuple(errors)
+
+
+def guarded(fn: Callable[[], int | None]) -> None:
+    """Run fn; user errors become one line on stderr and exit code 2, never a traceback."""
+    try:
+        code = fn()
+    except _user_errors() as exc:
+        fail(str(exc))
+    except Exception as exc:
+        if type(exc).__name__ == "ZError":  # zenoh's error: one line of it is the reason
+            fail(f"zenoh: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc}")
+        raise
+    raise typer.Exit(code or 0)
+
+
+def _setup_logging(verbose: bool = False) -> None:
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
+                        format="%(levelname).1s %(name)s: %(message)s", stream=sys.stderr)
+
+
+def zenoh_settings(mode: str, connect: list[str] | None, listen: list[str] | None,
+                   zenoh_config: Path | None) -> Any:
+    from services.common.zenoh_config import ZenohSettings
+
+    return ZenohSettings(mode=mode, connect=tuple(connect or ()), listen=tuple(listen or ()),
+                         config_file=zenoh_config)
+
+
+def run_service(name: str, vehicle_id: str, settings: Any,
+                body: Callable[[Any, Any], int]) -> int:
+    """Open the bus, build the runtime, install signal handlers, run `body(bus, runtime)`."""
+    from services.common.bus import ZenohBus
+    from services.common.runtime import ServiceRuntime
+    from services.common.zenoh_config import build_config
+
+    _setup_logging()
+    config = build_config(settings)
+    with ZenohBus(config, vehicle_id) as bus:
+        runtime = ServiceRuntime(bus, name)
+        runtime.install_signal_handlers()
+        return body(bus, runtime)
+
+
+def _check_vehicle_id(vehicle_id: str) -> None:
+    import re
+
+    if not re.fullmatch(r"[a-z0-9][a-z0-9_-]{0,31}", vehicle_id):
+        raise CliError(f"vehicle id {vehicle_id!r}: use 1-32 of a-z, 0-9, '_' and '-'")
+
+
+# --- services --------------------------------------------------------------------------------
+@app.command()
+def driver(
+    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
+    backend: Annotated[str, typer.Option(help="sim or hardware.")] = "sim",
+    lockstep: Annotated[bool, typer.Option(help="Advance only when the controller answered.")] = False,
+    imu_rate: Annotated[float | None, typer.Option(help="IMU rate, Hz.")] = None,
+    motor_latency: Annotated[float | None, typer.Option(help="Sim motor latency, s.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Stop after this much vehicle time, s.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
+    vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
+) -> None:
+    """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
+
+    def main() -> int:
+        from services.common.config import load_layered, parse_set
+        from services.driver import service
+        from services.driver.config import DriverConfig
+
+        _check_vehicle_id(vehicle_id)
+        cfg = load_layered(DriverConfig, config, {
+            "vehicle_id": vehicle_id, "backend": backend,
+            "clock": "lockstep" if lockstep else None, "imu_rate_hz": imu_rate,
+            "motor_latency_s": motor_latency, "duration_s": duration, "seed": seed,
+            "vehicle_file": vehicle_file}, parse_set(set_))
+        if cfg.backend != "sim":
+            raise CliError("only --backend sim is available: the hardware backend needs the "
+                           "vehicle's IMU and ESC drivers (not in this repository yet)")
+        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        return run_service("driver", vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
+
+    guarded(main)
+
+
+@app.command()
+def controller(
+    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
+    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist or continuous.")] = None,
+    lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
+    vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
+) -> None:
+    """Onboard hybrid controller: IMU + pilot command in, motor command and status out."""
+
+    def main() -> int:
+        from services.common.config import load_layered, parse_set
+        from services.controller import service
+
+        _check_vehicle_id(vehicle_id)
+        if flight_mode is not None and flight_mode not in ("manual", "assist", "continuous"):
+            raise CliError(f"--flight-mode {flight_mode!r}: use manual, assist or continuous")
+        cfg = load_layered(service.ControllerConfig, config, {
+            "vehicle_id": vehicle_id, "initial_mode": flight_mode,
+            "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
+            parse_set(set_))
+        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        return run_service("controller", vehicle_id, settings,
+                           lambda b, r: service.run(cfg, b, r))
+
+    guarded(main)
+
+
+@app.command()
+def pilot(
+    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
+    input_: Annotated[str, typer.Option("--input", help="script:FILE, keyboard, joystick[:DEVICE] or synthetic[:PARTICIPANT].")] = "script:default",
+    lockstep: Annotated[bool, typer.Option(help="Answer each sim truth sample (sim time).")] = False,
+) -> None:
+    """Pilot input: publishes PilotCommand at 50 Hz and on change; neutral on exit."""
+
+    def main() -> int:
+        from services.common.config import load_layered, parse_set
+        from services.pilot import service
+        from services.sim import resolve_pilot
+
+        _check_vehicle_id(vehicle_id)
+        cfg = load_layered(service.PilotConfig, config, {
+            "vehicle_id": vehicle_id, "input": resolve_pilot(input_, DEPLOY / "maneuvers"),
+            "lockstep": True if lockstep else None}, parse_set(set_))
+        source = service.make_source(cfg)  # validates the input (file errors) before zenoh
+        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        return run_service("pilot", vehicle_id, settings,
+                           lambda b, r: service.run(cfg, b, r, source))
+
+    guarded(main)
+
+
+@app.command()
+def router(
+    vehicle_id: VehicleOpt = "ground",
+    listen: ListenOpt = None, connect: ConnectOpt = None, zenoh_config: ZenohCfgOpt = None,
+) -> None:
+    """A Zenoh router for multi-machine sessions (default listen tcp/0.0.0.0:7447)."""
+
+    def main() -> int:
+        from services.router import service
+
+        endpoints = tuple(listen or ["tcp/0.0.0.0:7447"])
+        settings = zenoh_settings("router", connect, list(endpoints), zenoh_config)
+        return run_service("router", vehicle_id, settings,
+                           lambda b, r: service.run(b, r, endpoints))
+
+    guarded(main)
+
+
+@app.command()
+def sim(
+    duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
+    vehicle_id: VehicleOpt = "blimp1",
+    pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic.")] = "script:default",
+    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual or continuous.")] = "assist",
+    lockstep: Annotated[bool, typer.Option(help="Deterministic lockstep sim, as fast as the processes allow.")] = False,
+    seed: Annotated[int, typer.Option(help="Noise seed of the sim.")] = 0,
+    connect: ConnectOpt = None,
+    save: Annotated[Path | None, typer.Option(help="Record the session to this .rrd file.")] = None,
+    web: Annotated[bool, typer.Option(help="Serve the Rerun web viewer and print its URL.")] = False,
+    viewer: Annotated[str | None, typer.Option("--rerun-connect", help="Stream to a running Rerun viewer at this URL.")] = None,
+    no_telemetry: Annotated[bool, typer.Option("--no-telemetry", help="Do not start the telemetry service.")] = False,
+) -> None:
+    """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
+
+    def main() -> int:
+        import os
+
+        from services.sim import SimConfig, resolve_pilot, run_sim
+
+        _check_vehicle_id(vehicle_id)
+        if flight_mode not in ("assist", "manual", "continuous"):
+            raise CliError(f"--mode {flight_mode!r}: use assist, manual or continuous")
+        if duration is not None and duration <= 0:
+            raise CliError("--duration must be positive")
+        pilot_spec = resolve_pilot(pilot_, DEPLOY / "maneuvers")
+        if pilot_spec.startswith("script:"):
+            from services.pilot.script import load_maneuver
+
+            load_maneuver(Path(pilot_spec.split(":", 1)[1]))  # a bad file fails here, one line
+        telemetry_args: list[str] = []
+        save_path = save
+        has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        if save_path is None and not web and viewer is None and not has_display:
+            save_path = Path("runs") / f"sim-{vehicle_id}.rrd"
+        if save_path is not None:
+            save_path.parent.mkdir(parents=True, exist_ok=True)
+            telemetry_args += ["--save", str(save_path)]
+        if web:
+            telemetry_args.append("--web")
+        if viewer:
+            telemetry_args += ["--rerun-connect", viewer]
+        if has_display and not web and viewer is None:
+            telemetry_args.append("--spawn")
+        cfg = SimConfig(vehicle_id=vehicle_id, duration_s=duration, pilot=pilot_spec,
+                        mode=flight_mode, lockstep=lockstep, seed=seed,
+                        extra_connect=tuple(connect or ()), telemetry=not no_telemetry,
+                        telemetry_args=tuple(telemetry_args))
+        code = run_sim(cfg)
+        if save_path is not None and not no_telemetry:
+            typer.echo(f"recorded {save_path}; view it with: blimp replay {save_path}")
+        return code
+
+    guarded(main)
+
+
+# --- schemas and params -----------------------------------------------------------------------
+@schemas_app.command("export")
+def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:
+    """Write one JSON Schema per message, so a client in any language can talk to the blimp."""
+
+    def main() -> int:
+        from schemas import MESSAGE_MODELS
+
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for model in MESSAGE_MODELS:
+            path = out_dir / f"{model.__name__}.schema.json"
+            path.write_text(json.dumps(model.model_json_schema(), indent=2) + "\n")
+            typer.echo(str(path))
+        return 0
+
+    guarded(main)
+
+
+@app.command()
+def topics() -> None:
+    """Print the key-expression table."""
+    from schemas.topics import markdown_table
+
+    typer.echo(markdown_table())
+
+
+def _param_query(vehicle_id: str, connect: list[str] | None, body: dict[str, Any]) -> int:
+    from schemas.params import ParamReply
+    from schemas.topics import CONTROLLER_PARAMS
+    from services.common.bus import ZenohBus
+    from services.common.zenoh_config import build_config
+
+    settings = zenoh_settings("peer", connect, None, None)
+    with ZenohBus(build_config(settings), vehicle_id) as bus:
+        replies = bus.query(CONTROLLER_PARAMS.key(vehicle_id), json.dumps(body).encode(), 3.0)
+    if not replies:
+        raise CliError(f"no controller answered for vehicle {vehicle_id!r}")
+    reply = ParamReply.model_validate_json(replies[0])
+    if not reply.ok:
+        raise CliError(f"refused: {reply.error}")
+    typer.echo(json.dumps(reply.values, indent=2, sort_keys=True))
+    return 0
+
+
+@param_app.command("get")
+def param_get(vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None) -> None:
+    """Print the controller's parameters."""
+    guarded(lambda: _param_query(vehicle_id, connect, {"op": "get"}))
+
+
+@param_app.command("set")
+def param_set(
+    assignments: Annotated[list[str], typer.Argument(help="NAME=VALUE pairs.")],
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+) -> None:
+    """Change controller parameters; invalid values are refused with a reason."""
+
+    def main() -> int:
+        from services.common.config import parse_set
+
+        return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
+
+    guarded(main)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

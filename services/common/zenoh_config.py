@@ -1,0 +1,84 @@
+"""Zenoh configuration layered from defaults, a JSON5 file from deploy/, then CLI flags."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+
+class ZenohConfigError(ValueError):
+    """A Zenoh setting that cannot be used; the message is one line for the CLI."""
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """What a service needs to open its session. Flags override the file, the file the defaults."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: Path | None = None
+    multicast_scouting: bool | None = None  # None: off whenever explicit endpoints are given
+    extra_json5: dict[str, str] = field(default_factory=dict)  # --set-zenoh key=json5 escape
+
+    def with_endpoints(self, connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()) -> "ZenohSettings":
+        return ZenohSettings(
+            self.mode, connect or self.connect, listen or self.listen, self.config_file,
+            self.multicast_scouting, dict(self.extra_json5),
+        )
+
+
+_MODES = ("peer", "client", "router")
+_ENDPOINT_PREFIXES = ("tcp/", "udp/", "tls/", "quic/", "unixsock-stream/", "ws/")
+
+
+def _check_endpoint(endpoint: str) -> None:
+    if not endpoint.startswith(_ENDPOINT_PREFIXES) or ":" not in endpoint.split("/", 1)[1]:
+        raise ZenohConfigError(
+            f"endpoint {endpoint!r} is not of the form tcp/HOST:PORT (or udp/, tls/, quic/)"
+        )
+
+
+def build_config(settings: ZenohSettings) -> zenoh.Config:
+    """Build the zenoh.Config; raises ZenohConfigError with a one-line reason."""
+    if settings.mode not in _MODES:
+        raise ZenohConfigError(f"zenoh mode {settings.mode!r} is not one of {', '.join(_MODES)}")
+    for endpoint in (*settings.connect, *settings.listen):
+        _check_endpoint(endpoint)
+    if settings.config_file is not None:
+        path = Path(settings.config_file)
+        if not path.is_file():
+            raise ZenohConfigError(f"zenoh config file {path} does not exist")
+        try:
+            config = zenoh.Config.from_file(str(path))
+        except Exception as exc:  # zenoh raises ZError with a multi-line text
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ZenohConfigError(f"zenoh config file {path}: {reason}") from exc
+    else:
+        config = zenoh.Config()
+    try:
+        config.insert_json5("mode", json.dumps(settings.mode))
+        if settings.connect:
+            config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+        if settings.listen:
+            config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+        multicast = settings.multicast_scouting
+        if multicast is None and (settings.connect or settings.listen):
+            multicast = False
+        if multicast is not None:
+            config.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
+        if settings.connect:
+            # Reconnect quickly after a router or peer restart (default backoff resumes in 2-4 s).
+            config.insert_json5(
+                "connect/retry",
+                json.dumps({"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}),
+            )
+        for key, value in settings.extra_json5.items():
+            config.insert_json5(key, value)
+    except Exception as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ZenohConfigError(f"zenoh config: {reason}") from exc
+    return config

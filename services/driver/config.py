@@ -1,0 +1,40 @@
+"""Configuration of the driver service (sim or hardware backend)."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class ClockMode(StrEnum):
+    REALTIME = "realtime"  # what a human flies: one IMU period per wall-clock period
+    LOCKSTEP = "lockstep"  # advance only after the controller answered the previous sample
+
+
+class DriverConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    vehicle_id: str = "blimp1"
+    backend: str = Field("sim", pattern=r"^(sim|hardware)$")
+    clock: ClockMode = ClockMode.REALTIME
+    imu_rate_hz: float = Field(100.0, gt=0, le=1000)
+    physics_rate_hz: float = Field(200.0, ge=100, le=5000, description="RK4 step rate.")
+    motor_latency_s: float = Field(0.0, ge=0, le=0.5, description="Sim: command to motor delay.")
+    motor_timeout_s: float = Field(
+        0.25, gt=0, le=5, description="No motor command for this long: motors neutral."
+    )
+    lockstep_timeout_s: float = Field(
+        0.5, gt=0, le=30, description="Lockstep: re-publish the sample after this wait."
+    )
+    lockstep_give_up_s: float = Field(
+        20.0, gt=0, description="Lockstep: stop with an error after waiting this long in total."
+    )
+    duration_s: float | None = Field(None, gt=0, description="Stop after this much vehicle time.")
+    seed: int = 0
+    vehicle_file: Path | None = Field(None, description="TOML vehicle parameters (deploy/vehicles).")
+    publish_truth: bool = True
+    fused_attitude: bool = True
+    initial_yaw_rate_rad_s: float = Field(0.0, description="Sim: initial spin, for tests.")
+    initial_pitch_rad: float = Field(0.0, description="Sim: initial pitch, for tests.")

@@ -1,0 +1,142 @@
+"""The pilot service: polls an input source, maps it, publishes PilotCommand at 50 Hz and on change.
+
+Safety: a neutral command (sticks centred, no buttons) is published when the source ends, when
+a joystick is unplugged (the source returns neutral), and when the service exits for any reason.
+In lockstep it answers each sim truth sample with the command for that sample's time, so a
+scripted or synthetic flight is deterministic over the real Zenoh path.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from schemas.common import Header
+from schemas.health import ServiceState
+from schemas.pilot import PilotCommand
+from schemas.topics import PILOT_COMMAND, SIM_TRUTH
+from schemas.truth import VehicleTruth
+from services.common.runtime import DeadlineLoop, SequenceCounter, ServiceRuntime
+from services.pilot.inputs import PilotSource, RawSticks
+from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+
+log = logging.getLogger("pilot")
+
+
+class PilotConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    vehicle_id: str = "blimp1"
+    input: str = Field("script:deploy/maneuvers/default.txt",
+                       description="script:FILE, keyboard, joystick[:DEVICE], synthetic[:N].")
+    rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
+    poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")
+    lockstep: bool = False
+    mapping: StickMapping = StickMapping()
+    ring_ned_m: tuple[float, float, float] = Field((4.0, 1.5, -1.5),
+                                                   description="Synthetic pilot's target ring.")
+
+
+def make_source(config: PilotConfig) -> PilotSource:
+    kind, _, arg = config.input.partition(":")
+    if kind == "script":
+        from services.pilot.script import ScriptSource, load_maneuver
+
+        return ScriptSource(load_maneuver(Path(arg)), start_t_s=0.0 if config.lockstep else None)
+    if kind == "keyboard":
+        from services.pilot.keyboard import KeyboardSource
+
+        return KeyboardSource()
+    if kind == "joystick":
+        from services.pilot.joystick import JoystickSource
+
+        return JoystickSource(device=arg or None)
+    if kind == "synthetic":
+        from services.pilot.synthetic_source import make_synthetic_source
+
+        return make_synthetic_source(arg, config)
+    raise ValueError(f"--input {config.input!r}: use script:FILE, keyboard, joystick or synthetic")
+
+
+def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
+    return PilotCommand(
+        header=Header(source="pilot", seq=seq, stamp_s=stamp_s),
+        surge_norm=mapped.surge_norm, sway_norm=mapped.sway_norm, heave_norm=mapped.heave_norm,
+        yaw_norm=mapped.yaw_norm, arm=mapped.arm, disarm=mapped.disarm,
+        mode_request=mapped.mode_request,
+    )
+
+
+def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSource) -> int:
+    publisher = bus.publisher(PILOT_COMMAND)
+    seq = SequenceCounter()
+    mapper = StickMapper(config.mapping)
+    runtime.counters.update(published=0, source_ended=0)
+    ended = threading.Event()
+    lock = threading.Lock()
+    last: dict[str, Any] = {"stamp": -1.0, "command": None}
+
+    def publish(mapped: MappedSticks, stamp_s: float) -> PilotCommand:
+        command = to_command(mapped, seq(), stamp_s)
+        publisher.put(command)
+        runtime.counters["published"] += 1
+        return command
+
+    def sample(t_s: float) -> MappedSticks:
+        raw = None if ended.is_set() else source.poll(t_s)
+        if raw is None:
+            if not ended.is_set():
+                ended.set()
+                runtime.counters["source_ended"] = 1
+                log.info("input ended; holding neutral")
+            raw = RawSticks.neutral()
+        return mapper.apply(t_s, raw)
+
+    observe = getattr(source, "observe", None)
+
+    def on_truth(truth: VehicleTruth, _key: str) -> None:
+        with lock:
+            stamp = truth.header.stamp_s
+            if config.lockstep and stamp <= last["stamp"] + 1e-12:
+                if last["command"] is not None:  # a repeated sample: answer again
+                    publisher.put(last["command"])
+                return
+            if observe is not None:
+                observe(truth)
+            if config.lockstep:
+                last["stamp"] = stamp
+                last["command"] = publish(sample(stamp), stamp)
+
+    if config.lockstep or observe is not None:
+        bus.subscribe(SIM_TRUTH, on_truth)
+    runtime.start()
+    runtime.set_state(ServiceState.RUNNING)
+    start = time.monotonic()
+    try:
+        if config.lockstep:
+            while not runtime.stop.wait(0.1):
+                pass
+            return 0
+        poll = DeadlineLoop(1.0 / config.poll_rate_hz)
+        publish_period = 1.0 / config.rate_hz
+        previous: MappedSticks | None = None
+        last_publish = -1.0
+        while poll.wait(runtime.stop):
+            now = time.monotonic() - start
+            with lock:
+                mapped = sample(now)
+            if mapped != previous or now - last_publish >= publish_period - 1e-4:
+                publish(mapped, now)
+                previous, last_publish = mapped, now
+        return 0
+    finally:
+        try:
+            publish(MappedSticks(), max(last["stamp"], time.monotonic() - start))
+        finally:
+            source.close()
+            runtime.shutdown()
