@@ -64,6 +64,7 @@ class ControllerNode:
         self.status_pub = bus.publisher(CONTROLLER_STATUS)
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
+        self._reported: tuple[Any, ...] = ()
         runtime.counters.update(steps=0, event_steps=0, repeated_samples=0, param_sets=0,
                                 param_refused=0, lockstep_pilot_waits=0)
         runtime.stamp_source = lambda: max(self.last_stamp_s, 0.0)
@@ -120,6 +121,10 @@ class ControllerNode:
         now = time.monotonic()
         step = self.core.step(stamp, self.imu, self.pilot, self._pilot_age_s(stamp, now))
         self.last_stamp_s = stamp
+        if (step.mode, step.armed, step.failsafe) != self._reported:
+            self._reported = (step.mode, step.armed, step.failsafe)
+            log.info("t=%.2fs mode %s, %s, failsafe %s", stamp, step.mode.value,
+                     "armed" if step.armed else "disarmed", step.failsafe.value)
         header_m = Header(source="controller", seq=self.motor_seq(), stamp_s=stamp)
         self.last_motor = MotorCommand(header=header_m, armed=step.armed,
                                        throttle_norm=tuple(step.throttle_norm))

@@ -94,6 +94,11 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
             truth_pub.put(VehicleTruth(header=Header(source="driver", seq=truth_seq(), stamp_s=stamp),
                                        **truth))
         counters["samples"] += 1
+        if counters["samples"] % int(5 * config.imu_rate_hz) == 0 and config.backend == "sim":
+            t = backend.truth()
+            n, e, d = t["position_m"]
+            log.info("t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
+                     stamp, n, e, -d, np.degrees(t["yaw_rad"]), np.degrees(t["pitch_rad"]))
         return stamp
 
     def republish_last() -> None:

@@ -1,0 +1,42 @@
+"""A Zenoh subscriber that records every message of one vehicle, for integration tests."""
+
+from __future__ import annotations
+
+import threading
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
+from services.common.bus import ZenohBus
+from services.common.zenoh_config import ZenohSettings, build_config
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.messages: dict[str, list[Any]] = defaultdict(list)
+        self.keys: dict[str, set[str]] = defaultdict(set)
+
+    def on(self, name: str):  # noqa: ANN201
+        def callback(message: Any, key: str) -> None:
+            with self.lock:
+                self.messages[name].append(message)
+                self.keys[name].add(key)
+        return callback
+
+    def get(self, name: str) -> list[Any]:
+        with self.lock:
+            return list(self.messages[name])
+
+
+@contextmanager
+def recording(port: int, vehicle_id: str) -> Iterator[tuple[Recorder, ZenohBus]]:
+    """Listen on tcp/127.0.0.1:PORT (pass `--connect` to the processes under test)."""
+    recorder = Recorder()
+    config = build_config(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",)))
+    with ZenohBus(config, vehicle_id) as bus:
+        for topic in (PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT):
+            bus.subscribe(topic, recorder.on(topic.name))
+        yield recorder, bus

@@ -1,0 +1,62 @@
+"""`blimp sim` end to end: four processes over real Zenoh, observed by a separate subscriber."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+
+import pytest
+
+from tests.helpers.procs import BLIMP, free_port, spawn
+from tests.helpers.recorder import recording
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
+
+
+def _increasing(seqs: list[int]) -> bool:
+    return all(b > a for a, b in zip(seqs, seqs[1:], strict=False))
+
+
+@pytest.mark.timeout(90)
+def test_sim_flows_and_responds_to_the_script(tmp_path):
+    port = free_port()
+    with recording(port, "itest") as (rec, _bus):
+        with spawn(*BLIMP, "sim", "--duration", "12", "--vehicle-id", "itest", "--no-telemetry",
+                   "--connect", f"tcp/127.0.0.1:{port}") as proc:
+            out, _ = proc.communicate(timeout=60)
+            assert proc.returncode == 0, out
+        time.sleep(0.2)
+        pilots, imus = rec.get("pilot_command"), rec.get("imu")
+        motors, statuses = rec.get("motor_command"), rec.get("controller_status")
+        beats = rec.get("heartbeat")
+    assert len(pilots) > 200 and len(imus) > 500 and len(motors) > 500 and len(statuses) > 500
+    for series in (pilots, imus, motors, statuses):
+        assert _increasing([m.header.seq for m in series])
+    assert {b.service for b in beats} >= {"driver", "controller", "pilot"}
+    # The script arms and pushes surge forward: motors respond, then go neutral at the end.
+    surging = [p for p in pilots if p.surge_norm > 0.3]
+    assert surging, "the default script commands forward surge"
+    armed_forward = [m for m in motors if m.armed and m.throttle_norm[0] + m.throttle_norm[1] > 0.3]
+    assert armed_forward, "motor commands responded to the scripted surge"
+    assert any(s.armed for s in statuses)
+    assert not motors[-1].armed or sum(motors[-1].throttle_norm) == 0.0
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("victim", ["controller", "driver", "pilot"])
+def test_killing_a_child_stops_the_rest(victim):
+    with spawn(*BLIMP, "sim", "--duration", "60", "--vehicle-id", "kill", "--no-telemetry") as proc:
+        time.sleep(6)
+        import subprocess
+
+        pids = subprocess.run(["pgrep", "-f", f"services.cli {victim} --vehicle-id kill"],
+                              capture_output=True, text=True).stdout.split()
+        assert pids, f"no {victim} child found"
+        os.kill(int(pids[0]), signal.SIGKILL)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode != 0, out
+    assert f"{victim} exited with code -9" in out
+    left = subprocess.run(["pgrep", "-f", "--vehicle-id kill"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", "orphan processes left behind"
