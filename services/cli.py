@@ -166,6 +166,12 @@ def controller(
             "vehicle_id": vehicle_id, "initial_mode": flight_mode,
             "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
             parse_set(set_))
+        from services.controller.params import ControllerParams, apply_param_update
+
+        try:
+            apply_param_update(ControllerParams(), cfg.params)
+        except ValueError as exc:
+            raise CliError(f"controller params: {exc}") from exc
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
         return run_service("controller", vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r))
