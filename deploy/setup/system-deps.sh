@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Debian packages the test suite needs: a software Vulkan renderer for headless Rerun screenshots
+# Debian packages the test suite needs: a software Vulkan renderer for headless Rerun screenshots,
+# docker-compose (1.29) to validate docker-compose.yml offline (no Docker engine is needed),
 # and Chromium for the web-viewer test. Installs only what is missing; needs root (or sudo).
 set -euo pipefail
-want=(mesa-vulkan-drivers chromium)
+want=(mesa-vulkan-drivers chromium docker-compose)
 missing=()
 for pkg in "${want[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")

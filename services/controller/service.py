@@ -39,6 +39,7 @@ class ControllerConfig(BaseModel):
     initial_mode: Mode = Mode.ASSIST
     lockstep: bool = Field(False, description="Wait for the pilot's command for each sample.")
     lockstep_pilot_wait_s: float = Field(0.5, gt=0)
+    imu_timeout_s: float = Field(0.3, gt=0, description="No IMU for this long: motors neutral.")
     vehicle_file: Path | None = None
     params: dict[str, Any] = Field(default_factory=dict, description="ControllerParams overrides.")
 
@@ -166,6 +167,17 @@ class ControllerNode:
     def _param_values(self) -> dict[str, Any]:
         return self.core.params.model_dump(mode="json")
 
+    def check_imu_watchdog(self, now_s: float) -> None:
+        """No IMU sample for imu_timeout_s: command neutral motors (the driver may be hung, and a
+        stale attitude must not keep the motors running)."""
+        if self.config.lockstep or self.last_motor is None or not self.last_motor.armed:
+            return
+        if now_s - self.imu_arrival_s > self.config.imu_timeout_s:
+            log.warning("no IMU sample for %.2fs: motors neutral", now_s - self.imu_arrival_s)
+            self.runtime.counters["imu_timeouts"] = self.runtime.counters.get("imu_timeouts", 0) + 1
+            self.neutral()
+            self.last_motor = None
+
     def neutral(self) -> None:
         stamp = max(self.last_stamp_s, 0.0)
         self.motor_pub.put(MotorCommand.neutral(Header(source="controller", seq=self.motor_seq(),
@@ -182,7 +194,8 @@ def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:
     runtime.set_state(ServiceState.RUNNING)
     try:
         while not runtime.stop.wait(0.1):
-            pass
+            with node.lock:
+                node.check_imu_watchdog(time.monotonic())
         return 0
     finally:
         with node.lock:

@@ -24,6 +24,7 @@ from schemas.truth import VehicleTruth
 from services.common.runtime import DeadlineLoop, SequenceCounter, ServiceRuntime
 from services.pilot.inputs import PilotSource, RawSticks
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.synthetic import TargetRing
 
 log = logging.getLogger("pilot")
 
@@ -38,8 +39,14 @@ class PilotConfig(BaseModel):
     poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")
     lockstep: bool = False
     mapping: StickMapping = StickMapping()
-    ring_ned_m: tuple[float, float, float] = Field((4.0, 1.5, -1.5),
-                                                   description="Synthetic pilot's target ring.")
+    ring: TargetRing = Field(
+        TargetRing(centre_ned_m=(4.5, 2.5, -1.5), radius_m=0.5,
+                   normal_ned=(4.5, 2.5, 0.0)),
+        description="Synthetic pilot's target ring (centre NED, radius, passage direction).")
+    synthetic_seed: int | None = Field(
+        None, description="Synthetic pilot's random seed; None = the participant's own.")
+    synthetic_end_after_pass_s: float | None = Field(
+        None, ge=0, description="Synthetic input ends this long after passing; None = never.")
 
 
 def make_source(config: PilotConfig) -> PilotSource:

@@ -1,0 +1,383 @@
+"""The hybrid controller: modes, preemptive windows, balancing, stabilising and mixing in one step.
+
+`HybridController.step` is called once per IMU sample with the sample's own time stamp, and may be
+called again at once with the same time stamp when a pilot command event arrives (dt = 0 then:
+nothing is integrated, the new command takes effect). Pure: no zenoh, rerun, clock or environment.
+
+Per mode (DISARMED and FAILSAFE hold every motor neutral):
+- MANUAL: sticks straight to the mixer at full authority (surge -> Fx, sway -> Fy, yaw -> Mz).
+- ASSIST (the paper): a command event opens a window. BALANCING: the pitch PID works around the
+  commanded force and the stick's yaw torque is mixed after the translation. STABILISING: the
+  bang-bang stabiliser owns yaw with u = what the mixer has left; the pitch PID continues if
+  `pid_in_stabilising_phase`. IDLE: sticks straight, as MANUAL. The stabiliser never acts
+  outside the STABILISING phase.
+- CONTINUOUS: the always-on conventional stabiliser of `continuous.py`.
+Heave drives the vertical thrusters in every flight mode and phase.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from schemas.common import FailsafeState, Mode, WindowPhase
+from schemas.imu import ImuSample
+from schemas.pilot import PilotCommand
+from services.common.vehicle import VehicleParams
+from services.controller.attitude import AttitudeEstimator
+from services.controller.balancing import BalanceOutput, BalancingController
+from services.controller.continuous import ContinuousController
+from services.controller.events import CommandEventDetector, Sticks, sticks_active
+from services.controller.mixer import Mixer, MixResult
+from services.controller.modes import ModeMachine
+from services.controller.params import ControllerParams
+from services.controller.stabiliser import BangBangStabiliser, YawLagModel
+from services.controller.windows import WindowScheduler
+
+Throttle6 = tuple[float, float, float, float, float, float]
+NEUTRAL_THROTTLE: Throttle6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(slots=True)
+class ControllerStep:
+    """Everything one control step produced: the motor outputs and the status to publish."""
+
+    armed: bool
+    throttle_norm: Throttle6
+    mode: Mode
+    window_phase: WindowPhase
+    time_in_window_s: float
+    window_count: int
+    command_surge_norm: float
+    command_yaw_norm: float
+    pitch_rad: float
+    pitch_target_rad: float
+    pitch_error_rad: float
+    omega_z_rad_s: float
+    omega_y_rad_s: float
+    stabiliser_torque_n_m: float
+    stabiliser_u_n_m: float
+    balance_force_n: float
+    saturated: bool
+    failsafe: FailsafeState
+    # Diagnostics beyond ControllerStatus (for experiments and tests).
+    roll_rad: float = 0.0
+    command_event: bool = False
+    stabiliser_active: bool = False
+    demand_fx_n: float = 0.0
+    demand_fy_n: float = 0.0
+    demand_fz_n: float = 0.0
+    demand_mz_n_m: float = 0.0
+    delivered_mz_n_m: float = 0.0
+    yaw_authority_n_m: float = 0.0
+
+    def status_fields(self) -> dict[str, object]:
+        """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""
+        return {name: getattr(self, name) for name in STATUS_FIELDS}
+
+
+STATUS_FIELDS: tuple[str, ...] = (
+    "mode",
+    "armed",
+    "window_phase",
+    "time_in_window_s",
+    "window_count",
+    "command_surge_norm",
+    "command_yaw_norm",
+    "pitch_rad",
+    "pitch_target_rad",
+    "pitch_error_rad",
+    "omega_z_rad_s",
+    "omega_y_rad_s",
+    "stabiliser_torque_n_m",
+    "stabiliser_u_n_m",
+    "balance_force_n",
+    "saturated",
+    "failsafe",
+)
+
+
+def _sign(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+class HybridController:
+    """The controller of one blimp; holds all state between steps."""
+
+    def __init__(
+        self, vehicle: VehicleParams, params: ControllerParams, initial_mode: Mode = Mode.ASSIST
+    ) -> None:
+        self._vehicle = vehicle
+        self._mixer = Mixer(vehicle)
+        # The CG lies on the body z axis, so Iz about the CG is Iz about the CB. Only the
+        # stabiliser's lag anticipation uses it (torque still in the motors -> rate to come).
+        self._iz_kg_m2 = vehicle.inertia_cg_kg_m2[2]
+        self._modes = ModeMachine(initial_mode)
+        self._events = CommandEventDetector()
+        self._windows = WindowScheduler(params.window_s, params.balancing_s)
+        self._balance = BalancingController(0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+        self._continuous = ContinuousController(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        self._stabiliser = BangBangStabiliser(0.0, 0.0)
+        self._lag = YawLagModel(params.motor_lag_anticipation_s)
+        self._attitude = AttitudeEstimator(
+            params.attitude_filter_time_constant_s, params.tilt_filter_time_constant_s
+        )
+        self._params = params
+        self._apply(params)
+        self._last_t_s: float | None = None
+        self._last_mz_cmd_n_m = 0.0
+        self._sat_sign_x = 0.0
+        self._sat_sign_y = 0.0
+
+    @property
+    def params(self) -> ControllerParams:
+        return self._params
+
+    @property
+    def vehicle(self) -> VehicleParams:
+        return self._vehicle
+
+    @property
+    def mixer(self) -> Mixer:
+        return self._mixer
+
+    @property
+    def mode(self) -> Mode:
+        return self._modes.mode
+
+    def is_command_event(self, previous: PilotCommand, current: PilotCommand) -> bool:
+        """Whether `current` should be acted on at once rather than at the next IMU sample.
+
+        True for a button or mode-request change, or a stick moving more than the event
+        threshold from the command that opened the window (or from `previous`). No state
+        changes: the step itself decides (with debounce) whether a window opens.
+        """
+        if (
+            current.arm != previous.arm
+            or current.disarm != previous.disarm
+            or current.mode_request != previous.mode_request
+        ):
+            return True
+        thr = self._events.threshold_norm
+        ref = self._events.reference
+        cur = (current.surge_norm, current.sway_norm, current.heave_norm, current.yaw_norm)
+        prev = (previous.surge_norm, previous.sway_norm, previous.heave_norm, previous.yaw_norm)
+        return any(
+            abs(c - r) > thr or abs(c - p) > thr for c, r, p in zip(cur, ref, prev, strict=True)
+        )
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Run-time update: takes effect at the next step; integrators restart from zero."""
+        self._params = params
+        self._apply(params)
+        self._balance.reset()
+        self._continuous.reset()
+
+    def _apply(self, p: ControllerParams) -> None:
+        m = self._modes
+        m.pilot_timeout_s = p.pilot_timeout_s
+        m.failsafe_disarm_s = p.failsafe_disarm_s
+        m.neutral_tolerance_norm = p.neutral_tolerance_norm
+        self._events.threshold_norm = p.event_threshold_norm
+        self._events.debounce_s = p.event_debounce_s
+        self._windows.set_timing(p.window_s, p.balancing_s)
+        for pid in (self._balance.pitch, self._balance.roll):
+            pid.kp, pid.ki, pid.kd = (
+                p.pitch_kp_n_per_rad,
+                p.pitch_ki_n_per_rad_s,
+                p.pitch_kd_n_s_per_rad,
+            )
+            pid.integrator_limit, pid.output_limit = (
+                p.pitch_integrator_limit_n,
+                p.pitch_output_limit_n,
+            )
+        self._balance.theta0_per_surge_rad = p.theta0_per_surge_rad
+        cb = self._continuous.balancing
+        for pid in (cb.pitch, cb.roll):
+            pid.kp = p.continuous_pitch_kp_n_per_rad
+            pid.ki = p.continuous_pitch_ki_n_per_rad_s
+            pid.kd = p.continuous_pitch_kd_n_s_per_rad
+            pid.integrator_limit, pid.output_limit = (
+                p.pitch_integrator_limit_n,
+                p.pitch_output_limit_n,
+            )
+        cb.theta0_per_surge_rad = p.theta0_per_surge_rad
+        yr = self._continuous.yaw_rate
+        yr.kp, yr.ki = p.continuous_yaw_rate_kp_n_m_s_per_rad, p.continuous_yaw_rate_ki_n_m_per_rad
+        self._continuous.max_yaw_rate_rad_s = p.continuous_max_yaw_rate_rad_s
+        self._stabiliser.deadband_rad_s = p.stabiliser_deadband_rad_s
+        self._stabiliser.hysteresis_rad_s = p.stabiliser_hysteresis_rad_s
+        self._lag.tau_s = p.motor_lag_anticipation_s
+        self._attitude.fused_time_constant_s = p.attitude_filter_time_constant_s
+        self._attitude.accel_time_constant_s = p.tilt_filter_time_constant_s
+        # Hot-path copies.
+        self._u_fraction = p.stabiliser_u_fraction
+        self._pid_in_stab = p.pid_in_stabilising_phase
+        self._heave_gain = p.heave_gain
+        self._descent_comp_n = p.descent_compensation_n
+        self._anticipate = p.motor_lag_anticipation_s > 0.0
+        self._fx_assist_n = p.planar_authority_fraction * self._mixer.fx_max_n
+        self._fy_assist_n = p.planar_authority_fraction * self._mixer.fy_max_n
+
+    def step(
+        self,
+        t_s: float,
+        imu: ImuSample,
+        pilot: PilotCommand | None,
+        pilot_age_s: float | None,
+    ) -> ControllerStep:
+        """One control step at IMU sample time `t_s` with the latest pilot command and its age."""
+        last = self._last_t_s
+        if last is None or t_s <= last:
+            dt = 0.0
+            if last is None:
+                self._last_t_s = t_s
+        else:
+            dt = t_s - last
+            self._last_t_s = t_s
+
+        # The motors held the previous command over the interval just ended.
+        self._lag.update(self._last_mz_cmd_n_m, dt)
+        roll, pitch = self._attitude.update(imu, dt)
+        gyro = imu.gyro_rad_s
+        p_rate, q_rate, r_rate = gyro[0], gyro[1], gyro[2]
+
+        ms = self._modes.update(t_s, pilot, pilot_age_s)
+        if ms.changed:
+            self._balance.reset()
+            self._continuous.reset()
+            self._stabiliser.reset()
+            self._events.reset()
+            self._windows.reset()
+            self._sat_sign_x = self._sat_sign_y = 0.0
+
+        if not ms.armed or pilot is None:
+            self._last_mz_cmd_n_m = 0.0
+            return ControllerStep(
+                armed=False,
+                throttle_norm=NEUTRAL_THROTTLE,
+                mode=ms.mode,
+                window_phase=WindowPhase.IDLE,
+                time_in_window_s=0.0,
+                window_count=self._windows.window_count,
+                command_surge_norm=0.0,
+                command_yaw_norm=0.0,
+                pitch_rad=pitch,
+                pitch_target_rad=0.0,
+                pitch_error_rad=pitch,
+                omega_z_rad_s=r_rate,
+                omega_y_rad_s=q_rate,
+                stabiliser_torque_n_m=0.0,
+                stabiliser_u_n_m=0.0,
+                balance_force_n=0.0,
+                saturated=False,
+                failsafe=ms.failsafe,
+                roll_rad=roll,
+            )
+
+        surge, sway, heave, yaw = (
+            pilot.surge_norm,
+            pilot.sway_norm,
+            pilot.heave_norm,
+            pilot.yaw_norm,
+        )
+        mixer = self._mixer
+        fz = -heave * self._heave_gain * (mixer.fz_up_max_n if heave > 0.0 else mixer.fz_down_max_n)
+        fz -= self._descent_comp_n * abs(surge)
+        mode = ms.mode
+        phase = WindowPhase.IDLE
+        time_in_window = 0.0
+        event = False
+        stab_torque = 0.0
+        ref: Sticks = (surge, sway, heave, yaw)  # outside ASSIST: the current sticks
+        bal: BalanceOutput
+
+        if mode is Mode.ASSIST:
+            sticks = (surge, sway, heave, yaw)
+            event = self._events.update(t_s, sticks, forced=ms.changed)
+            if event:
+                # A new command: new target, fresh integrator (covers the surge change).
+                self._balance.reset()
+            ws = self._windows.update(t_s, event, sticks_active(sticks))
+            phase = ws.phase
+            time_in_window = ws.time_in_window_s
+            ref = self._events.reference
+            if phase is WindowPhase.IDLE:
+                self._stabiliser.reset()
+                bal = self._balance.idle_output(surge, sway, pitch, roll)
+                fx, fy, mz = surge * mixer.fx_max_n, sway * mixer.fy_max_n, yaw * mixer.mz_max_n_m
+            else:
+                if phase is WindowPhase.BALANCING or self._pid_in_stab:
+                    bal = self._balance.update(
+                        surge,
+                        sway,
+                        pitch,
+                        roll,
+                        q_rate,
+                        p_rate,
+                        dt,
+                        self._sat_sign_x,
+                        self._sat_sign_y,
+                    )
+                else:
+                    bal = self._balance.idle_output(surge, sway, pitch, roll)
+                fx = surge * self._fx_assist_n + bal.delta_fx_n
+                fy = sway * self._fy_assist_n + bal.delta_fy_n
+                if phase is WindowPhase.BALANCING:
+                    self._stabiliser.reset()
+                    mz = yaw * mixer.mz_max_n_m
+                else:
+                    u = self._u_fraction * mixer.yaw_authority_n_m(fx, fy)
+                    pending = (
+                        self._lag.pending_rate_rad_s(self._iz_kg_m2) if self._anticipate else 0.0
+                    )
+                    stab_torque = self._stabiliser.update(r_rate, pending, u)
+                    mz = stab_torque
+        elif mode is Mode.CONTINUOUS:
+            bal = self._continuous.update_balance(
+                surge, sway, pitch, roll, q_rate, p_rate, dt, self._sat_sign_x, self._sat_sign_y
+            )
+            fx = surge * self._fx_assist_n + bal.delta_fx_n
+            fy = sway * self._fy_assist_n + bal.delta_fy_n
+            _, mz = self._continuous.update_yaw(yaw, r_rate, mixer.yaw_authority_n_m(fx, fy), dt)
+        else:  # MANUAL
+            bal = self._balance.idle_output(surge, sway, pitch, roll)
+            fx, fy, mz = surge * mixer.fx_max_n, sway * mixer.fy_max_n, yaw * mixer.mz_max_n_m
+
+        mix: MixResult = mixer.mix(fx, fy, fz, mz)
+        if mix.saturated_translation:
+            self._sat_sign_x, self._sat_sign_y = _sign(fx), _sign(fy)
+        else:
+            self._sat_sign_x = self._sat_sign_y = 0.0
+        self._last_mz_cmd_n_m = mix.mz_n_m
+        if stab_torque != 0.0:
+            stab_torque = mix.mz_n_m  # what the mixer actually delivered of it
+
+        return ControllerStep(
+            armed=True,
+            throttle_norm=mix.throttle_norm,
+            mode=mode,
+            window_phase=phase,
+            time_in_window_s=time_in_window,
+            window_count=self._windows.window_count,
+            command_surge_norm=ref[0],
+            command_yaw_norm=ref[3],
+            pitch_rad=pitch,
+            pitch_target_rad=bal.pitch_target_rad,
+            pitch_error_rad=bal.pitch_error_rad,
+            omega_z_rad_s=r_rate,
+            omega_y_rad_s=q_rate,
+            stabiliser_torque_n_m=stab_torque,
+            stabiliser_u_n_m=self._u_fraction * mix.yaw_authority_n_m,
+            balance_force_n=bal.delta_fx_n,
+            saturated=mix.saturated,
+            failsafe=ms.failsafe,
+            roll_rad=roll,
+            command_event=event,
+            stabiliser_active=self._stabiliser.active and phase is WindowPhase.STABILISING,
+            demand_fx_n=fx,
+            demand_fy_n=fy,
+            demand_fz_n=fz,
+            demand_mz_n_m=mz,
+            delivered_mz_n_m=mix.mz_n_m,
+            yaw_authority_n_m=mix.yaw_authority_n_m,
+        )

@@ -1,0 +1,136 @@
+"""The mode state machine: arming, disarming, flight-mode requests and the pilot-lost failsafe.
+
+Rules (motors are neutral in DISARMED and FAILSAFE):
+- Start DISARMED with the initial flight mode selected (ASSIST by default). A mode request while
+  disarmed only changes the selection.
+- Arm: a fresh pilot command whose arm button was just pressed (a rising edge, so a button held
+  through a disarm or a failsafe cannot re-arm by itself), disarm not held, sticks neutral (a
+  throttle-cut check) -> the selected flight mode.
+- Disarm: the disarm button (or a DISARMED mode request) -> DISARMED at once, from any mode; it
+  wins over arm when both are held.
+- Pilot lost: an armed vehicle whose latest pilot command is missing or older than the timeout ->
+  FAILSAFE (PILOT_LOST). A fresh command with the sticks neutral resumes the previous flight mode;
+  a fresh command with a stick deflected keeps FAILSAFE (the pilot must centre first, so the
+  vehicle never lurches into a stale deflection). After `failsafe_disarm_s` in FAILSAFE the
+  vehicle disarms.
+- Flight-mode requests (MANUAL, ASSIST, CONTINUOUS) switch at once while armed; FAILSAFE cannot
+  be requested.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from schemas.common import FailsafeState, Mode
+from schemas.pilot import PilotCommand
+
+FLIGHT_MODES = frozenset({Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS})
+
+
+@dataclass(slots=True)
+class ModeState:
+    """Result of one update of the mode machine."""
+
+    mode: Mode
+    flight_mode: Mode
+    """The flight mode armed flight runs (or will resume) in."""
+    armed: bool
+    """Motors may turn: true only in a flight mode."""
+    failsafe: FailsafeState
+    changed: bool
+    """The mode (or the flight mode) changed at this update."""
+    pilot_fresh: bool
+
+
+def sticks_neutral(pilot: PilotCommand, tolerance_norm: float) -> bool:
+    """All four sticks within `tolerance_norm` of centre."""
+    return (
+        abs(pilot.surge_norm) <= tolerance_norm
+        and abs(pilot.sway_norm) <= tolerance_norm
+        and abs(pilot.heave_norm) <= tolerance_norm
+        and abs(pilot.yaw_norm) <= tolerance_norm
+    )
+
+
+class ModeMachine:
+    """Pure mode logic stepped with explicit time and pilot age."""
+
+    __slots__ = (
+        "pilot_timeout_s",
+        "failsafe_disarm_s",
+        "neutral_tolerance_norm",
+        "_mode",
+        "_flight_mode",
+        "_prev_arm_button",
+        "_failsafe_since_s",
+    )
+
+    def __init__(
+        self,
+        initial_flight_mode: Mode = Mode.ASSIST,
+        pilot_timeout_s: float = 0.5,
+        failsafe_disarm_s: float = 5.0,
+        neutral_tolerance_norm: float = 0.05,
+    ) -> None:
+        if initial_flight_mode not in FLIGHT_MODES:
+            raise ValueError(f"initial mode must be a flight mode, not {initial_flight_mode}")
+        self.pilot_timeout_s = pilot_timeout_s
+        self.failsafe_disarm_s = failsafe_disarm_s
+        self.neutral_tolerance_norm = neutral_tolerance_norm
+        self._mode = Mode.DISARMED
+        self._flight_mode = initial_flight_mode
+        self._prev_arm_button = False
+        self._failsafe_since_s = 0.0
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @property
+    def flight_mode(self) -> Mode:
+        return self._flight_mode
+
+    def update(
+        self, t_s: float, pilot: PilotCommand | None, pilot_age_s: float | None
+    ) -> ModeState:
+        """Advance the machine with the latest pilot command and its age at `t_s`."""
+        before = (self._mode, self._flight_mode)
+        fresh = (
+            pilot is not None and pilot_age_s is not None and pilot_age_s <= self.pilot_timeout_s
+        )
+        if pilot is not None and fresh:
+            arm_edge = pilot.arm and not self._prev_arm_button
+            self._prev_arm_button = pilot.arm
+            request = pilot.mode_request
+            if pilot.disarm or request is Mode.DISARMED:
+                self._mode = Mode.DISARMED
+            else:
+                if request is not None and request in FLIGHT_MODES:
+                    self._flight_mode = request
+                neutral = sticks_neutral(pilot, self.neutral_tolerance_norm)
+                if self._mode is Mode.DISARMED:
+                    if arm_edge and neutral:
+                        self._mode = self._flight_mode
+                elif self._mode is Mode.FAILSAFE:
+                    if neutral:
+                        self._mode = self._flight_mode
+                    elif t_s - self._failsafe_since_s >= self.failsafe_disarm_s:
+                        self._mode = Mode.DISARMED
+                else:
+                    self._mode = self._flight_mode
+        elif self._mode is Mode.FAILSAFE:
+            if t_s - self._failsafe_since_s >= self.failsafe_disarm_s:
+                self._mode = Mode.DISARMED
+        elif self._mode is not Mode.DISARMED:
+            self._mode = Mode.FAILSAFE
+            self._failsafe_since_s = t_s
+
+        mode = self._mode
+        return ModeState(
+            mode=mode,
+            flight_mode=self._flight_mode,
+            armed=mode in FLIGHT_MODES,
+            failsafe=FailsafeState.PILOT_LOST if mode is Mode.FAILSAFE else FailsafeState.OK,
+            changed=(mode, self._flight_mode) != before,
+            pilot_fresh=fresh,
+        )

@@ -1,0 +1,36 @@
+"""Pure blimp physics for the simulator: 6-DOF model, batch model, IMU and disturbances."""
+
+from services.driver.physics.batch import BatchBlimpModel, stack_states, unstack_states
+from services.driver.physics.disturbances import DisturbanceParams, DisturbanceProcess
+from services.driver.physics.imu import ImuModel, ImuReading, specific_force_m_s2
+from services.driver.physics.kinematics import (
+    euler_from_quaternion,
+    quaternion_from_euler,
+    rotation_matrix,
+)
+from services.driver.physics.model import (
+    STATE_SIZE,
+    BlimpModel,
+    BlimpState,
+    mass_matrix,
+    wrench_at_point,
+)
+
+__all__ = [
+    "STATE_SIZE",
+    "BatchBlimpModel",
+    "BlimpModel",
+    "BlimpState",
+    "DisturbanceParams",
+    "DisturbanceProcess",
+    "ImuModel",
+    "ImuReading",
+    "euler_from_quaternion",
+    "mass_matrix",
+    "quaternion_from_euler",
+    "rotation_matrix",
+    "specific_force_m_s2",
+    "stack_states",
+    "unstack_states",
+    "wrench_at_point",
+]

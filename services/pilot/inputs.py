@@ -1,0 +1,51 @@
+"""Raw pilot input (sticks and buttons before mapping) and the protocol every source follows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from schemas.common import Mode
+
+PILOT_MODES: tuple[Mode, ...] = (Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS)
+"""The modes a pilot may request (DISARMED and FAILSAFE are the controller's to enter)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RawSticks:
+    """One sample of a pilot input, before deadband, expo, scale and rate limit.
+
+    Axes are normalised to [-1, 1] in body FRD terms as the pilot means them: surge forward (+),
+    sway right (+), heave up (+), yaw nose-right (+). Buttons are levels (held = True), not edges.
+    Out-of-range or non-finite axis values are tolerated here and clamped/zeroed by the mapper.
+    """
+
+    surge_norm: float = 0.0
+    sway_norm: float = 0.0
+    heave_norm: float = 0.0
+    yaw_norm: float = 0.0
+    arm: bool = False
+    disarm: bool = False
+    mode_request: Mode | None = None
+
+    @classmethod
+    def neutral(cls) -> RawSticks:
+        """Sticks centred, no button held: what a lost or idle input must send."""
+        return cls()
+
+    def is_neutral(self) -> bool:
+        """True when every axis is exactly zero and no button is held."""
+        return self == RawSticks()
+
+
+@runtime_checkable
+class PilotSource(Protocol):
+    """A pilot input the service polls at its publish rate, on its own (explicit) clock."""
+
+    def poll(self, t_s: float) -> RawSticks | None:
+        """The input at time `t_s` (s, the caller's monotonic clock); None once the source ended."""
+        ...
+
+    def close(self) -> None:
+        """Release the device or terminal; safe to call more than once."""
+        ...

@@ -1,0 +1,452 @@
+"""The synthetic human pilot: flies at a target ring through a perception-reaction delay.
+
+A fair human model for comparing flight modes: it sees only what a person watching the blimp
+sees (position, velocity, heading, turn rate), late by its reaction delay, and moves the sticks
+only at discrete decision events spaced by that reaction time. It knows nothing of the
+controller and behaves the same in every mode (the mode only decides which button it presses
+at the start).
+
+Decision k at time t_k draws a reaction delay d_k (mean, jitter, clipped to +-2 jitter and to
+`DELAY_FLOOR_S`), perceives the newest observation stamped at or before t_k - d_k, chooses a
+command, and schedules decision k+1 at t_k + d_k. So a change in the state at t reaches the
+sticks no sooner than t + d_min, and commands change at most once per d_min.
+
+Steering, per decision, with the ring's centre c, radius R and passage direction n:
+- aim point: the ring's centre while farther than `lookahead_m` from its plane, then a carrot
+  `lookahead_m` ahead along the ring's axis (the pilot looks through the ring); past the plane
+  without having passed through, a staging point 2 `lookahead_m` before the ring, to retry;
+- yaw: heading error to the aim point times a gain, minus a turn-rate damping term;
+- surge: only when roughly aligned (falls to 0 at `align_threshold_rad`), slower near the ring
+  (down to `approach_speed_fraction` of cruise within `slow_distance_m`), with feedforward from
+  the pilot's belief of speed per stick plus speed feedback;
+- drift: the heading aim leans against the angle between the bearing and the direction of
+  motion (the blimp slides), and sway pushes against a sideways slide;
+- heave: height error to the ring centre, damped by climb rate; sway: also an optional small
+  lateral correction toward the aim point in body axes;
+- noise on the sticks, quantisation to `command_step_norm` (people do not hold stick positions
+  more finely), and neutral sticks after the ring is passed.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from schemas.common import Mode, Vec3
+from schemas.truth import VehicleTruth
+from services.pilot.inputs import RawSticks
+
+DELAY_FLOOR_S = 0.1
+"""No participant reacts faster than this, whatever the jitter draws."""
+DRIFT_SPEED_M_S = 0.1
+"""Below this forward speed the direction of motion is too vague to steer by."""
+MAX_LEAN_RAD = 0.8
+"""Largest heading offset a pilot takes against drift (~45 degrees)."""
+
+Vector = tuple[float, float, float]
+T = TypeVar("T")
+
+
+def _sub(a: Vector, b: Vector) -> Vector:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dot(a: Vector, b: Vector) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _clamp(x: float, lo: float = -1.0, hi: float = 1.0) -> float:
+    return min(hi, max(lo, x))
+
+
+@dataclass(frozen=True, slots=True)
+class PerceivedState:
+    """What a person watching the blimp can see: where it is, how it moves, where it points."""
+
+    position_ned_m: Vector
+    velocity_ned_m_s: Vector
+    yaw_rad: float
+    yaw_rate_rad_s: float = 0.0
+
+    @classmethod
+    def from_truth(cls, truth: VehicleTruth) -> PerceivedState:
+        """Extract the visible state from simulator ground truth (body velocity -> NED)."""
+        w, x, y, z = truth.attitude
+        u, v, wz = truth.velocity_body_m_s
+        velocity = (
+            (1 - 2 * (y * y + z * z)) * u + 2 * (x * y - w * z) * v + 2 * (x * z + w * y) * wz,
+            2 * (x * y + w * z) * u + (1 - 2 * (x * x + z * z)) * v + 2 * (y * z - w * x) * wz,
+            2 * (x * z - w * y) * u + 2 * (y * z + w * x) * v + (1 - 2 * (x * x + y * y)) * wz,
+        )
+        _, q, r = truth.rate_body_rad_s
+        cos_pitch = math.cos(truth.pitch_rad)
+        yaw_rate = (q * math.sin(truth.roll_rad) + r * math.cos(truth.roll_rad)) / (
+            cos_pitch if abs(cos_pitch) > 1e-6 else 1e-6
+        )
+        return cls(
+            position_ned_m=tuple(truth.position_m),
+            velocity_ned_m_s=velocity,
+            yaw_rad=truth.yaw_rad,
+            yaw_rate_rad_s=yaw_rate,
+        )
+
+
+class TargetRing(BaseModel):
+    """A ring to fly through: centre (world NED), radius, and the direction of passage."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    centre_ned_m: Vec3
+    radius_m: float = Field(gt=0.0)
+    normal_ned: Vec3 = Field(
+        (1.0, 0.0, 0.0), description="Passage direction (normalised on load); through = along it."
+    )
+
+    @field_validator("normal_ned")
+    @classmethod
+    def _unit(cls, n: Vec3) -> Vec3:
+        norm = math.sqrt(_dot(n, n))
+        if norm < 1e-9:
+            raise ValueError("ring normal must not be zero")
+        return (n[0] / norm, n[1] / norm, n[2] / norm)
+
+    def signed_distance_m(self, p_ned_m: Vector) -> float:
+        """Distance of `p` past the ring's plane along the normal (< 0 on the approach side)."""
+        return _dot(_sub(p_ned_m, self.centre_ned_m), self.normal_ned)
+
+    def crossed(self, p0_ned_m: Vector, p1_ned_m: Vector) -> bool:
+        """True if the segment p0 -> p1 passes through the ring in the passage direction."""
+        s0, s1 = self.signed_distance_m(p0_ned_m), self.signed_distance_m(p1_ned_m)
+        if not (s0 < 0.0 <= s1):
+            return False
+        f = -s0 / (s1 - s0)
+        hit = tuple(a + (b - a) * f for a, b in zip(p0_ned_m, p1_ned_m, strict=True))
+        offset = _sub((hit[0], hit[1], hit[2]), self.centre_ned_m)
+        return _dot(offset, offset) <= self.radius_m**2
+
+
+class ParticipantTraits(BaseModel):
+    """One synthetic participant: reaction timing, steering gains, beliefs, noise and seed."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    name: str = "participant"
+    delay_mean_s: float = Field(0.20, ge=DELAY_FLOOR_S, le=1.0)
+    delay_jitter_s: float = Field(0.02, ge=0.0, le=0.2, description="Std of the delay, s.")
+    yaw_gain_norm_per_rad: float = Field(1.2, ge=0.0)
+    yaw_rate_gain_norm_per_rad_s: float = Field(1.0, ge=0.0, description="Turn-rate damping.")
+    yaw_persistence_norm_per_rad_s: float = Field(
+        0.3, ge=0.0, description="Growth of the extra push on a heading error that persists."
+    )
+    yaw_persistence_max_norm: float = Field(0.6, ge=0.0, le=1.0)
+    align_threshold_rad: float = Field(0.4, gt=0.0, le=math.pi, description="No surge beyond.")
+    cruise_surge_norm: float = Field(0.6, gt=0.0, le=1.0)
+    cruise_speed_m_s: float = Field(
+        0.3, gt=0.0, description="The pilot's belief of the speed at cruise stick (feedforward)."
+    )
+    speed_gain_norm_per_m_s: float = Field(2.0, ge=0.0)
+    slow_distance_m: float = Field(1.5, gt=0.0, description="Starts slowing within this range.")
+    approach_speed_fraction: float = Field(0.5, gt=0.0, le=1.0)
+    lookahead_m: float = Field(
+        1.0, gt=0.0, description="How far ahead along the ring's axis the pilot looks up close."
+    )
+    height_gain_norm_per_m: float = Field(1.0, ge=0.0)
+    climb_rate_gain_norm_per_m_s: float = Field(1.5, ge=0.0)
+    drift_compensation: float = Field(
+        1.0, ge=0.0, le=2.0, description="Heading lean per radian between bearing and course."
+    )
+    sway_gain_norm_per_m: float = Field(0.0, ge=0.0)
+    sway_damping_norm_per_m_s: float = Field(
+        1.0, ge=0.0, description="Sway against a perceived sideways slide."
+    )
+    command_step_norm: float = Field(0.1, gt=0.0, le=0.5, description="Stick resolution.")
+    command_noise_norm: float = Field(0.03, ge=0.0, description="Std of stick noise.")
+    heading_noise_rad: float = Field(0.01, ge=0.0, description="Std of heading misperception.")
+    seed: int = 0
+
+    @property
+    def delay_bounds_s(self) -> tuple[float, float]:
+        """Smallest and largest reaction delay this participant can draw, s."""
+        lo = max(DELAY_FLOOR_S, self.delay_mean_s - 2.0 * self.delay_jitter_s)
+        return lo, max(lo, self.delay_mean_s + 2.0 * self.delay_jitter_s)
+
+
+DEFAULT_PARTICIPANTS: tuple[ParticipantTraits, ...] = (
+    ParticipantTraits(
+        name="p1-quick",
+        delay_mean_s=0.20,
+        delay_jitter_s=0.02,
+        yaw_gain_norm_per_rad=1.2,
+        yaw_rate_gain_norm_per_rad_s=1.0,
+        cruise_surge_norm=0.6,
+        command_noise_norm=0.03,
+        heading_noise_rad=0.01,
+        seed=1,
+    ),
+    ParticipantTraits(
+        name="p2-aggressive",
+        delay_mean_s=0.25,
+        delay_jitter_s=0.03,
+        yaw_gain_norm_per_rad=1.8,
+        yaw_rate_gain_norm_per_rad_s=0.6,
+        cruise_surge_norm=0.7,
+        speed_gain_norm_per_m_s=2.5,
+        sway_gain_norm_per_m=0.3,
+        command_noise_norm=0.05,
+        heading_noise_rad=0.02,
+        seed=2,
+    ),
+    ParticipantTraits(
+        name="p3-cautious",
+        delay_mean_s=0.30,
+        delay_jitter_s=0.04,
+        yaw_gain_norm_per_rad=0.9,
+        yaw_rate_gain_norm_per_rad_s=1.5,
+        align_threshold_rad=0.3,
+        cruise_surge_norm=0.5,
+        approach_speed_fraction=0.4,
+        height_gain_norm_per_m=0.7,
+        command_noise_norm=0.08,
+        heading_noise_rad=0.03,
+        seed=3,
+    ),
+)
+"""Three participants like the paper's three, differing in delay, gains and noise."""
+
+
+class DelayLine(Generic[T]):
+    """Time-stamped samples; `at(t)` is the newest sample stamped at or before t."""
+
+    def __init__(self, horizon_s: float) -> None:
+        self.horizon_s = horizon_s
+        self._items: deque[tuple[float, T]] = deque()
+
+    def push(self, t_s: float, item: T) -> None:
+        """Append a sample; stamps must not decrease."""
+        if self._items and t_s < self._items[-1][0]:
+            raise ValueError(f"sample at {t_s} s is older than the last at {self._items[-1][0]} s")
+        self._items.append((t_s, item))
+        # keep one sample older than the horizon so `at(now - horizon)` still has an answer
+        while len(self._items) >= 2 and self._items[1][0] <= t_s - self.horizon_s:
+            self._items.popleft()
+
+    def at(self, t_s: float) -> tuple[float, T] | None:
+        """(stamp, sample) of the newest sample with stamp <= t_s, or None if there is none."""
+        found: tuple[float, T] | None = None
+        for entry in self._items:
+            if entry[0] > t_s:
+                break
+            found = entry
+        return found
+
+
+class SyntheticPilot:
+    """A participant flying at a ring; `command(t_s, state)` each control step, explicit time."""
+
+    def __init__(
+        self,
+        traits: ParticipantTraits,
+        ring: TargetRing,
+        seed: int | None = None,
+        *,
+        mode: Mode | None = None,
+        arm: bool = True,
+        start_buttons_s: float = 1.0,
+    ) -> None:
+        self.traits = traits
+        self.ring = ring
+        self.mode = mode
+        self.arm = arm
+        self.start_buttons_s = start_buttons_s if (arm or mode is not None) else 0.0
+        self._rng = random.Random(traits.seed if seed is None else seed)
+        self._observed: DelayLine[PerceivedState] = DelayLine(horizon_s=2.0)
+        self._start_t_s: float | None = None
+        self._next_decision_t_s = 0.0
+        self._sticks = RawSticks()
+        self._last_perceived: tuple[float, PerceivedState] | None = None
+        self._last_decision_t_s: float | None = None
+        self._yaw_push_norm = 0.0
+        self.passed_t_s: float | None = None
+        """Decision time at which the pilot saw itself pass through the ring, if it has."""
+        self.decision_times_s: list[float] = []
+
+    @property
+    def passed(self) -> bool:
+        """True once the pilot has perceived passing through the ring."""
+        return self.passed_t_s is not None
+
+    def observe(self, t_s: float, state: PerceivedState) -> None:
+        """Show the pilot the blimp as it is at `t_s`; it will perceive it one delay later."""
+        self._observed.push(t_s, state)
+
+    def command(self, t_s: float, observed_state: PerceivedState) -> RawSticks:
+        """Observe the state at `t_s`, then return the sticks the pilot holds at `t_s`."""
+        self.observe(t_s, observed_state)
+        return self.decide(t_s)
+
+    def decide(self, t_s: float) -> RawSticks:
+        """The sticks at `t_s`; changes only at decision events."""
+        if self._start_t_s is None:
+            self._start_t_s = t_s
+            self._next_decision_t_s = t_s + self.start_buttons_s
+        if t_s < self._start_t_s + self.start_buttons_s:
+            return RawSticks(arm=self.arm, mode_request=self.mode)
+        if t_s >= self._next_decision_t_s:
+            delay_s = self._draw_delay_s()
+            self.decision_times_s.append(t_s)
+            self._next_decision_t_s = t_s + delay_s
+            perceived = self._observed.at(t_s - delay_s)
+            if perceived is not None:
+                self._sticks = self._decide(t_s, perceived)
+        return self._sticks
+
+    def _draw_delay_s(self) -> float:
+        lo, hi = self.traits.delay_bounds_s
+        return _clamp(self._rng.gauss(self.traits.delay_mean_s, self.traits.delay_jitter_s), lo, hi)
+
+    def _decide(self, t_s: float, perceived: tuple[float, PerceivedState]) -> RawSticks:
+        stamp_s, state = perceived
+        previous, self._last_perceived = self._last_perceived, perceived
+        if (
+            self.passed_t_s is None
+            and previous is not None
+            and previous[0] < stamp_s
+            and self.ring.crossed(previous[1].position_ned_m, state.position_ned_m)
+        ):
+            self.passed_t_s = t_s
+        if self.passed_t_s is not None:
+            return RawSticks()
+        tr, ring = self.traits, self.ring
+        p, n, c = state.position_ned_m, ring.normal_ned, ring.centre_ned_m
+
+        # Aim at a carrot on the ring's axis (the line c + s n): the centre while farther than
+        # `lookahead_m` from the ring's plane, then a point `lookahead_m` ahead along the axis,
+        # so the pilot looks through the ring instead of chasing a bearing that swings wildly at
+        # close range. Past the plane without having passed: back to a staging point, retry.
+        s_p_m = ring.signed_distance_m(p)
+        s_aim_m = max(s_p_m + tr.lookahead_m, 0.0) if s_p_m < 0.0 else -2.0 * tr.lookahead_m
+        aim = (c[0] + n[0] * s_aim_m, c[1] + n[1] * s_aim_m, c[2] + n[2] * s_aim_m)
+
+        dn, de = aim[0] - p[0], aim[1] - p[1]
+        distance_h_m = math.hypot(dn, de)
+        bearing_rad = math.atan2(de, dn)
+        yaw_seen_rad = state.yaw_rad + self._rng.gauss(0.0, tr.heading_noise_rad)
+        cos_yaw, sin_yaw = math.cos(yaw_seen_rad), math.sin(yaw_seen_rad)
+        v = state.velocity_ned_m_s
+        forward_speed_m_s = v[0] * cos_yaw + v[1] * sin_yaw
+        right_speed_m_s = -v[0] * sin_yaw + v[1] * cos_yaw
+        # The blimp slides (little side drag), so people steer where it goes, not only where it
+        # points: the wanted heading leans against the angle between bearing and course.
+        drift_rad = 0.0
+        if forward_speed_m_s > 0.0:
+            course_rad = math.atan2(v[1], v[0])
+            weight = min(1.0, forward_speed_m_s / DRIFT_SPEED_M_S)
+            drift_rad = _wrap_pi(bearing_rad - course_rad) * weight
+        lean_rad = _clamp(tr.drift_compensation * drift_rad, -MAX_LEAN_RAD, MAX_LEAN_RAD)
+        heading_error_rad = _wrap_pi(bearing_rad + lean_rad - yaw_seen_rad)
+        # Persistence: a heading error that will not go away makes a person push further; it
+        # is let go as soon as the error changes sign (no knowledge of the vehicle involved).
+        dt_s = 0.0 if self._last_decision_t_s is None else t_s - self._last_decision_t_s
+        self._last_decision_t_s = t_s
+        if heading_error_rad * self._yaw_push_norm < 0.0:
+            self._yaw_push_norm = 0.0
+        self._yaw_push_norm = _clamp(
+            self._yaw_push_norm + tr.yaw_persistence_norm_per_rad_s * heading_error_rad * dt_s,
+            -tr.yaw_persistence_max_norm,
+            tr.yaw_persistence_max_norm,
+        )
+        yaw = (
+            tr.yaw_gain_norm_per_rad * heading_error_rad
+            - tr.yaw_rate_gain_norm_per_rad_s * state.yaw_rate_rad_s
+            + self._yaw_push_norm
+        )
+
+        align = max(0.0, 1.0 - abs(heading_error_rad) / tr.align_threshold_rad)
+        range_m = math.hypot(c[0] - p[0], c[1] - p[1])
+        slow = _clamp(range_m / tr.slow_distance_m, tr.approach_speed_fraction, 1.0)
+        want_speed_m_s = tr.cruise_speed_m_s * align * slow
+        surge = (
+            tr.cruise_surge_norm * want_speed_m_s / tr.cruise_speed_m_s
+            + tr.speed_gain_norm_per_m_s * (want_speed_m_s - forward_speed_m_s)
+        )
+
+        height_error_m = p[2] - c[2]  # > 0: the ring is higher (NED z down)
+        heave = tr.height_gain_norm_per_m * height_error_m + tr.climb_rate_gain_norm_per_m_s * v[2]
+
+        right_error_m = -sin_yaw * dn + cos_yaw * de if distance_h_m > 1e-9 else 0.0
+        sway = _clamp(
+            tr.sway_gain_norm_per_m * right_error_m - tr.sway_damping_norm_per_m_s * right_speed_m_s,
+            -0.5,
+            0.5,
+        )
+
+        return RawSticks(
+            surge_norm=self._shape(surge),
+            sway_norm=self._shape(sway),
+            heave_norm=self._shape(heave),
+            yaw_norm=self._shape(yaw),
+        )
+
+    def _shape(self, value_norm: float) -> float:
+        """Add stick noise, clamp, and quantise to the participant's stick resolution."""
+        step = self.traits.command_step_norm
+        noisy = _clamp(value_norm + self._rng.gauss(0.0, self.traits.command_noise_norm))
+        return _clamp(round(noisy / step) * step) + 0.0
+
+
+class SyntheticSource:
+    """The synthetic pilot as a `PilotSource`: feed it states with `observe`, poll it for sticks.
+
+    Explicit `observe` times must be on the poll clock. With `end_after_pass_s`
+    the source ends that long after the pilot saw itself pass the ring; otherwise it holds
+    neutral sticks for ever.
+    """
+
+    def __init__(self, pilot: SyntheticPilot, end_after_pass_s: float | None = None) -> None:
+        self.pilot = pilot
+        self.end_after_pass_s = end_after_pass_s
+        self._closed = False
+        self._pending: PerceivedState | None = None
+
+    def observe(self, state: PerceivedState | VehicleTruth, t_s: float | None = None) -> None:
+        """Show the pilot the blimp's state (ground truth or an already perceived state).
+
+        With `t_s` (s, on the poll clock) the state is stamped at that time. Without it, it is
+        stamped at the next `poll` (the moment the pilot service receives it, on its own clock),
+        so a sim truth stamped on another clock cannot skew the reaction delay; transport
+        latency then adds to the delay, as a video link would for a person.
+        """
+        seen = PerceivedState.from_truth(state) if isinstance(state, VehicleTruth) else state
+        if t_s is None:
+            self._pending = seen
+        else:
+            self.pilot.observe(t_s, seen)
+
+    def poll(self, t_s: float) -> RawSticks | None:
+        """The pilot's sticks at `t_s`, or None when closed or done."""
+        if self._closed:
+            return None
+        if self._pending is not None:
+            self.pilot.observe(t_s, self._pending)
+            self._pending = None
+        passed_t_s = self.pilot.passed_t_s
+        if (
+            self.end_after_pass_s is not None
+            and passed_t_s is not None
+            and t_s >= passed_t_s + self.end_after_pass_s
+        ):
+            return None
+        return self.pilot.decide(t_s)
+
+    def close(self) -> None:
+        """Stop the source."""
+        self._closed = True

@@ -1,0 +1,249 @@
+"""HybridController.step: modes, windows and mixing wired together, with explicit sample times."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from schemas.common import FailsafeState, Header, Mode, WindowPhase
+from schemas.controller import ControllerStatus
+from schemas.imu import ImuSample
+from schemas.pilot import PilotCommand
+from services.common.vehicle import VehicleParams
+from services.controller.core import STATUS_FIELDS, ControllerStep, HybridController
+from services.controller.params import ControllerParams, apply_param_update
+
+V = VehicleParams()
+DT = 0.01
+B, S, I = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
+
+
+def imu(t: float, gyro=(0.0, 0.0, 0.0), pitch_rad: float = 0.0) -> ImuSample:
+    q = (math.cos(pitch_rad / 2), 0.0, math.sin(pitch_rad / 2), 0.0)
+    return ImuSample(
+        header=Header(source="driver", seq=0, stamp_s=t),
+        gyro_rad_s=gyro,
+        accel_m_s2=(0.0, 0.0, -9.81),
+        attitude=q,
+    )
+
+
+def pilot(t: float = 0.0, **kw) -> PilotCommand:
+    return PilotCommand(header=Header(source="pilot", seq=0, stamp_s=t), **kw)
+
+
+def armed(mode: Mode = Mode.ASSIST, params: ControllerParams | None = None) -> HybridController:
+    c = HybridController(V, params or ControllerParams(), initial_mode=mode)
+    step = c.step(0.0, imu(0.0), pilot(arm=True), 0.0)
+    assert step.armed and step.mode is mode
+    return c
+
+
+def fly(c: HybridController, t0: float, n: int, **sticks) -> list[ControllerStep]:
+    return [c.step(t0 + k * DT, imu(t0 + k * DT), pilot(arm=True, **sticks), 0.0) for k in range(n)]
+
+
+def test_no_motor_turns_before_arming():
+    c = HybridController(V, ControllerParams())
+    for k in range(50):
+        s = c.step(k * DT, imu(k * DT, gyro=(0, 0, 0.3)), pilot(surge_norm=1.0, yaw_norm=1.0), 0.0)
+        assert not s.armed and s.throttle_norm == (0.0,) * 6 and s.mode is Mode.DISARMED
+
+
+def test_status_fields_build_a_valid_controller_status():
+    c = armed()
+    steps = fly(c, 0.01, 30, surge_norm=0.5, yaw_norm=-0.3, heave_norm=0.2)
+    steps.append(c.step(0.5, imu(0.5), None, None))  # failsafe
+    for s in steps:
+        fields = s.status_fields()
+        assert set(fields) == set(STATUS_FIELDS)
+        status = ControllerStatus(
+            header=Header(source="controller", seq=0, stamp_s=0.0),
+            **fields,
+            throttle_norm=s.throttle_norm,
+            pilot_age_s=0.0,
+        )
+        assert status.mode is s.mode
+    assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s"} == set(
+        ControllerStatus.model_fields
+    )
+
+
+def test_manual_mixes_sticks_straight_at_full_authority():
+    c = armed(Mode.MANUAL)
+    s = fly(c, 0.01, 1, surge_norm=1.0)[0]
+    assert s.throttle_norm[:4] == pytest.approx((1.0, 1.0, 0.0, 0.0))
+    assert s.window_phase is I and s.stabiliser_torque_n_m == 0.0
+    s = fly(c, 0.02, 1, yaw_norm=1.0)[0]
+    assert s.throttle_norm[:4] == pytest.approx((0.0, 1.0, 0.0, 1.0))  # 1 + 3: +yaw couple
+    s = fly(c, 0.03, 1, heave_norm=1.0)[0]
+    assert s.throttle_norm[4:] == pytest.approx((1.0, 1.0))
+
+
+def test_assist_window_phases_at_100_hz():
+    c = armed()
+    fly(c, 0.01, 99)  # the arming window has long ended
+    steps = fly(c, 1.0, 30, surge_norm=0.5) + fly(c, 1.3, 30)
+    phases = [s.window_phase for s in steps]
+    assert phases[:30] == [B] * 10 + [S] * 10 + [B] * 10  # held: back to back
+    # Release at 1.30 is an event: a window from 1.30 to 1.50, then idle.
+    assert phases[30:] == [B] * 10 + [S] * 10 + [I] * 10
+    assert steps[0].command_event and steps[0].command_surge_norm == 0.5
+    assert steps[30].command_event and steps[30].command_surge_norm == 0.0
+    assert steps[-1].throttle_norm == (0.0,) * 6
+
+
+def test_preemption_restarts_the_window_at_the_event():
+    c = armed()
+    fly(c, 0.01, 99)
+    a = fly(c, 1.0, 15, surge_norm=0.5)
+    b = fly(c, 1.15, 25, surge_norm=0.5, yaw_norm=0.5)
+    assert a[-1].window_phase is S
+    assert b[0].command_event and b[0].window_phase is B and b[0].time_in_window_s == 0.0
+    assert [s.window_phase for s in b[:20]] == [B] * 10 + [S] * 10
+
+
+def test_yaw_stick_is_applied_in_balancing_and_ignored_by_the_stabiliser():
+    c = armed()
+    fly(c, 0.01, 99)
+    steps = [
+        c.step(1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.0)), pilot(arm=True, yaw_norm=1.0), 0.0)
+        for k in range(20)
+    ]
+    assert all(s.delivered_mz_n_m == pytest.approx(c.mixer.mz_max_n_m) for s in steps[:10])
+    # No rotation measured, no lag pending -> the stabiliser pushes only on the anticipated
+    # rate (the +yaw torque still in the motors): it opposes it and never follows the stick.
+    assert all(s.delivered_mz_n_m <= 0.0 for s in steps[10:])
+
+
+def test_stabiliser_acts_only_in_the_stabilising_phase():
+    c = armed()
+    fly(c, 0.01, 99)
+    steps = [
+        c.step(1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.2)), pilot(arm=True, surge_norm=0.3), 0.0)
+        for k in range(40)
+    ]
+    for s in steps:
+        if s.window_phase is S:
+            assert s.stabiliser_torque_n_m < 0.0 and s.stabiliser_active
+        else:
+            assert s.stabiliser_torque_n_m == 0.0 and not s.stabiliser_active
+    assert steps[15].stabiliser_u_n_m == pytest.approx(c.mixer.yaw_authority_n_m(steps[15].demand_fx_n, 0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([-1.0, -0.3, 0.0, 0.2, 1.0]), st.integers(1, 40)),
+                min_size=1, max_size=8), st.integers(0, 2**31 - 1))
+def test_stabiliser_never_active_outside_the_stabilising_phase(segments, seed):
+    rng = np.random.default_rng(seed)
+    c = armed()
+    t = 0.0
+    for value, n in segments:
+        for _ in range(n):
+            t += DT
+            g = tuple(rng.normal(0, 0.1, 3))
+            axis = int(rng.integers(0, 4))
+            sticks = dict.fromkeys(("surge_norm", "sway_norm", "heave_norm", "yaw_norm"), 0.0)
+            sticks[list(sticks)[axis]] = value
+            s = c.step(t, imu(t, gyro=g), pilot(arm=True, **sticks), 0.0)
+            if s.window_phase is not S:
+                assert s.stabiliser_torque_n_m == 0.0 and not s.stabiliser_active
+
+
+def test_heave_drives_the_verticals_in_every_phase():
+    c = armed()
+    steps = fly(c, 0.01, 99) + fly(c, 1.0, 20, heave_norm=0.5, surge_norm=0.3)
+    steps += fly(c, 1.2, 1, heave_norm=0.5)  # any phase
+    for s in steps[99:]:
+        assert s.throttle_norm[4] == pytest.approx(0.5) and s.throttle_norm[5] == pytest.approx(0.5)
+    assert {s.window_phase for s in steps[99:]} >= {B, S}
+    m = armed(Mode.MANUAL)
+    assert fly(m, 0.01, 1, heave_norm=-0.5)[0].throttle_norm[4:] == pytest.approx((-0.5, -0.5))
+
+
+def test_repeated_sample_time_is_handled():
+    c = armed()
+    a = c.step(0.5, imu(0.5), pilot(arm=True), 0.0)
+    b = c.step(0.5, imu(0.5), pilot(arm=True, surge_norm=0.6), 0.0)  # event at the same stamp
+    assert b.command_event and b.window_phase is B and b.time_in_window_s == 0.0
+    assert b.throttle_norm[0] > 0.0
+    c.step(0.5, imu(0.5), pilot(arm=True, surge_norm=0.6), 0.0)
+    assert a.window_count + 1 == b.window_count
+    # Out-of-order stamps are treated as dt = 0 as well.
+    c.step(0.45, imu(0.45), pilot(arm=True, surge_norm=0.6), 0.0)
+
+
+def test_pilot_lost_goes_neutral_and_reports_failsafe():
+    c = armed()
+    fly(c, 0.01, 10, surge_norm=0.5)
+    s = c.step(0.2, imu(0.2), pilot(arm=True, surge_norm=0.5), 0.6)
+    assert s.mode is Mode.FAILSAFE and not s.armed and s.throttle_norm == (0.0,) * 6
+    assert s.failsafe is FailsafeState.PILOT_LOST
+    s = c.step(0.3, imu(0.3), pilot(arm=True), 0.0)
+    assert s.mode is Mode.ASSIST and s.armed
+
+
+def test_pid_in_stabilising_phase_option():
+    on = armed(params=ControllerParams(pid_in_stabilising_phase=True))
+    off = armed(params=ControllerParams(pid_in_stabilising_phase=False))
+    for c, expect_force in ((on, True), (off, False)):
+        for k in range(1, 100):  # settle the attitude filter on the tilted reading
+            c.step(k * DT, imu(k * DT, pitch_rad=0.2), pilot(arm=True), 0.0)
+        steps = [
+            c.step(1 + k * DT, imu(1 + k * DT, pitch_rad=0.2), pilot(arm=True, surge_norm=0.5), 0.0)
+            for k in range(20)
+        ]
+        assert all(s.balance_force_n < 0.0 for s in steps[:10])  # nose too high: less force
+        assert all((s.balance_force_n < 0.0) == expect_force for s in steps[10:])
+
+
+def test_pitch_target_and_error_reported():
+    c = armed()
+    s = fly(c, 0.01, 1, surge_norm=0.5)[0]
+    assert s.pitch_target_rad == pytest.approx(0.5 * c.params.theta0_per_surge_rad)
+    assert s.pitch_error_rad == pytest.approx(s.pitch_rad - s.pitch_target_rad)
+
+
+def test_continuous_tracks_yaw_rate_all_the_time():
+    c = armed(Mode.CONTINUOUS)
+    s = fly(c, 0.01, 1, yaw_norm=1.0)[0]
+    assert s.window_phase is I and s.delivered_mz_n_m > 0.0
+    s = c.step(0.02, imu(0.02, gyro=(0, 0, 1.0)), pilot(arm=True, yaw_norm=1.0), 0.0)
+    assert s.delivered_mz_n_m < 0.0  # faster than the 0.5 rad/s setpoint: brake
+
+
+def test_set_params_takes_effect_and_resets_integrators():
+    c = armed()
+    fly(c, 0.01, 99)
+    for k in range(50):
+        c.step(1 + k * DT, imu(1 + k * DT, pitch_rad=0.05), pilot(arm=True, surge_norm=0.3), 0.0)
+    new = apply_param_update(c.params, {"window_s": 0.4, "balancing_s": 0.3, "stabilising_s": 0.1})
+    c.set_params(new)
+    assert c.params is new
+    assert c._balance.pitch.integral == 0.0  # noqa: SLF001 (white-box: the reset)
+    steps = fly(c, 2.0, 40, surge_norm=0.8)
+    assert [s.window_phase for s in steps[:40]] == [B] * 30 + [S] * 10
+
+
+def test_is_command_event():
+    c = armed()
+    p0 = pilot(arm=True)
+    assert not c.is_command_event(p0, pilot(arm=True, surge_norm=0.04))
+    assert c.is_command_event(p0, pilot(arm=True, surge_norm=0.06))
+    assert c.is_command_event(p0, pilot(arm=False))
+    assert c.is_command_event(p0, pilot(arm=True, mode_request=Mode.MANUAL))
+
+
+def test_step_with_accelerometer_only_imu():
+    c = armed()
+    tilt = ImuSample(
+        header=Header(source="driver", seq=0, stamp_s=0.01),
+        gyro_rad_s=(0.0, 0.0, 0.0),
+        accel_m_s2=(9.81 * math.sin(0.1), 0.0, -9.81 * math.cos(0.1)),
+    )
+    s = c.step(0.01, tilt, pilot(arm=True), 0.0)
+    assert s.pitch_rad == pytest.approx(0.1)
