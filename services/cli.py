@@ -224,6 +224,17 @@ def router(
     guarded(main)
 
 
+def _set_args(pairs: list[str] | None) -> tuple[str, ...]:
+    """`--x-set K=V` options as the child's `--set K=V` arguments (checked here, one line)."""
+    from services.common.config import parse_set
+
+    parse_set(pairs)
+    out: list[str] = []
+    for pair in pairs or []:
+        out += ["--set", pair]
+    return tuple(out)
+
+
 @app.command()
 def sim(
     duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
@@ -237,6 +248,9 @@ def sim(
     web: Annotated[bool, typer.Option(help="Serve the Rerun web viewer and print its URL.")] = False,
     viewer: Annotated[str | None, typer.Option("--rerun-connect", help="Stream to a running Rerun viewer at this URL.")] = None,
     no_telemetry: Annotated[bool, typer.Option("--no-telemetry", help="Do not start the telemetry service.")] = False,
+    driver_set: Annotated[list[str] | None, typer.Option("--driver-set", help="Pass --set KEY=VALUE to the driver (repeatable).")] = None,
+    controller_set: Annotated[list[str] | None, typer.Option("--controller-set", help="Pass --set KEY=VALUE to the controller (repeatable).")] = None,
+    pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. synthetic_seed=7.")] = None,
 ) -> None:
     """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
 
@@ -272,7 +286,9 @@ def sim(
         cfg = SimConfig(vehicle_id=vehicle_id, duration_s=duration, pilot=pilot_spec,
                         mode=flight_mode, lockstep=lockstep, seed=seed,
                         extra_connect=tuple(connect or ()), telemetry=not no_telemetry,
-                        telemetry_args=tuple(telemetry_args))
+                        telemetry_args=tuple(telemetry_args),
+                        driver_args=_set_args(driver_set), controller_args=_set_args(controller_set),
+                        pilot_args=_set_args(pilot_set))
         code = run_sim(cfg)
         if save_path is not None and not no_telemetry:
             typer.echo(f"recorded {save_path}; view it with: blimp replay {save_path}")
@@ -342,6 +358,38 @@ def param_set(
         from services.common.config import parse_set
 
         return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
+
+    guarded(main)
+
+
+@app.command()
+def bench(quick: Annotated[bool, typer.Option(help="Shorter runs.")] = False) -> None:
+    """Measure the speed figures of the README (physics, controller, lockstep, latency)."""
+
+    def main() -> int:
+        from services.bench import run_all
+
+        results = run_all(quick=quick)
+        for group, values in results.items():
+            typer.echo(f"{group}:")
+            for key, value in values.items():
+                typer.echo(f"  {key:<32} {value:12.3f}" if isinstance(value, float)
+                           else f"  {key:<32} {value}")
+        return 0
+
+    guarded(main)
+
+
+@app.command("sim-plots")
+def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.")] = Path("docs/img")) -> None:
+    """Plot a free swing and a forward-thrust step (pitch versus time) of the sim."""
+
+    def main() -> int:
+        from services.driver.physics.plots import make_physics_plots
+
+        for path in make_physics_plots(out_dir):
+            typer.echo(str(path))
+        return 0
 
     guarded(main)
 
