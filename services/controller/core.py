@@ -18,6 +18,7 @@ Heave drives the vertical thrusters in every flight mode and phase.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from schemas.common import FailsafeState, Mode, WindowPhase
 from schemas.imu import ImuSample
@@ -70,7 +71,7 @@ class ControllerStep:
     delivered_mz_n_m: float = 0.0
     yaw_authority_n_m: float = 0.0
 
-    def status_fields(self) -> dict[str, object]:
+    def status_fields(self) -> dict[str, Any]:
         """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""
         return {name: getattr(self, name) for name in STATUS_FIELDS}
 

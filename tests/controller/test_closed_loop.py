@@ -21,8 +21,9 @@ SURGE = 0.5
 
 
 def forward_step(mode: Mode, noisy: bool = False, **kw: object) -> LoopResult:
-    return run_closed_loop(constant((SURGE, 0.0, 0.0, 0.0), 0.5), 10.0, mode=mode,
-                           noisy_imu=noisy, seed=3, **kw)
+    return run_closed_loop(
+        constant((SURGE, 0.0, 0.0, 0.0), 0.5), 10.0, mode=mode, noisy_imu=noisy, seed=3, **kw
+    )
 
 
 @pytest.mark.parametrize("noisy", [False, True])
@@ -31,8 +32,10 @@ def test_assist_holds_the_balanced_pitch_with_far_less_swing_than_manual(noisy):
     assist = forward_step(Mode.ASSIST, noisy)
     a_manual = swing_amplitude_rad(manual, 3.0, 10.0)
     a_assist = swing_amplitude_rad(assist, 3.0, 10.0)
-    print(f"\nswing amplitude 3-10 s after a {SURGE} surge step (noisy IMU={noisy}): "
-          f"MANUAL {math.degrees(a_manual):.2f} deg, ASSIST {math.degrees(a_assist):.3f} deg")
+    print(
+        f"\nswing amplitude 3-10 s after a {SURGE} surge step (noisy IMU={noisy}): "
+        f"MANUAL {math.degrees(a_manual):.2f} deg, ASSIST {math.degrees(a_assist):.3f} deg"
+    )
     assert a_manual > math.radians(2.0)  # MANUAL rings (damping ratio ~0.02)
     assert a_assist < 0.1 * a_manual
     # ...around the balanced pitch the stick asked for.
@@ -58,8 +61,12 @@ def test_continuous_damps_too():
 
 
 def spin(mode: Mode, surge: float, omega0: float = 0.1, duration_s: float = 3.0) -> LoopResult:
-    return run_closed_loop(constant((surge, 0.0, 0.0, 0.0), 0.01), duration_s, mode=mode,
-                           state0=BlimpState.make(w_rad_s=(0.0, 0.0, omega0)))
+    return run_closed_loop(
+        constant((surge, 0.0, 0.0, 0.0), 0.01),
+        duration_s,
+        mode=mode,
+        state0=BlimpState.make(w_rad_s=(0.0, 0.0, omega0)),
+    )
 
 
 @pytest.mark.parametrize("surge", [0.0, 0.3])
@@ -71,8 +78,11 @@ def test_initial_yaw_spin_is_brought_under_the_deadband(surge):
     wz = assist.omega_z_rad_s
     inside = np.abs(wz) < band
     first = int(np.argmax(inside))
-    print(f"\nyaw spin 0.1 rad/s, surge {surge}: under {band} rad/s after {assist.t_s[first]:.2f} s "
-          f"({assist.steps[first].window_count} windows); MANUAL still at {manual.omega_z_rad_s[-1]:.3f}")
+    print(
+        f"\nyaw spin 0.1 rad/s, surge {surge}: under {band} rad/s after {assist.t_s[first]:.2f} s "
+        f"({assist.steps[first].window_count} windows); "
+        f"MANUAL still at {manual.omega_z_rad_s[-1]:.3f}"
+    )
     assert inside.any() and assist.t_s[first] < 0.6
     assert np.all(inside[first:])  # and it stays there
     assert manual.omega_z_rad_s[-1] > 0.05
@@ -91,14 +101,19 @@ def test_held_yaw_stick_turns_in_steps_instead_of_spinning_up():
     heading = assist.yaw_rad[-1] - assist.yaw_rad[k0]
     per_window_deg = math.degrees(heading) / windows
     wz = assist.omega_z_rad_s
-    ends = [k for k in range(1, len(assist.steps))
-            if assist.steps[k].window_count != assist.steps[k - 1].window_count and k > k0]
+    ends = [
+        k
+        for k in range(1, len(assist.steps))
+        if assist.steps[k].window_count != assist.steps[k - 1].window_count and k > k0
+    ]
     wz_end = np.abs(wz[ends])
-    print(f"\nfull yaw stick held {duration - 0.5:.1f} s: ASSIST {math.degrees(heading):.1f} deg in "
-          f"{windows} windows = {per_window_deg:.2f} deg/window, max |omega_z| "
-          f"{np.abs(wz).max():.3f} rad/s, |omega_z| at window ends median {np.median(wz_end):.3f}; "
-          f"MANUAL {math.degrees(manual.yaw_rad[-1] - manual.yaw_rad[k0]):.0f} deg, omega_z "
-          f"{manual.omega_z_rad_s[-1]:.2f} rad/s")
+    print(
+        f"\nfull yaw stick held {duration - 0.5:.1f} s: ASSIST {math.degrees(heading):.1f} deg in "
+        f"{windows} windows = {per_window_deg:.2f} deg/window, max |omega_z| "
+        f"{np.abs(wz).max():.3f} rad/s, |omega_z| at window ends median {np.median(wz_end):.3f}; "
+        f"MANUAL {math.degrees(manual.yaw_rad[-1] - manual.yaw_rad[k0]):.0f} deg, omega_z "
+        f"{manual.omega_z_rad_s[-1]:.2f} rad/s"
+    )
     assert 0.1 < per_window_deg < 1.0  # it turns, slowly (physics.md: under 1 degree/window)
     assert np.abs(wz).max() < 0.1  # and does not spin up
     assert np.abs(wz[-200:]).max() < 0.1  # not even after 10 s

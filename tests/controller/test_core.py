@@ -19,7 +19,7 @@ from services.controller.params import ControllerParams, apply_param_update
 
 V = VehicleParams()
 DT = 0.01
-B, S, I = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
+B, S, ID = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
 
 
 def imu(t: float, gyro=(0.0, 0.0, 0.0), pitch_rad: float = 0.0) -> ImuSample:
@@ -77,7 +77,7 @@ def test_manual_mixes_sticks_straight_at_full_authority():
     c = armed(Mode.MANUAL)
     s = fly(c, 0.01, 1, surge_norm=1.0)[0]
     assert s.throttle_norm[:4] == pytest.approx((1.0, 1.0, 0.0, 0.0))
-    assert s.window_phase is I and s.stabiliser_torque_n_m == 0.0
+    assert s.window_phase is ID and s.stabiliser_torque_n_m == 0.0
     s = fly(c, 0.02, 1, yaw_norm=1.0)[0]
     assert s.throttle_norm[:4] == pytest.approx((0.0, 1.0, 0.0, 1.0))  # 1 + 3: +yaw couple
     s = fly(c, 0.03, 1, heave_norm=1.0)[0]
@@ -91,7 +91,7 @@ def test_assist_window_phases_at_100_hz():
     phases = [s.window_phase for s in steps]
     assert phases[:30] == [B] * 10 + [S] * 10 + [B] * 10  # held: back to back
     # Release at 1.30 is an event: a window from 1.30 to 1.50, then idle.
-    assert phases[30:] == [B] * 10 + [S] * 10 + [I] * 10
+    assert phases[30:] == [B] * 10 + [S] * 10 + [ID] * 10
     assert steps[0].command_event and steps[0].command_surge_norm == 0.5
     assert steps[30].command_event and steps[30].command_surge_norm == 0.0
     assert steps[-1].throttle_norm == (0.0,) * 6
@@ -111,7 +111,9 @@ def test_yaw_stick_is_applied_in_balancing_and_ignored_by_the_stabiliser():
     c = armed()
     fly(c, 0.01, 99)
     steps = [
-        c.step(1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.0)), pilot(arm=True, yaw_norm=1.0), 0.0)
+        c.step(
+            1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.0)), pilot(arm=True, yaw_norm=1.0), 0.0
+        )
         for k in range(20)
     ]
     assert all(s.delivered_mz_n_m == pytest.approx(c.mixer.mz_max_n_m) for s in steps[:10])
@@ -124,7 +126,9 @@ def test_stabiliser_acts_only_in_the_stabilising_phase():
     c = armed()
     fly(c, 0.01, 99)
     steps = [
-        c.step(1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.2)), pilot(arm=True, surge_norm=0.3), 0.0)
+        c.step(
+            1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.2)), pilot(arm=True, surge_norm=0.3), 0.0
+        )
         for k in range(40)
     ]
     for s in steps:
@@ -132,12 +136,20 @@ def test_stabiliser_acts_only_in_the_stabilising_phase():
             assert s.stabiliser_torque_n_m < 0.0 and s.stabiliser_active
         else:
             assert s.stabiliser_torque_n_m == 0.0 and not s.stabiliser_active
-    assert steps[15].stabiliser_u_n_m == pytest.approx(c.mixer.yaw_authority_n_m(steps[15].demand_fx_n, 0))
+    assert steps[15].stabiliser_u_n_m == pytest.approx(
+        c.mixer.yaw_authority_n_m(steps[15].demand_fx_n, 0)
+    )
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.sampled_from([-1.0, -0.3, 0.0, 0.2, 1.0]), st.integers(1, 40)),
-                min_size=1, max_size=8), st.integers(0, 2**31 - 1))
+@given(
+    st.lists(
+        st.tuples(st.sampled_from([-1.0, -0.3, 0.0, 0.2, 1.0]), st.integers(1, 40)),
+        min_size=1,
+        max_size=8,
+    ),
+    st.integers(0, 2**31 - 1),
+)
 def test_stabiliser_never_active_outside_the_stabilising_phase(segments, seed):
     rng = np.random.default_rng(seed)
     c = armed()
@@ -211,7 +223,7 @@ def test_pitch_target_and_error_reported():
 def test_continuous_tracks_yaw_rate_all_the_time():
     c = armed(Mode.CONTINUOUS)
     s = fly(c, 0.01, 1, yaw_norm=1.0)[0]
-    assert s.window_phase is I and s.delivered_mz_n_m > 0.0
+    assert s.window_phase is ID and s.delivered_mz_n_m > 0.0
     s = c.step(0.02, imu(0.02, gyro=(0, 0, 1.0)), pilot(arm=True, yaw_norm=1.0), 0.0)
     assert s.delivered_mz_n_m < 0.0  # faster than the 0.5 rad/s setpoint: brake
 

@@ -1,4 +1,4 @@
-"""Command event detection: threshold against the window's opening command, debounce, forced events."""
+"""Command event detection: threshold against the opening command, debounce, forced events."""
 
 from __future__ import annotations
 

@@ -49,9 +49,7 @@ def test_pure_forward_uses_the_front_pair():
 
 
 @settings(max_examples=300, deadline=None)
-@given(
-    st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(0, 0.999)
-)
+@given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(0, 0.999))
 def test_exact_when_feasible(ax, ay, az, am, scale):
     # Build a feasible demand from random in-range thrusts, then ask for it back.
     rng_t = np.array([abs(ax), abs(ay), abs(az), abs(am)]) * V.tmax_h_n * scale

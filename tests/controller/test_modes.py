@@ -70,8 +70,9 @@ def test_failsafe_cannot_be_requested():
     assert m.update(0.1, cmd(mode_request=Mode.FAILSAFE), 0.0).mode is Mode.ASSIST
 
 
-@pytest.mark.parametrize("how", [cmd(disarm=True), cmd(disarm=True, arm=True),
-                                 cmd(mode_request=Mode.DISARMED)])
+@pytest.mark.parametrize(
+    "how", [cmd(disarm=True), cmd(disarm=True, arm=True), cmd(mode_request=Mode.DISARMED)]
+)
 def test_disarm_from_any_mode(how):
     m = armed_machine()
     s = m.update(0.1, how, 0.0)

@@ -1,4 +1,4 @@
-"""ControllerParams: the paper's defaults, validation, and the run-time set used by the queryable."""
+"""ControllerParams: the paper's defaults, validation, and the run-time set of the queryable."""
 
 from __future__ import annotations
 
@@ -44,7 +44,10 @@ def test_apply_update_validates_and_returns_a_new_model():
     ("values", "reason"),
     [
         ({"no_such_gain": 1.0}, "unknown parameter(s): no_such_gain"),
-        ({"pitch_kp_n_per_rad": -1.0}, "pitch_kp_n_per_rad: Input should be greater than or equal to 0"),
+        (
+            {"pitch_kp_n_per_rad": -1.0},
+            "pitch_kp_n_per_rad: Input should be greater than or equal to 0",
+        ),
         ({"window_s": "fast"}, "window_s: Input should be a valid number"),
         ({"balancing_s": 0.05}, "balancing_s + stabilising_s (0.15) must equal window_s (0.2)"),
         ({"pilot_timeout_s": float("nan")}, "pilot_timeout_s:"),

@@ -1,4 +1,4 @@
-"""The bang-bang stabiliser: sign, deadband and hysteresis (no chatter on noise), motor-lag anticipation."""
+"""The bang-bang stabiliser: sign, deadband + hysteresis (no chatter on noise), lag anticipation."""
 
 from __future__ import annotations
 
@@ -50,7 +50,9 @@ def test_no_chatter_on_gyro_noise(level_rad_s):
         s.reset()
         if start_pushing:
             s.update(math.copysign(0.05, level_rad_s or 1.0), 0.0, U)
-        out = [s.update(level_rad_s + 0.0017 * rng.standard_normal(), 0.0, U) for _ in range(10_000)]
+        out = [
+            s.update(level_rad_s + 0.0017 * rng.standard_normal(), 0.0, U) for _ in range(10_000)
+        ]
         assert _transitions(out) <= 1
         assert out[-1] == 0.0
 

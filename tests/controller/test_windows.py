@@ -8,7 +8,7 @@ from schemas.common import WindowPhase
 from services.controller.windows import WindowScheduler
 
 DT = 0.01
-B, S, I = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
+B, S, ID = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
 
 
 def run(events: set[int], active: list[bool] | bool, n: int, t0: float = 0.0):
@@ -29,10 +29,10 @@ def test_one_event_neutral_sticks_balance_stabilise_idle(t0):
     # Given sticks at neutral and one event at sample 5, when stepping at 100 Hz,
     # then samples 5..14 balance (100 ms), 15..24 stabilise (100 ms), and 25.. are idle.
     st = run({5}, False, 40, t0)
-    assert phases(st[:5]) == [I] * 5
+    assert phases(st[:5]) == [ID] * 5
     assert phases(st[5:15]) == [B] * 10
     assert phases(st[15:25]) == [S] * 10
-    assert phases(st[25:]) == [I] * 15
+    assert phases(st[25:]) == [ID] * 15
     assert st[5].opened_at_s == pytest.approx(t0 + 0.05)
     assert st[5].opened_now and not st[6].opened_now
     assert st[14].time_in_window_s == pytest.approx(0.09)
@@ -54,7 +54,7 @@ def test_preemption_restarts_at_the_events_sample():
     assert phases(st[:17]) == [B] * 10 + [S] * 7
     assert st[17].phase is B and st[17].opened_at_s == pytest.approx(0.17)
     assert phases(st[17:37]) == [B] * 10 + [S] * 10
-    assert phases(st[37:]) == [I] * 23
+    assert phases(st[37:]) == [ID] * 23
     assert st[-1].window_count == 2
 
 
@@ -70,7 +70,7 @@ def test_release_to_neutral_goes_idle_after_the_last_window():
     st = run({0}, active, 60)
     # Windows at 0.0 and 0.2 complete; the one opened at 0.2 ends at 0.4 -> idle from sample 40.
     assert phases(st[:40]) == ([B] * 10 + [S] * 10) * 2
-    assert phases(st[40:]) == [I] * 20
+    assert phases(st[40:]) == [ID] * 20
 
 
 def test_held_but_sub_threshold_stick_found_idle_opens_a_window():
@@ -101,7 +101,7 @@ def test_reset_abandons_the_window_but_keeps_the_count():
     ws.update(0.0, True, True)
     ws.reset()
     s = ws.update(0.01, False, False)
-    assert s.phase is I and s.window_count == 1
+    assert s.phase is ID and s.window_count == 1
 
 
 def test_timing_change_applies_to_the_running_window():
