@@ -121,6 +121,7 @@ def driver(
     duration: Annotated[float | None, typer.Option(help="Stop after this much vehicle time, s.")] = None,
     seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
+    wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
 
@@ -134,7 +135,8 @@ def driver(
             "vehicle_id": vehicle_id, "backend": backend,
             "clock": "lockstep" if lockstep else None, "imu_rate_hz": imu_rate,
             "motor_latency_s": motor_latency, "duration_s": duration, "seed": seed,
-            "vehicle_file": vehicle_file}, parse_set(set_))
+            "vehicle_file": vehicle_file, "wait_for": tuple(wait_for) if wait_for else None},
+            parse_set(set_))
         if cfg.backend != "sim":
             raise CliError("only --backend sim is available: the hardware backend needs the "
                            "vehicle's IMU and ESC drivers (not in this repository yet)")
@@ -202,6 +204,98 @@ def pilot(
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
         return run_service("pilot", vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r, source))
+
+    guarded(main)
+
+
+@app.command()
+def telemetry(
+    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
+    vehicles: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle id to record (repeatable); default: every vehicle.")] = None,
+    save: Annotated[Path | None, typer.Option(help="Record to this .rrd file.")] = None,
+    web: Annotated[bool, typer.Option(help="Serve the Rerun web viewer and print its URL.")] = False,
+    web_port: Annotated[int | None, typer.Option(help="Web viewer port.")] = None,
+    grpc_port: Annotated[int | None, typer.Option(help="Rerun gRPC port for the web viewer.")] = None,
+    rerun_connect: Annotated[str | None, typer.Option("--rerun-connect", help="Stream to a running viewer at this URL.")] = None,
+    spawn: Annotated[bool | None, typer.Option("--spawn/--no-spawn", help="Native viewer (default: when a display exists).")] = None,
+) -> None:
+    """Telemetry: every topic of the vehicles to Rerun (live viewer, web viewer, .rrd)."""
+
+    def main() -> int:
+        from services.common.config import load_layered, parse_set
+        from services.telemetry import service
+        from services.telemetry.config import TelemetryConfig
+
+        _check_vehicle_id(vehicle_id)
+        cfg = load_layered(TelemetryConfig, config, {
+            "vehicle_id": vehicle_id, "vehicles": tuple(vehicles) if vehicles else None,
+            "save_path": save, "web": True if web else None, "web_port": web_port,
+            "grpc_port": grpc_port, "connect_url": rerun_connect, "spawn": spawn},
+            parse_set(set_))
+        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        return run_service("telemetry", vehicle_id, settings,
+                           lambda b, r: service.run(cfg, b, r,
+                                                    announce=lambda m: typer.echo(m, err=True)))
+
+    guarded(main)
+
+
+@app.command()
+def replay(
+    rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
+    web: Annotated[bool | None, typer.Option("--web/--native", help="Default: web when there is no display.")] = None,
+    web_port: Annotated[int, typer.Option(help="Web viewer port.")] = 9090,
+) -> None:
+    """Open a recording in the Rerun viewer."""
+
+    def main() -> int:
+        from dashboards.recording import replay as do_replay
+
+        return do_replay(rrd, web=web, web_port=web_port, announce=typer.echo)
+
+    guarded(main)
+
+
+@app.command()
+def export(
+    rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
+    fmt: Annotated[str, typer.Option("--format", help="csv or parquet.")] = "csv",
+    out: Annotated[Path | None, typer.Option(help="Output folder (default: next to the file).")] = None,
+) -> None:
+    """Write a recorded flight as tables (one per entity group), read with Rerun's own reader."""
+
+    def main() -> int:
+        from dashboards.export import export_rrd
+
+        if fmt not in ("csv", "parquet"):
+            raise CliError(f"--format {fmt!r}: use csv or parquet")
+        if not rrd.is_file():
+            raise CliError(f"{rrd}: no such recording")
+        for path in export_rrd(rrd, out or rrd.with_suffix(""), fmt):
+            typer.echo(str(path))
+        return 0
+
+    guarded(main)
+
+
+@dashboard_app.command("screenshot")
+def dashboard_screenshot(
+    rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
+    out_png: Annotated[Path, typer.Argument(help="PNG to write.")],
+    width: int = 1280, height: int = 720,
+) -> None:
+    """Render the dashboard of a recording to a PNG with the headless native viewer."""
+
+    def main() -> int:
+        from dashboards.screenshot import screenshot
+
+        if not rrd.is_file():
+            raise CliError(f"{rrd}: no such recording")
+        screenshot(rrd, out_png, size=(width, height))
+        typer.echo(str(out_png))
+        return 0
 
     guarded(main)
 
@@ -293,6 +387,95 @@ def sim(
         if save_path is not None and not no_telemetry:
             typer.echo(f"recorded {save_path}; view it with: blimp replay {save_path}")
         return code
+
+    guarded(main)
+
+
+# --- experiments -----------------------------------------------------------------------------
+def _int_list(text: str, option: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise CliError(f"{option} {text!r}: use comma-separated numbers, e.g. 1,2,3") from None
+    if not values:
+        raise CliError(f"{option} {text!r}: give at least one")
+    return values
+
+
+@experiment_app.command("crossing")
+def experiment_crossing(
+    out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results/crossing"),
+    seeds: Annotated[int, typer.Option(help="Seeds per participant and mode (0..N-1).")] = 3,
+    participants: Annotated[str, typer.Option(help="Synthetic participants, e.g. 1,2,3.")] = "1,2,3",
+    modes: Annotated[str, typer.Option(help="Flight modes: manual,assist,continuous.")] = "manual,assist,continuous",
+    transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
+    rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<participant>-<mode>-<seed>.rrd per flight.")] = False,
+    duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
+) -> None:
+    """The paper's ring-crossing experiment: synthetic participants, MANUAL vs ASSIST vs CONTINUOUS."""
+
+    def main() -> int:
+        import shlex
+        import time
+
+        from pydantic import ValidationError
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+
+        from services.experiment.crossing import CrossingConfig, run_flight
+        from services.experiment.metrics import run_metrics
+        from services.experiment.report import plot_rates, write_rerun, write_tables
+
+        if transport not in ("inprocess", "zenoh"):
+            raise CliError(f"--transport {transport!r}: use inprocess or zenoh")
+        if seeds < 1:
+            raise CliError("--seeds must be at least 1")
+        if not 0 < duration_max <= 600:
+            raise CliError("--duration-max must be in (0, 600] s")
+        mode_list = tuple(m.strip().lower() for m in modes.split(",") if m.strip())
+        bad = [m for m in mode_list if m not in ("manual", "assist", "continuous")]
+        if bad or not mode_list:
+            raise CliError(f"--modes {modes!r}: use manual, assist and/or continuous")
+        try:
+            cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
+                                 modes=mode_list, seeds=seeds, max_flight_s=duration_max)
+        except ValidationError as exc:
+            raise CliError(f"experiment: {exc.errors()[0]['msg']}") from None
+        command = " ".join(shlex.quote(a) for a in (
+            "blimp", "experiment", "crossing", "--out", str(out), "--seeds", str(seeds),
+            "--participants", participants, "--modes", modes, "--transport", transport,
+            "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}"))
+        started = time.monotonic()
+        runs, logs = [], []
+        total = len(cfg.participants) * len(cfg.modes) * cfg.seeds
+        columns = (TextColumn("[bold]crossing[/]"), BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn(), TextColumn("{task.description}"))
+        with Progress(*columns, transient=False) as bar:
+            task = bar.add_task("", total=total)
+            for p in cfg.participants:
+                for seed in range(cfg.seeds):
+                    for mode in cfg.modes:
+                        bar.update(task, description=f"p{p}-{mode.value}-{seed}")
+                        log = run_flight(cfg, p, mode, seed, transport)
+                        runs.append(run_metrics(log, params=cfg.controller_params_obj()))
+                        if rerun:
+                            write_rerun(out / "runs" / f"{log.name}.rrd", log)
+                        logs.append(log)
+                        bar.advance(task)
+        wall = time.monotonic() - started
+        agg = write_tables(out, cfg, runs, transport, command, wall)
+        plot_rates(out, logs)
+        for t in agg["targets"]:
+            value = "-" if t["measured"] is None else f"{t['measured']:.3f}"
+            typer.echo(f"{t['status']:<4}  {t['name']}: {value} (goal {t['target']})")
+        typer.echo(f"wrote {out}/metrics.md, metrics.csv, metrics.json, omega_z.png, omega_y.png"
+                   f" in {wall:.0f} s")
+        return 0
 
     guarded(main)
 

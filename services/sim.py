@@ -98,6 +98,11 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
     clock = ["--lockstep"] if config.lockstep else []
     if name == "driver":
         cli += ["--backend", "sim", "--seed", str(config.seed), *clock, *config.driver_args]
+        # Start the flight only when everyone listens, so the recording and the script begin
+        # at the first sample (a lockstep flight may otherwise end before telemetry is up).
+        for other in config.ports:
+            if other != "driver":
+                cli += ["--wait-for", other]
         if config.lockstep and config.duration_s is not None:
             cli += ["--duration", str(config.duration_s)]
     elif name == "controller":

@@ -31,6 +31,10 @@ class DriverConfig(BaseModel):
     lockstep_give_up_s: float = Field(
         20.0, gt=0, description="Lockstep: stop with an error after waiting this long in total."
     )
+    wait_for: tuple[str, ...] = Field(
+        (), description="Services whose heartbeat must be seen before the first sample (sim)."
+    )
+    wait_for_timeout_s: float = Field(60.0, gt=0)
     duration_s: float | None = Field(None, gt=0, description="Stop after this much vehicle time.")
     seed: int = 0
     vehicle_file: Path | None = Field(None, description="TOML vehicle parameters (deploy/vehicles).")

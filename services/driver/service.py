@@ -17,7 +17,7 @@ from schemas.common import Header
 from schemas.health import ServiceState
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
-from schemas.topics import IMU, MOTOR_COMMAND, SIM_TRUTH
+from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
 from services.common.runtime import DeadlineLoop, SequenceCounter, ServiceRuntime
 from services.driver.config import ClockMode, DriverConfig
@@ -66,6 +66,28 @@ class MotorInbox:
                     return False
                 self._cond.wait(min(remaining, 0.05))
         return False
+
+
+def wait_for_services(bus: Any, services: tuple[str, ...], timeout_s: float,
+                      stop: threading.Event) -> None:
+    """Block until a heartbeat of each named service was seen (their subscriptions are up)."""
+    seen: set[str] = set()
+    ready = threading.Event()
+
+    def on_heartbeat(message: Any, _key: str) -> None:
+        seen.add(message.service)
+        if seen >= set(services):
+            ready.set()
+
+    bus.subscribe(HEARTBEAT, on_heartbeat)
+    deadline = time.monotonic() + timeout_s
+    while not ready.wait(0.05):
+        if stop.is_set():
+            return
+        if time.monotonic() > deadline:
+            missing = ", ".join(sorted(set(services) - seen))
+            raise LockstepGiveUp(f"no heartbeat from {missing} within {timeout_s:.0f}s")
+    log.info("services up: %s", ", ".join(services))
 
 
 def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
@@ -119,6 +141,8 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
         return np.asarray(cmd.throttle_norm, dtype=float)
 
     try:
+        if config.wait_for:
+            wait_for_services(bus, config.wait_for, config.wait_for_timeout_s, runtime.stop)
         stamp = publish_sample()
         loop = DeadlineLoop(1.0 / config.imu_rate_hz)
         while not runtime.stop.is_set():

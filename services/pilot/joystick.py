@@ -160,8 +160,11 @@ class _Device:
             def button(name: str) -> bool:
                 return bool(c.get_button(BUTTON_INDEX[name]))
 
-            modes = ((lay.mode_manual, Mode.MANUAL), (lay.mode_assist, Mode.ASSIST))
-            modes += ((lay.mode_continuous, Mode.CONTINUOUS),)
+            modes = (
+                (lay.mode_manual, Mode.MANUAL),
+                (lay.mode_assist, Mode.ASSIST),
+                (lay.mode_continuous, Mode.CONTINUOUS),
+            )
             return RawSticks(
                 surge_norm=axis(lay.surge),
                 sway_norm=axis(lay.sway),
@@ -179,8 +182,11 @@ class _Device:
         def raw_button(i: int) -> bool:
             return i < j.get_numbuttons() and bool(j.get_button(i))
 
-        raw_modes = ((raw.mode_manual, Mode.MANUAL), (raw.mode_assist, Mode.ASSIST))
-        raw_modes += ((raw.mode_continuous, Mode.CONTINUOUS),)
+        raw_modes = (
+            (raw.mode_manual, Mode.MANUAL),
+            (raw.mode_assist, Mode.ASSIST),
+            (raw.mode_continuous, Mode.CONTINUOUS),
+        )
         return RawSticks(
             surge_norm=raw_axis(raw.surge),
             sway_norm=raw_axis(raw.sway),

@@ -26,6 +26,7 @@ import sys
 import termios
 import tty
 from dataclasses import dataclass
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -221,7 +222,7 @@ class KeyboardSource:
             )
         self.pilot = KeyboardPilot(config)
         self._decoder = KeyDecoder()
-        self._saved: list[object] | None = termios.tcgetattr(self._fd)
+        self._saved: list[Any] | None = termios.tcgetattr(self._fd)
         try:
             tty.setcbreak(self._fd, termios.TCSANOW)
         except BaseException:

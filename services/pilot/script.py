@@ -200,7 +200,8 @@ def parse_maneuver(text: str, source: str = "<string>") -> Maneuver:
             raise err("arm and disarm on the same line")
         if ramp and not keyframes:
             raise err("'ramp' on the first line has nothing to ramp from")
-        sticks = RawSticks(*values, arm=arm, disarm=disarm, mode_request=mode)
+        surge, sway, heave, yaw = values
+        sticks = RawSticks(surge, sway, heave, yaw, arm=arm, disarm=disarm, mode_request=mode)
         keyframes.append(Keyframe(t_s=t_s, sticks=sticks, ramp=ramp, line_no=line_no))
         last_t_s = t_s
     if end is None:

@@ -14,15 +14,18 @@ sticks no sooner than t + d_min, and commands change at most once per d_min.
 Steering, per decision, with the ring's centre c, radius R and passage direction n:
 - aim point: the ring's centre while farther than `lookahead_m` from its plane, then a carrot
   `lookahead_m` ahead along the ring's axis (the pilot looks through the ring); past the plane
-  without having passed through, a staging point 2 `lookahead_m` before the ring, to retry;
+  without having passed through, a staging point 2 `lookahead_m` before the ring, until it is
+  more than `lookahead_m` before the plane again, then it retries;
 - yaw: heading error to the aim point times a gain, minus a turn-rate damping term;
 - surge: only when roughly aligned (falls to 0 at `align_threshold_rad`), slower near the ring
   (down to `approach_speed_fraction` of cruise within `slow_distance_m`), with feedforward from
   the pilot's belief of speed per stick plus speed feedback;
-- drift: the heading aim leans against the angle between the bearing and the direction of
-  motion (the blimp slides), and sway pushes against a sideways slide;
-- heave: height error to the ring centre, damped by climb rate; sway: also an optional small
-  lateral correction toward the aim point in body axes;
+- yaw persistence: an extra push that grows while a heading error persists and the blimp is
+  not visibly turning toward the aim (people push further when nothing happens), dropped when
+  the error changes sign;
+- sway: against a perceived sideways slide (the blimp has little side drag and slides in
+  turns), plus an optional small correction toward the aim point;
+- heave: height error to the ring centre, damped by climb rate;
 - noise on the sticks, quantisation to `command_step_norm` (people do not hold stick positions
   more finely), and neutral sticks after the ring is passed.
 """
@@ -43,10 +46,8 @@ from services.pilot.inputs import RawSticks
 
 DELAY_FLOOR_S = 0.1
 """No participant reacts faster than this, whatever the jitter draws."""
-DRIFT_SPEED_M_S = 0.1
-"""Below this forward speed the direction of motion is too vague to steer by."""
-MAX_LEAN_RAD = 0.8
-"""Largest heading offset a pilot takes against drift (~45 degrees)."""
+TURN_PERCEPTION_RAD_S = 0.05
+"""Slowest rotation a person reliably notices (the perception threshold of controller.md)."""
 
 Vector = tuple[float, float, float]
 T = TypeVar("T")
@@ -93,7 +94,7 @@ class PerceivedState:
             cos_pitch if abs(cos_pitch) > 1e-6 else 1e-6
         )
         return cls(
-            position_ned_m=tuple(truth.position_m),
+            position_ned_m=truth.position_m,
             velocity_ned_m_s=velocity,
             yaw_rad=truth.yaw_rad,
             yaw_rate_rad_s=yaw_rate,
@@ -145,7 +146,7 @@ class ParticipantTraits(BaseModel):
     yaw_gain_norm_per_rad: float = Field(1.2, ge=0.0)
     yaw_rate_gain_norm_per_rad_s: float = Field(1.0, ge=0.0, description="Turn-rate damping.")
     yaw_persistence_norm_per_rad_s: float = Field(
-        0.3, ge=0.0, description="Growth of the extra push on a heading error that persists."
+        0.5, ge=0.0, description="Growth of the extra push on a heading error that persists."
     )
     yaw_persistence_max_norm: float = Field(0.6, ge=0.0, le=1.0)
     align_threshold_rad: float = Field(0.4, gt=0.0, le=math.pi, description="No surge beyond.")
@@ -154,16 +155,13 @@ class ParticipantTraits(BaseModel):
         0.3, gt=0.0, description="The pilot's belief of the speed at cruise stick (feedforward)."
     )
     speed_gain_norm_per_m_s: float = Field(2.0, ge=0.0)
-    slow_distance_m: float = Field(1.5, gt=0.0, description="Starts slowing within this range.")
-    approach_speed_fraction: float = Field(0.5, gt=0.0, le=1.0)
+    slow_distance_m: float = Field(2.5, gt=0.0, description="Starts slowing within this range.")
+    approach_speed_fraction: float = Field(0.4, gt=0.0, le=1.0)
     lookahead_m: float = Field(
         1.0, gt=0.0, description="How far ahead along the ring's axis the pilot looks up close."
     )
     height_gain_norm_per_m: float = Field(1.0, ge=0.0)
     climb_rate_gain_norm_per_m_s: float = Field(1.5, ge=0.0)
-    drift_compensation: float = Field(
-        1.0, ge=0.0, le=2.0, description="Heading lean per radian between bearing and course."
-    )
     sway_gain_norm_per_m: float = Field(0.0, ge=0.0)
     sway_damping_norm_per_m_s: float = Field(
         1.0, ge=0.0, description="Sway against a perceived sideways slide."
@@ -196,8 +194,8 @@ DEFAULT_PARTICIPANTS: tuple[ParticipantTraits, ...] = (
         name="p2-aggressive",
         delay_mean_s=0.25,
         delay_jitter_s=0.03,
-        yaw_gain_norm_per_rad=1.8,
-        yaw_rate_gain_norm_per_rad_s=0.6,
+        yaw_gain_norm_per_rad=1.5,
+        yaw_rate_gain_norm_per_rad_s=0.8,
         cruise_surge_norm=0.7,
         speed_gain_norm_per_m_s=2.5,
         sway_gain_norm_per_m=0.3,
@@ -213,7 +211,7 @@ DEFAULT_PARTICIPANTS: tuple[ParticipantTraits, ...] = (
         yaw_rate_gain_norm_per_rad_s=1.5,
         align_threshold_rad=0.3,
         cruise_surge_norm=0.5,
-        approach_speed_fraction=0.4,
+        approach_speed_fraction=0.3,
         height_gain_norm_per_m=0.7,
         command_noise_norm=0.08,
         heading_noise_rad=0.03,
@@ -268,13 +266,16 @@ class SyntheticPilot:
         self.arm = arm
         self.start_buttons_s = start_buttons_s if (arm or mode is not None) else 0.0
         self._rng = random.Random(traits.seed if seed is None else seed)
-        self._observed: DelayLine[PerceivedState] = DelayLine(horizon_s=2.0)
+        self._observed: DelayLine[PerceivedState] = DelayLine(
+            horizon_s=traits.delay_bounds_s[1] + 0.5
+        )
         self._start_t_s: float | None = None
         self._next_decision_t_s = 0.0
         self._sticks = RawSticks()
         self._last_perceived: tuple[float, PerceivedState] | None = None
         self._last_decision_t_s: float | None = None
         self._yaw_push_norm = 0.0
+        self._retrying = False
         self.passed_t_s: float | None = None
         """Decision time at which the pilot saw itself pass through the ring, if it has."""
         self.decision_times_s: list[float] = []
@@ -331,39 +332,37 @@ class SyntheticPilot:
         # Aim at a carrot on the ring's axis (the line c + s n): the centre while farther than
         # `lookahead_m` from the ring's plane, then a point `lookahead_m` ahead along the axis,
         # so the pilot looks through the ring instead of chasing a bearing that swings wildly at
-        # close range. Past the plane without having passed: back to a staging point, retry.
+        # close range. Past the plane without having passed: back to a staging point, and only
+        # once clear of the ring (more than `lookahead_m` before its plane) try again, so that a
+        # near miss does not turn into dithering to and fro across the plane.
         s_p_m = ring.signed_distance_m(p)
-        s_aim_m = max(s_p_m + tr.lookahead_m, 0.0) if s_p_m < 0.0 else -2.0 * tr.lookahead_m
+        if s_p_m >= 0.0:
+            self._retrying = True
+        elif s_p_m < -tr.lookahead_m:
+            self._retrying = False
+        s_aim_m = -2.0 * tr.lookahead_m if self._retrying else max(s_p_m + tr.lookahead_m, 0.0)
         aim = (c[0] + n[0] * s_aim_m, c[1] + n[1] * s_aim_m, c[2] + n[2] * s_aim_m)
 
         dn, de = aim[0] - p[0], aim[1] - p[1]
         distance_h_m = math.hypot(dn, de)
         bearing_rad = math.atan2(de, dn)
         yaw_seen_rad = state.yaw_rad + self._rng.gauss(0.0, tr.heading_noise_rad)
-        cos_yaw, sin_yaw = math.cos(yaw_seen_rad), math.sin(yaw_seen_rad)
-        v = state.velocity_ned_m_s
-        forward_speed_m_s = v[0] * cos_yaw + v[1] * sin_yaw
-        right_speed_m_s = -v[0] * sin_yaw + v[1] * cos_yaw
-        # The blimp slides (little side drag), so people steer where it goes, not only where it
-        # points: the wanted heading leans against the angle between bearing and course.
-        drift_rad = 0.0
-        if forward_speed_m_s > 0.0:
-            course_rad = math.atan2(v[1], v[0])
-            weight = min(1.0, forward_speed_m_s / DRIFT_SPEED_M_S)
-            drift_rad = _wrap_pi(bearing_rad - course_rad) * weight
-        lean_rad = _clamp(tr.drift_compensation * drift_rad, -MAX_LEAN_RAD, MAX_LEAN_RAD)
-        heading_error_rad = _wrap_pi(bearing_rad + lean_rad - yaw_seen_rad)
-        # Persistence: a heading error that will not go away makes a person push further; it
-        # is let go as soon as the error changes sign (no knowledge of the vehicle involved).
+        heading_error_rad = _wrap_pi(bearing_rad - yaw_seen_rad)
+        # Persistence: when the blimp visibly does not turn toward the aim (slower than the
+        # perception threshold, or the wrong way), a person pushes further; the push is held
+        # while it turns and dropped as soon as the error changes sign. Perception only: no
+        # knowledge of the vehicle or of the flight mode is involved.
         dt_s = 0.0 if self._last_decision_t_s is None else t_s - self._last_decision_t_s
         self._last_decision_t_s = t_s
         if heading_error_rad * self._yaw_push_norm < 0.0:
             self._yaw_push_norm = 0.0
-        self._yaw_push_norm = _clamp(
-            self._yaw_push_norm + tr.yaw_persistence_norm_per_rad_s * heading_error_rad * dt_s,
-            -tr.yaw_persistence_max_norm,
-            tr.yaw_persistence_max_norm,
-        )
+        turning_toward_rad_s = math.copysign(state.yaw_rate_rad_s, heading_error_rad)
+        if turning_toward_rad_s < TURN_PERCEPTION_RAD_S:
+            self._yaw_push_norm = _clamp(
+                self._yaw_push_norm + tr.yaw_persistence_norm_per_rad_s * heading_error_rad * dt_s,
+                -tr.yaw_persistence_max_norm,
+                tr.yaw_persistence_max_norm,
+            )
         yaw = (
             tr.yaw_gain_norm_per_rad * heading_error_rad
             - tr.yaw_rate_gain_norm_per_rad_s * state.yaw_rate_rad_s
@@ -374,6 +373,10 @@ class SyntheticPilot:
         range_m = math.hypot(c[0] - p[0], c[1] - p[1])
         slow = _clamp(range_m / tr.slow_distance_m, tr.approach_speed_fraction, 1.0)
         want_speed_m_s = tr.cruise_speed_m_s * align * slow
+        cos_yaw, sin_yaw = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        v = state.velocity_ned_m_s
+        forward_speed_m_s = v[0] * cos_yaw + v[1] * sin_yaw
+        right_speed_m_s = -v[0] * sin_yaw + v[1] * cos_yaw
         surge = (
             tr.cruise_surge_norm * want_speed_m_s / tr.cruise_speed_m_s
             + tr.speed_gain_norm_per_m_s * (want_speed_m_s - forward_speed_m_s)
@@ -384,7 +387,8 @@ class SyntheticPilot:
 
         right_error_m = -sin_yaw * dn + cos_yaw * de if distance_h_m > 1e-9 else 0.0
         sway = _clamp(
-            tr.sway_gain_norm_per_m * right_error_m - tr.sway_damping_norm_per_m_s * right_speed_m_s,
+            tr.sway_gain_norm_per_m * right_error_m
+            - tr.sway_damping_norm_per_m_s * right_speed_m_s,
             -0.5,
             0.5,
         )

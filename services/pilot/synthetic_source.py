@@ -11,7 +11,12 @@ from __future__ import annotations
 from typing import Any
 
 from services.common.config import ConfigError
-from services.pilot.synthetic import DEFAULT_PARTICIPANTS, ParticipantTraits, SyntheticPilot, SyntheticSource
+from services.pilot.synthetic import (
+    DEFAULT_PARTICIPANTS,
+    ParticipantTraits,
+    SyntheticPilot,
+    SyntheticSource,
+)
 
 
 def participant_traits(arg: str) -> ParticipantTraits:

@@ -1,0 +1,335 @@
+"""Metrics of the crossing experiment: pure functions of a FlightLog's arrays.
+
+The analysed span of a flight runs from arming (the first armed sample) to the ring pass (or
+the end of the log when the ring was not passed): that is the piloted flight the paper's
+figures show. omega_z and omega_y are the true body rates r and q.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from statistics import median
+from typing import Any
+
+import numpy as np
+
+from schemas.common import Mode, WindowPhase
+from services.common.vehicle import VehicleParams
+from services.controller.mixer import Mixer
+from services.controller.params import ControllerParams
+from services.experiment.crossing import PHASE_CODE, FlightLog, participant_name
+
+PERCEPTION_THRESHOLD_RAD_S = 0.05
+AUTO_ACTION_TOL = 1e-6
+IDLE = PHASE_CODE[WindowPhase.IDLE]
+STABILISING = PHASE_CODE[WindowPhase.STABILISING]
+
+
+def rms(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def peak_abs(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.max(np.abs(x))) if x.size else float("nan")
+
+
+def dominant_frequency_hz(x: np.ndarray, rate_hz: float) -> float:
+    """Frequency of the largest non-DC peak of the Hann-windowed spectrum of x (mean removed)."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 8:
+        return float("nan")
+    x = (x - x.mean()) * np.hanning(x.size)
+    spectrum = np.abs(np.fft.rfft(x))
+    freqs = np.fft.rfftfreq(x.size, 1.0 / rate_hz)
+    spectrum[0] = 0.0
+    if not np.any(spectrum > 0.0):
+        return float("nan")
+    k = int(np.argmax(spectrum))
+    if 0 < k < spectrum.size - 1:  # parabolic interpolation of the peak on the log spectrum
+        a, b, c = np.log(spectrum[k - 1:k + 2] + 1e-300)
+        denom = a - 2 * b + c
+        shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
+        return float((k + shift) * (freqs[1] - freqs[0]))
+    return float(freqs[k])
+
+
+def path_length_m(position: np.ndarray) -> float:
+    p = np.asarray(position, dtype=float)
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) if len(p) > 1 else 0.0
+
+
+def wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def heading_change_rad(yaw: np.ndarray) -> float:
+    """Net heading change of an unwrapped yaw trace, rad."""
+    y = np.unwrap(np.asarray(yaw, dtype=float))
+    return float(y[-1] - y[0]) if y.size else 0.0
+
+
+def window_end_rates(phase: np.ndarray, window_count: np.ndarray, omega_z: np.ndarray,
+                     command_yaw: np.ndarray | None = None) -> np.ndarray:
+    """|omega_z| at the end of each completed window (the first sample after its last in-window
+    sample: the moment the window hands the blimp back or a new window replaces it).
+
+    With `command_yaw`, returns (N, 2): |omega_z| and the yaw stick of the window's command.
+    """
+    phase, count, wz = np.asarray(phase), np.asarray(window_count), np.asarray(omega_z)
+    in_window = phase != IDLE
+    ends: list[tuple[float, float]] = []
+    for k in range(len(phase) - 1):
+        if in_window[k] and (not in_window[k + 1] or count[k + 1] != count[k]):
+            ends.append((abs(float(wz[k + 1])),
+                         0.0 if command_yaw is None else float(command_yaw[k])))
+    out = np.asarray(ends, dtype=float).reshape(-1, 2)
+    return out if command_yaw is not None else out[:, 0]
+
+
+def stabiliser_outside_share(phase: np.ndarray, torque: np.ndarray) -> float | None:
+    """Share of the steps with a non-zero stabiliser torque that are not in STABILISING."""
+    active = np.abs(np.asarray(torque)) > 0.0
+    if not np.any(active):
+        return None
+    return float(np.mean(np.asarray(phase)[active] != STABILISING))
+
+
+def automatic_action(throttle: np.ndarray, manual_throttle: np.ndarray,
+                     armed: np.ndarray) -> np.ndarray:
+    """Per step: the controller's output differs from MANUAL's for the same inputs."""
+    diff = np.max(np.abs(np.asarray(throttle) - np.asarray(manual_throttle)), axis=1)
+    return (diff > AUTO_ACTION_TOL) & np.asarray(armed, dtype=bool)
+
+
+def yaw_authority_limit_rad_s(vehicle: VehicleParams, params: ControllerParams,
+                              surge_norm: float) -> float:
+    """Largest omega_z change one stabilising phase can make at this surge (instant motors)."""
+    mixer = Mixer(vehicle)
+    fx = abs(surge_norm) * mixer.fx_max_n
+    return mixer.yaw_authority_n_m(fx, 0.0) / vehicle.inertia_cg_kg_m2[2] * params.stabilising_s
+
+
+@dataclass
+class RunMetrics:
+    participant: int
+    participant_name: str
+    mode: str
+    seed: int
+    transport: str
+    samples: int
+    passed: bool
+    time_to_pass_s: float | None
+    flight_time_s: float
+    path_length_m: float
+    rms_omega_z_rad_s: float
+    peak_omega_z_rad_s: float
+    rms_omega_y_rad_s: float
+    dominant_omega_y_hz: float
+    heading_change_deg: float
+    turning_floor_rad_s: float
+    windows: int
+    windows_end_below_threshold_share: float | None
+    straight_windows: int
+    straight_windows_end_below_threshold_share: float | None
+    stabiliser_outside_window_share: float | None
+    automatic_action_steps: int
+    automatic_action_outside_window_share: float | None
+    mean_surge_norm: float
+    yaw_limit_zero_surge_rad_s: float
+    yaw_limit_mean_surge_rad_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
+                params: ControllerParams | None = None) -> RunMetrics:
+    vehicle = vehicle or VehicleParams()
+    params = params or ControllerParams()
+    t = log.t
+    armed_idx = np.nonzero(log.armed)[0]
+    k0 = int(armed_idx[0]) if armed_idx.size else 0
+    if log.passed_t_s is not None:
+        k1 = int(np.searchsorted(t, log.passed_t_s - 1e-9)) + 1
+    else:
+        k1 = len(t)
+    span = slice(k0, max(k1, k0 + 1))
+    rate_hz = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 100.0
+    wz, wy = log.rate[span, 2], log.rate[span, 1]
+    flight_time = float(t[span][-1] - t[span][0]) if len(t[span]) > 1 else 0.0
+    heading = heading_change_rad(log.yaw[span])
+    ends_yaw = window_end_rates(log.phase, log.window_count, log.rate[:, 2], log.command_yaw)
+    ends = ends_yaw[:, 0]
+    straight = ends_yaw[ends_yaw[:, 1] == 0.0, 0]
+    auto = automatic_action(log.throttle, log.manual_throttle, log.armed)
+    mean_surge = float(np.mean(log.sticks[span, 0])) if len(t[span]) else 0.0
+    return RunMetrics(
+        participant=log.participant,
+        participant_name=participant_name(log.participant),
+        mode=log.mode.value,
+        seed=log.seed,
+        transport=log.transport,
+        samples=len(t),
+        passed=log.passed_t_s is not None,
+        time_to_pass_s=(log.passed_t_s - float(t[k0])) if log.passed_t_s is not None else None,
+        flight_time_s=flight_time,
+        path_length_m=path_length_m(log.position[span]),
+        rms_omega_z_rad_s=rms(wz),
+        peak_omega_z_rad_s=peak_abs(wz),
+        rms_omega_y_rad_s=rms(wy),
+        dominant_omega_y_hz=dominant_frequency_hz(wy, rate_hz),
+        heading_change_deg=math.degrees(heading),
+        turning_floor_rad_s=abs(heading) / flight_time if flight_time > 0 else float("nan"),
+        windows=int(ends.size),
+        windows_end_below_threshold_share=(float(np.mean(ends < PERCEPTION_THRESHOLD_RAD_S))
+                                           if ends.size else None),
+        straight_windows=int(straight.size),
+        straight_windows_end_below_threshold_share=(
+            float(np.mean(straight < PERCEPTION_THRESHOLD_RAD_S)) if straight.size else None),
+        stabiliser_outside_window_share=stabiliser_outside_share(log.phase, log.stabiliser_torque),
+        automatic_action_steps=int(np.sum(auto)),
+        automatic_action_outside_window_share=(float(np.mean(log.phase[auto] == IDLE))
+                                               if np.any(auto) else None),
+        mean_surge_norm=mean_surge,
+        yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0),
+        yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge),
+    )
+
+
+# --- aggregates ------------------------------------------------------------------------------
+@dataclass
+class Target:
+    name: str
+    measured: float | None
+    target: str
+    ok: bool | None
+    note: str = ""
+
+    @property
+    def status(self) -> str:
+        return "n/a" if self.ok is None else ("PASS" if self.ok else "MISS")
+
+
+def _by_key(runs: list[RunMetrics]) -> dict[tuple[int, int, str], RunMetrics]:
+    return {(r.participant, r.seed, r.mode): r for r in runs}
+
+
+def _pairs(runs: list[RunMetrics], a: str, b: str) -> list[tuple[RunMetrics, RunMetrics]]:
+    idx = _by_key(runs)
+    return [(r, idx[(r.participant, r.seed, b)]) for r in runs
+            if r.mode == a and (r.participant, r.seed, b) in idx]
+
+
+def _median(values: list[float]) -> float | None:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return float(median(values)) if values else None
+
+
+def comparison(runs: list[RunMetrics], a: str, b: str) -> dict[str, Any]:
+    """Mode a against baseline b over matching (participant, seed) pairs."""
+    pairs = _pairs(runs, a, b)
+    both = [(x, y) for x, y in pairs if x.passed and y.passed]
+    b_passed = [(x, y) for x, y in pairs if y.passed]
+    return {
+        "pairs": len(pairs),
+        "median_rms_omega_z_ratio": _median([x.rms_omega_z_rad_s / y.rms_omega_z_rad_s
+                                             for x, y in pairs if y.rms_omega_z_rad_s > 0]),
+        "median_rms_omega_y_ratio": _median([x.rms_omega_y_rad_s / y.rms_omega_y_rad_s
+                                             for x, y in pairs if y.rms_omega_y_rad_s > 0]),
+        "median_dominant_omega_y_hz": _median([x.dominant_omega_y_hz for x, _ in pairs]),
+        "baseline_median_dominant_omega_y_hz": _median([y.dominant_omega_y_hz for _, y in pairs]),
+        "passes": sum(x.passed for x, _ in pairs),
+        "baseline_passes": sum(y.passed for _, y in pairs),
+        "passes_every_baseline_ring": all(x.passed for x, _ in b_passed),
+        "median_time_ratio": _median([x.time_to_pass_s / y.time_to_pass_s for x, y in both]),
+        "max_time_ratio": max((x.time_to_pass_s / y.time_to_pass_s for x, y in both),
+                              default=None),
+    }
+
+
+def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
+    rs = [r for r in runs if r.mode == mode]
+    outside = [r.stabiliser_outside_window_share for r in rs
+               if r.stabiliser_outside_window_share is not None]
+    auto_out = [r.automatic_action_outside_window_share for r in rs
+                if r.automatic_action_outside_window_share is not None]
+    windows = sum(r.windows for r in rs)
+    below = sum(round((r.windows_end_below_threshold_share or 0.0) * r.windows) for r in rs)
+    straight = sum(r.straight_windows for r in rs)
+    straight_below = sum(round((r.straight_windows_end_below_threshold_share or 0.0)
+                               * r.straight_windows) for r in rs)
+    return {
+        "runs": len(rs),
+        "passes": sum(r.passed for r in rs),
+        "median_rms_omega_z_rad_s": _median([r.rms_omega_z_rad_s for r in rs]),
+        "max_peak_omega_z_rad_s": max((r.peak_omega_z_rad_s for r in rs), default=None),
+        "median_peak_omega_z_rad_s": _median([r.peak_omega_z_rad_s for r in rs]),
+        "median_rms_omega_y_rad_s": _median([r.rms_omega_y_rad_s for r in rs]),
+        "median_dominant_omega_y_hz": _median([r.dominant_omega_y_hz for r in rs]),
+        "median_time_to_pass_s": _median([r.time_to_pass_s for r in rs if r.passed]),
+        "median_turning_floor_rad_s": _median([r.turning_floor_rad_s for r in rs]),
+        "max_stabiliser_outside_window_share": max(outside) if outside else None,
+        "windows": windows,
+        "windows_end_below_threshold_share": below / windows if windows else None,
+        "straight_windows": straight,
+        "straight_windows_end_below_threshold_share": (straight_below / straight
+                                                       if straight else None),
+        "median_automatic_action_outside_window_share": _median(auto_out),
+        "median_yaw_limit_zero_surge_rad_s": _median([r.yaw_limit_zero_surge_rad_s for r in rs]),
+        "median_yaw_limit_mean_surge_rad_s": _median([r.yaw_limit_mean_surge_rad_s for r in rs]),
+    }
+
+
+def targets(runs: list[RunMetrics]) -> list[Target]:
+    """The issue's targets for ASSIST against MANUAL, measured; never tuned to pass."""
+    m = Mode.MANUAL.value
+    a = Mode.ASSIST.value
+    vs = comparison(runs, a, m)
+    s = mode_summary(runs, a)
+    out: list[Target] = []
+
+    def add(name: str, value: float | None, text: str, ok: bool | None, note: str = "") -> None:
+        out.append(Target(name, value, text, ok, note))
+
+    r = vs["median_rms_omega_z_ratio"]
+    add("median RMS omega_z ratio ASSIST/MANUAL", r, "<= 0.35", None if r is None else r <= 0.35)
+    p = s["max_peak_omega_z_rad_s"]
+    add("ASSIST peak |omega_z| (max over runs), rad/s", p, "<= 0.25",
+        None if p is None else p <= 0.25)
+    ry = vs["median_rms_omega_y_ratio"]
+    red = None if ry is None else 1.0 - ry
+    add("RMS omega_y reduction vs MANUAL (median)", red, ">= 0.50",
+        None if red is None else red >= 0.5)
+    tr = vs["max_time_ratio"]
+    ok_ring = vs["passes_every_baseline_ring"] and (tr is None or tr <= 1.5)
+    add("ASSIST passes every ring MANUAL passes, max time ratio", tr,
+        "all passed, <= 1.5x", ok_ring if vs["baseline_passes"] else None,
+        f"ASSIST {vs['passes']}/{vs['pairs']}, MANUAL {vs['baseline_passes']}/{vs['pairs']}")
+    o = s["max_stabiliser_outside_window_share"]
+    add("stabiliser activity outside window (ASSIST, max share)", o, "0 %",
+        None if o is None else o == 0.0)
+    w = s["windows_end_below_threshold_share"]
+    add(f"windows ending |omega_z| < {PERCEPTION_THRESHOLD_RAD_S} rad/s (ASSIST, pooled)", w,
+        ">= 0.90", None if w is None else w >= 0.9,
+        f"{s['windows']} windows; of the {s['straight_windows']} opened with the yaw stick "
+        f"centred: {_pct(s['straight_windows_end_below_threshold_share'])}")
+    return out
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
+
+
+def aggregate(runs: list[RunMetrics]) -> dict[str, Any]:
+    modes = sorted({r.mode for r in runs})
+    m, a, c = Mode.MANUAL.value, Mode.ASSIST.value, Mode.CONTINUOUS.value
+    return {
+        "modes": {mode: mode_summary(runs, mode) for mode in modes},
+        "assist_vs_manual": comparison(runs, a, m),
+        "continuous_vs_manual": comparison(runs, c, m),
+        "assist_vs_continuous": comparison(runs, a, c),
+        "targets": [{**asdict(t), "status": t.status} for t in targets(runs)],
+    }

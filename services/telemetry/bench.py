@@ -1,0 +1,167 @@
+"""Telemetry throughput bench: synthetic high-rate traffic through the queue and logging path.
+
+Payloads are encoded up front and injected as raw bytes, so the bench measures what the
+telemetry process itself spends: decoding and queueing on the bus's delivery thread, and logging
+on the worker. Over Zenoh (`transport="zenoh"`) a second session in this process publishes over
+loopback TCP. Run `python -m services.telemetry.bench` for a report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import threading
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rerun as rr
+
+from schemas.codec import encode
+from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, SIM_TRUTH
+from services.common.bus import MemoryBus
+from services.telemetry.config import TelemetryConfig
+from services.telemetry.service import TelemetryPipeline
+from services.telemetry.synthetic import synthetic_events
+
+_HIGH_RATE = {IMU.name, SIM_TRUTH.name, CONTROLLER_STATUS.name, MOTOR_COMMAND.name}
+
+
+def _traffic(duration_s: float, vehicles: Sequence[str], imu_rate_hz: float,
+             status_rate_hz: float, with_truth: bool) -> list[tuple[float, str, bytes]]:
+    """(session time, key, payload) of a session, in time order."""
+    return [(t, key, encode(message)) for t, _, key, message in synthetic_events(
+        duration_s, tuple(vehicles), imu_rate_hz, status_rate_hz, truth=with_truth)]
+
+
+def _zenoh_pair() -> tuple[Any, Any]:
+    import socket
+
+    from services.common.bus import ZenohBus
+    from services.common.zenoh_config import ZenohSettings, build_config
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    endpoint = f"tcp/127.0.0.1:{port}"
+    listener = ZenohBus(build_config(ZenohSettings(listen=(endpoint,))), "ground")
+    talker = ZenohBus(build_config(ZenohSettings(connect=(endpoint,))), "bench")
+    return listener, talker
+
+
+def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("blimp1", "blimp2"),
+                        imu_rate_hz: float = 200.0, status_rate_hz: float = 200.0, *,
+                        transport: str = "memory", with_truth: bool = True,
+                        realtime: bool = True, queue_size: int = 20000,
+                        save_path: Path | None = None) -> dict[str, Any]:
+    """Feed `duration_s` of traffic and report drops and throughput.
+
+    Per vehicle: IMU (plus sim truth when `with_truth`) at `imu_rate_hz`, controller status
+    plus motor command at `status_rate_hz`, pilot at 50 Hz and four heartbeats at 1 Hz.
+    `realtime=False` publishes as fast as possible, to find the sustainable ceiling.
+    """
+    if transport not in ("memory", "zenoh"):
+        raise ValueError("transport: memory or zenoh")
+    traffic = _traffic(duration_s, vehicles, imu_rate_hz, status_rate_hz, with_truth)
+    tmp = tempfile.TemporaryDirectory(prefix="telemetry-bench-")
+    path = Path(save_path) if save_path else Path(tmp.name) / "bench.rrd"
+    rec = rr.RecordingStream("blimp-bench")
+    rec.set_sinks(rr.FileSink(str(path)))
+    config = TelemetryConfig(vehicle_id="ground", queue_size=queue_size)
+    if transport == "memory":
+        hub: dict[str, list[Any]] = defaultdict(list)
+        ground: Any = MemoryBus("ground", hub)
+        talker: Any = ground
+    else:
+        ground, talker = _zenoh_pair()
+        ground.__enter__()
+        talker.__enter__()
+    pipeline = TelemetryPipeline(rec, config, bus_stats=ground.stats)
+    try:
+        pipeline.subscribe(ground)
+        if transport == "zenoh":
+            time.sleep(1.0)  # let the subscription reach the talker
+        pipeline.start()
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        late = 0
+        for stamp, key, payload in traffic:
+            if realtime:
+                ahead = stamp - (time.perf_counter() - wall0)
+                if ahead > 0.0005:
+                    time.sleep(ahead)
+                elif ahead < -0.05:
+                    late += 1
+            talker.put_raw(key, payload)
+        published_s = time.perf_counter() - wall0
+        if transport == "zenoh":
+            deadline = time.monotonic() + 10.0
+            while (sum(pipeline.received.values()) < len(traffic)
+                   and time.monotonic() < deadline):
+                time.sleep(0.01)
+        drained = pipeline.drain(timeout_s=60.0)
+        drain_s = time.perf_counter() - wall0 - published_s
+        pipeline.stop()
+        elapsed = time.perf_counter() - wall0
+        cpu = time.process_time() - cpu0
+        rec.flush()
+        rec.disconnect()
+        logged = sum(pipeline.logged.values())
+        dropped = sum(pipeline.dropped.values())
+        received = sum(pipeline.received.values())
+        high_rate = [(topic, vid) for (vid, topic) in pipeline.logged if topic in _HIGH_RATE]
+        return {
+            "transport": transport,
+            "realtime": realtime,
+            "vehicles": len(vehicles),
+            "duration_s": duration_s,
+            "offered_msgs": len(traffic),
+            "offered_rate_hz": len(traffic) / duration_s,
+            "received_msgs": received,
+            "lost_in_transport": len(traffic) - received,
+            "dropped_msgs": dropped,
+            "logged_msgs": logged,
+            "rejected_msgs": sum(c.rejected for c in ground.stats.topics.values()),
+            "log_errors": pipeline.log_errors,
+            "drained": drained,
+            "publish_s": published_s,
+            "drain_after_publish_s": drain_s,
+            "elapsed_s": elapsed,
+            "throughput_msgs_s": logged / elapsed if elapsed > 0 else 0.0,
+            "cpu_s": cpu,
+            "cpu_share_of_one_core": cpu / elapsed if elapsed > 0 else 0.0,
+            "max_queue_depth": pipeline.max_queue_depth,
+            "scalar_rows_sent": pipeline.logger.rows_logged,
+            "late_publishes": late,
+            "high_rate_streams": len(high_rate),
+            "rrd_bytes": path.stat().st_size if path.exists() else 0,
+        }
+    finally:
+        if transport == "zenoh":
+            talker.__exit__(None, None, None)
+            ground.__exit__(None, None, None)
+        tmp.cleanup()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--vehicles", type=int, default=2)
+    parser.add_argument("--imu-rate", type=float, default=200.0)
+    parser.add_argument("--status-rate", type=float, default=200.0)
+    parser.add_argument("--transport", choices=("memory", "zenoh"), default="memory")
+    parser.add_argument("--no-truth", action="store_true")
+    parser.add_argument("--max", action="store_true", help="As fast as possible, not real time.")
+    args = parser.parse_args(argv)
+    result = run_telemetry_bench(
+        args.duration, [f"blimp{i + 1}" for i in range(args.vehicles)], args.imu_rate,
+        args.status_rate, transport=args.transport, with_truth=not args.no_truth,
+        realtime=not args.max)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

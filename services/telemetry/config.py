@@ -1,0 +1,51 @@
+"""Configuration of the telemetry service: which vehicles to record, where the recording goes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+VehicleSelector = str
+"""A vehicle id, or '*' for every vehicle on the network."""
+
+
+class RingConfig(BaseModel):
+    """A world-fixed target ring drawn in the 3D scene."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field("target", pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")
+    center_ned_m: tuple[float, float, float] = Field(description="Ring centre, world NED, m.")
+    radius_m: float = Field(0.5, gt=0, le=10)
+    normal_ned: tuple[float, float, float] = Field(
+        (1.0, 0.0, 0.0), description="Direction the ring is flown through (need not be unit).")
+
+
+class TelemetryConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    vehicle_id: str = Field("blimp1", description="This service's own id: its heartbeat key.")
+    vehicles: tuple[VehicleSelector, ...] = Field(
+        ("*",), min_length=1,
+        description="Vehicles to record: ids, or '*' for every vehicle (found as they appear).",
+    )
+    # Where the recording goes (any combination; see dashboards.recording.open_recording).
+    spawn: bool | None = Field(None, description="Native viewer; None: when a display exists.")
+    web: bool = Field(False, description="Serve the web viewer and print its URL.")
+    web_port: int = Field(9090, ge=0, le=65535)
+    grpc_port: int = Field(9876, ge=0, le=65535)
+    connect_url: str | None = Field(None, description="Stream to a running viewer at this URL.")
+    save_path: Path | None = Field(None, description="Record to this .rrd file.")
+    save_dir: Path = Field(Path("recordings"), description="Headless default: record here.")
+    recording_id: str | None = Field(None, description="Share one recording across processes.")
+    # Pipeline.
+    queue_size: int = Field(20000, ge=100, le=1_000_000,
+                            description="Messages buffered between the bus and the logger.")
+    flush_interval_s: float = Field(0.2, gt=0, le=5, description="Rows reach the viewer this often.")
+    health_period_s: float = Field(1.0, gt=0, le=60, description="Health summary period.")
+    stale_after_s: float = Field(3.0, gt=0, description="A heartbeat older than this is stale.")
+    rings: tuple[RingConfig, ...] = ()
+    vehicle_file: Path | None = Field(None, description="Vehicle TOML, for the 3D geometry.")
+    duration_s: float | None = Field(None, gt=0, description="Stop after this many seconds.")
+

@@ -1,0 +1,279 @@
+"""The telemetry service: subscribes to every topic of the chosen vehicles and streams to Rerun.
+
+Bus callbacks never block on Rerun: they put (arrival time, vehicle, topic, message) into a
+bounded queue and return; when the queue is full the message is dropped and counted. One worker
+thread takes from the queue and logs through `dashboards.entities.EntityLogger`, which batches
+the high-rate series. Every `health_period_s` the worker also logs telemetry's own view of each
+vehicle (receive rates, drops, rejections, a summary table). The service reports DEGRADED in its
+heartbeat while it is dropping.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import rerun as rr
+
+from dashboards.blueprint import dashboard_blueprint
+from dashboards.entities import LOGGED_TOPICS, EntityLogger, LoggerOptions, log_ring
+from dashboards.recording import ViewerOptions, open_recording
+from schemas.health import ServiceState
+from schemas.topics import ROOT, Topic
+from services.common.runtime import ServiceRuntime
+from services.common.vehicle import VehicleParams, load_vehicle_params
+from services.telemetry.config import TelemetryConfig
+
+log = logging.getLogger("telemetry")
+
+_Item = tuple[float, str, Topic, Any]
+
+
+def vehicle_of(key: str) -> str | None:
+    """The vehicle id chunk of a key `blimp/<vehicle_id>/...`, or None for a foreign key."""
+    parts = key.split("/", 2)
+    return parts[1] if len(parts) >= 2 and parts[0] == ROOT else None
+
+
+def viewer_options(config: TelemetryConfig) -> ViewerOptions:
+    return ViewerOptions(spawn=config.spawn, web=config.web, web_port=config.web_port,
+                         grpc_port=config.grpc_port, connect_url=config.connect_url,
+                         save_path=config.save_path, save_dir=config.save_dir)
+
+
+class TelemetryPipeline:
+    """Bus -> bounded queue -> worker thread -> Rerun. Start, feed (or subscribe), stop."""
+
+    def __init__(self, rec: rr.RecordingStream, config: TelemetryConfig, *,
+                 bus_stats: Any = None, vehicle_params: VehicleParams | None = None,
+                 wall_clock: Callable[[], float] = time.time) -> None:
+        self.rec = rec
+        self.config = config
+        self._wall = wall_clock
+        self._queue: queue.Queue[_Item | None] = queue.Queue(maxsize=config.queue_size)
+        self.logger = EntityLogger(rec, LoggerOptions(
+            flush_interval_s=config.flush_interval_s,
+            vehicle_params=vehicle_params or VehicleParams()), wall_clock=wall_clock)
+        self._bus_stats = bus_stats
+        self._lock = threading.Lock()
+        self.received: dict[tuple[str, str], int] = defaultdict(int)
+        self.dropped: dict[tuple[str, str], int] = defaultdict(int)
+        self.logged: dict[tuple[str, str], int] = defaultdict(int)
+        self.log_errors = 0
+        self.last_error: str | None = None
+        self.max_queue_depth = 0
+        self._dropping_since_health = False
+        self.dropping = False
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._known: list[str] = [v for v in config.vehicles if v != "*"]
+        self._blueprint_vehicles: list[str] = []
+        self._last_health = 0.0
+        self._last_received: dict[tuple[str, str], int] = {}
+
+    # -- bus side (any thread; must not block) -----------------------------------------------------
+
+    def subscribe(self, bus: Any) -> None:
+        """Subscribe to every logged topic of every configured vehicle selector."""
+        if self._bus_stats is None:
+            self._bus_stats = bus.stats
+        for selector in self.config.vehicles:
+            for topic in LOGGED_TOPICS:
+                bus.subscribe(topic, self._callback(topic), vehicle_id=selector)
+
+    def _callback(self, topic: Topic) -> Callable[[Any, str], None]:
+        def on_message(message: Any, key: str) -> None:
+            self.offer(topic, message, key)
+
+        return on_message
+
+    def offer(self, topic: Topic, message: Any, key: str, arrival_s: float | None = None) -> bool:
+        """Queue one message; False (and counted) if the queue is full."""
+        vid = vehicle_of(key)
+        if vid is None:
+            return False
+        cell = (vid, topic.name)
+        arrival = self._wall() if arrival_s is None else arrival_s
+        try:
+            self._queue.put_nowait((arrival, vid, topic, message))
+        except queue.Full:
+            with self._lock:
+                self.dropped[cell] += 1
+                self.received[cell] += 1
+            self._dropping_since_health = True
+            return False
+        with self._lock:
+            self.received[cell] += 1
+        return True
+
+    # -- worker ------------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._work, name="telemetry-logger", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """Log what is queued, flush, and end the worker."""
+        if self._thread is None:
+            return
+        self._stop.set()
+        try:
+            self._queue.put(None, timeout=1.0)
+        except queue.Full:
+            pass
+        self._thread.join(timeout_s)
+        self._thread = None
+
+    def drain(self, timeout_s: float = 10.0) -> bool:
+        """Wait until everything queued so far is logged and flushed (for tests and benches)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._queue.unfinished_tasks == 0:
+                return True
+            time.sleep(0.005)
+        return False
+
+    def _work(self) -> None:
+        get_timeout = min(self.config.flush_interval_s, 0.1)
+        self._last_health = self._wall()
+        while True:
+            try:
+                item = self._queue.get(timeout=get_timeout)
+            except queue.Empty:
+                item = None
+                if self._stop.is_set():
+                    break
+            else:
+                if item is None:
+                    self._queue.task_done()
+                    if self._stop.is_set() and self._queue.empty():
+                        break
+                    continue
+                try:
+                    self._log(item)
+                finally:
+                    self._queue.task_done()
+                depth = self._queue.qsize()
+                if depth > self.max_queue_depth:
+                    self.max_queue_depth = depth
+            self._housekeeping()
+        self._housekeeping(force_health=True)
+        self._safe(self.logger.flush)
+
+    def _log(self, item: _Item) -> None:
+        arrival, vid, topic, message = item
+        if vid not in self._known:
+            self._known.append(vid)
+        try:
+            self.logger.log(vid, topic, message, arrival)
+        except Exception as exc:  # noqa: BLE001 - one bad message must not stop the recording
+            self.log_errors += 1
+            self.last_error = f"{topic.name}: {type(exc).__name__}: {exc}"
+            return
+        with self._lock:
+            self.logged[(vid, topic.name)] += 1
+
+    def _housekeeping(self, force_health: bool = False) -> None:
+        if self._known != self._blueprint_vehicles:
+            self._blueprint_vehicles = list(self._known)
+            self._safe(lambda: self.rec.send_blueprint(dashboard_blueprint(self._blueprint_vehicles)))
+        now = self._wall()
+        self._safe(lambda: self.logger.maybe_flush(now))
+        if force_health or now - self._last_health >= self.config.health_period_s:
+            period = max(now - self._last_health, 1e-6)
+            self._last_health = now
+            self._safe(lambda: self._log_health(now, period))
+            self.dropping = self._dropping_since_health
+            self._dropping_since_health = False
+
+    def _log_health(self, now: float, period_s: float) -> None:
+        with self._lock:
+            received = dict(self.received)
+            dropped = dict(self.dropped)
+        rejected = {}
+        if self._bus_stats is not None:
+            rejected = {name: c.rejected for name, c in list(self._bus_stats.topics.items())}
+        for vid in self._known:
+            rates: dict[str, float] = {}
+            counts: dict[str, dict[str, int]] = {}
+            for topic in LOGGED_TOPICS:
+                cell = (vid, topic.name)
+                n = received.get(cell, 0)
+                rates[topic.name] = (n - self._last_received.get(cell, 0)) / period_s
+                counts[topic.name] = {"received": n, "dropped": dropped.get(cell, 0),
+                                      "rejected": rejected.get(topic.name, 0)}
+            self.logger.log_health(vid, rates, counts, now, self.config.stale_after_s)
+        self._last_received = received
+
+    def _safe(self, fn: Callable[[], object]) -> None:
+        try:
+            fn()
+        except Exception as exc:  # noqa: BLE001 - a viewer gone away must not kill the worker
+            self.log_errors += 1
+            self.last_error = f"{type(exc).__name__}: {exc}"
+
+    # -- reporting ---------------------------------------------------------------------------------
+
+    def counters(self) -> dict[str, int]:
+        """For the heartbeat: per topic (all vehicles) dropped and logged; queue depth.
+
+        The bus adds `<topic>.received` and `<topic>.rejected` beside these.
+        """
+        with self._lock:
+            cells = {"dropped": dict(self.dropped), "logged": dict(self.logged)}
+        out: dict[str, int] = {"queue_depth": self._queue.qsize(),
+                               "max_queue_depth": self.max_queue_depth,
+                               "log_errors": self.log_errors,
+                               "vehicles": len(self._known)}
+        for kind, table in cells.items():
+            for (_, name), n in table.items():
+                key = f"{name}.{kind}"
+                out[key] = out.get(key, 0) + n
+        return out
+
+    @property
+    def vehicles(self) -> list[str]:
+        return list(self._known)
+
+
+def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
+        announce: Callable[[str], None] = print) -> int:
+    """Record the configured vehicles until `runtime.stop` (or `duration_s`); returns 0."""
+    params = load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
+    concrete = [v for v in config.vehicles if v != "*"]
+    live = open_recording(viewer_options(config), recording_id=config.recording_id,
+                          recording_name=f"blimp telemetry ({', '.join(config.vehicles)})",
+                          blueprint=dashboard_blueprint(concrete), announce=announce)
+    pipeline = TelemetryPipeline(live.rec, config, bus_stats=bus.stats, vehicle_params=params)
+    for ring in config.rings:
+        log_ring(live.rec, ring.center_ned_m, ring.radius_m, normal_ned=ring.normal_ned,
+                 name=ring.name)
+    runtime.counter_sources.append(pipeline.counters)
+    pipeline.start()
+    pipeline.subscribe(bus)
+    runtime.start()
+    runtime.set_state(ServiceState.RUNNING)
+    started = time.monotonic()
+    try:
+        while not runtime.stop.wait(0.1):
+            if config.duration_s is not None and time.monotonic() - started >= config.duration_s:
+                break
+            wanted = ServiceState.DEGRADED if pipeline.dropping else ServiceState.RUNNING
+            if runtime.state is not wanted:
+                if wanted is ServiceState.DEGRADED:
+                    log.warning("dropping messages: the logger cannot keep up (%s)",
+                                pipeline.counters())
+                runtime.set_state(wanted)
+        return 0
+    finally:
+        runtime.shutdown()  # the STOPPING heartbeat still reaches our own recording
+        time.sleep(min(config.flush_interval_s, 0.2))
+        pipeline.stop()
+        live.close()
+        if live.save_path is not None:
+            announce(f"recorded {live.save_path}; view it with: blimp replay {live.save_path}")
