@@ -108,7 +108,8 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
     elif name == "controller":
         cli += ["--flight-mode", config.mode, *clock, *config.controller_args]
     elif name == "pilot":
-        cli += ["--input", config.pilot, *clock, *config.pilot_args]
+        cli += ["--input", config.pilot, *clock, "--set", "wait_for_vehicle=true",
+                *config.pilot_args]
     elif name == "telemetry":
         cli += list(config.telemetry_args)
     return cli

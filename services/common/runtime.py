@@ -13,6 +13,9 @@ from schemas.health import Heartbeat, ServiceState
 from schemas.topics import HEARTBEAT, PRESENCE
 
 HEARTBEAT_PERIOD_S = 1.0
+LAST_WORDS_GRACE_S = 0.15
+"""Zenoh has no flush: after a service's final neutral command, wait this long before the
+session closes so the command is on the wire rather than dropped with the session."""
 
 
 class SequenceCounter:
@@ -95,14 +98,43 @@ class ServiceRuntime:
             except Exception:  # noqa: BLE001 - session closing under us at shutdown
                 return
 
-    def shutdown(self) -> None:
+    def shutdown(self, grace_s: float = LAST_WORDS_GRACE_S) -> None:
         self.stop.set()
+        time.sleep(grace_s)
         try:
             self.set_state(ServiceState.STOPPING)
         except Exception:  # noqa: BLE001 - the session may be gone already
             pass
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+
+
+class WaitTimeout(RuntimeError):
+    """What a service waited for did not happen in time; the message is one line."""
+
+
+def wait_until_seen(bus: Any, topic: Any, done: Callable[[set[str]], bool], label: Callable[[Any], str],
+                    timeout_s: float, stop: threading.Event, what: str) -> bool:
+    """Subscribe to `topic` and block until `done(labels seen so far)`.
+
+    Returns False if `stop` was set first; raises WaitTimeout after `timeout_s`.
+    """
+    seen: set[str] = set()
+    ready = threading.Event()
+
+    def on_message(message: Any, _key: str) -> None:
+        seen.add(label(message))
+        if done(seen):
+            ready.set()
+
+    bus.subscribe(topic, on_message)
+    deadline = time.monotonic() + timeout_s
+    while not ready.wait(0.05):
+        if stop.is_set():
+            return False
+        if time.monotonic() > deadline:
+            raise WaitTimeout(f"{what} not seen within {timeout_s:.0f}s")
+    return True
 
 
 class DeadlineLoop:

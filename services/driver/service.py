@@ -19,7 +19,13 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
-from services.common.runtime import DeadlineLoop, SequenceCounter, ServiceRuntime
+from services.common.runtime import (
+    DeadlineLoop,
+    SequenceCounter,
+    ServiceRuntime,
+    WaitTimeout,
+    wait_until_seen,
+)
 from services.driver.config import ClockMode, DriverConfig
 
 log = logging.getLogger("driver")
@@ -66,28 +72,6 @@ class MotorInbox:
                     return False
                 self._cond.wait(min(remaining, 0.05))
         return False
-
-
-def wait_for_services(bus: Any, services: tuple[str, ...], timeout_s: float,
-                      stop: threading.Event) -> None:
-    """Block until a heartbeat of each named service was seen (their subscriptions are up)."""
-    seen: set[str] = set()
-    ready = threading.Event()
-
-    def on_heartbeat(message: Any, _key: str) -> None:
-        seen.add(message.service)
-        if seen >= set(services):
-            ready.set()
-
-    bus.subscribe(HEARTBEAT, on_heartbeat)
-    deadline = time.monotonic() + timeout_s
-    while not ready.wait(0.05):
-        if stop.is_set():
-            return
-        if time.monotonic() > deadline:
-            missing = ", ".join(sorted(set(services) - seen))
-            raise LockstepGiveUp(f"no heartbeat from {missing} within {timeout_s:.0f}s")
-    log.info("services up: %s", ", ".join(services))
 
 
 def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
@@ -142,7 +126,11 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
 
     try:
         if config.wait_for:
-            wait_for_services(bus, config.wait_for, config.wait_for_timeout_s, runtime.stop)
+            wanted = set(config.wait_for)
+            wait_until_seen(bus, HEARTBEAT, lambda seen: seen >= wanted, lambda m: m.service,
+                            config.wait_for_timeout_s, runtime.stop,
+                            f"a heartbeat of each of {', '.join(sorted(wanted))}")
+            log.info("services up: %s", ", ".join(sorted(wanted)))
         stamp = publish_sample()
         loop = DeadlineLoop(1.0 / config.imu_rate_hz)
         while not runtime.stop.is_set():
@@ -173,7 +161,7 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
                 break
             stamp = publish_sample()
         return 0
-    except LockstepGiveUp as exc:
+    except (LockstepGiveUp, WaitTimeout) as exc:
         log.error("%s", exc)
         return 3
     finally:

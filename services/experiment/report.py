@@ -58,6 +58,10 @@ def _fmt(v: Any, digits: int = 3) -> str:
     return str(v)
 
 
+def _md(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
 def _json_safe(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
@@ -116,7 +120,8 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
         "| target | measured | goal | status | note |", "|---|---|---|---|---|",
     ]
     for t in targets(runs):
-        lines.append(f"| {t.name} | {_fmt(t.measured)} | {t.target} | {t.status} | {t.note} |")
+        lines.append(f"| {_md(t.name)} | {_fmt(t.measured)} | {t.target} | {t.status} | "
+                     f"{_md(t.note)} |")
     lines += ["", "## Per mode", "",
               "| mode | runs | passes | median RMS wz | max peak wz | median RMS wy | "
               "median f wy Hz | median t pass s | median floor | windows | win end <0.05 | "
@@ -153,7 +158,7 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
             f"{c['passes']} / {c['baseline_passes']} | {_fmt(c['passes_every_baseline_ring'])} | "
             f"{_fmt(c['median_time_ratio'], 2)} | {_fmt(c['max_time_ratio'], 2)} |")
     lines += ["", "## Per run", "",
-              "| " + " | ".join(h for _, h in RUN_COLUMNS) + " |",
+              "| " + " | ".join(_md(h) for _, h in RUN_COLUMNS) + " |",
               "|" + "---|" * len(RUN_COLUMNS)]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[k]) for k, _ in RUN_COLUMNS) + " |")

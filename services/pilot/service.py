@@ -19,9 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field
 from schemas.common import Header
 from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
-from schemas.topics import PILOT_COMMAND, SIM_TRUTH
+from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
-from services.common.runtime import DeadlineLoop, SequenceCounter, ServiceRuntime
+from services.common.runtime import (
+    DeadlineLoop,
+    SequenceCounter,
+    ServiceRuntime,
+    WaitTimeout,
+    wait_until_seen,
+)
 from services.pilot.inputs import PilotSource, RawSticks
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
 from services.pilot.synthetic import TargetRing
@@ -38,6 +44,9 @@ class PilotConfig(BaseModel):
     rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
     poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")
     lockstep: bool = False
+    wait_for_vehicle: bool = Field(
+        False, description="Start the input's clock at the controller's first status (sim)."
+    )
     mapping: StickMapping = StickMapping()
     ring: TargetRing = Field(
         TargetRing(centre_ned_m=(4.5, 2.5, -1.5), radius_m=0.5,
@@ -125,6 +134,16 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
     runtime.set_state(ServiceState.RUNNING)
     start = time.monotonic()
     try:
+        if config.wait_for_vehicle and not config.lockstep:
+            # A scripted arm press at t=0 must not pass before the controller is stepping.
+            try:
+                if not wait_until_seen(bus, CONTROLLER_STATUS, bool, lambda m: "controller",
+                                       60.0, runtime.stop, "the controller's status"):
+                    return 0
+            except WaitTimeout as exc:
+                log.error("%s", exc)
+                return 3
+            start = time.monotonic()
         if config.lockstep:
             while not runtime.stop.wait(0.1):
                 pass

@@ -27,6 +27,12 @@ def source(monkeypatch: pytest.MonkeyPatch) -> Iterator[JoystickSource]:
         src.close()
 
 
+def _poll(source: JoystickSource, t_s: float) -> RawSticks:
+    out = source.poll(t_s)
+    assert out is not None  # a joystick source only ends when closed
+    return out
+
+
 def _pad() -> VirtualGamepad:
     try:
         return VirtualGamepad()
@@ -42,7 +48,7 @@ def test_sticks_and_buttons_reach_raw_sticks(source: JoystickSource) -> None:
         pad.set_axis("righty", 0.25)
         pad.set_axis("rightx", -0.75)
         pad.set_button("a", True)
-        out = source.poll(0.1)
+        out = _poll(source, 0.1)
         assert source.connected and source.device_name
         assert out.surge_norm == pytest.approx(1.0, abs=1e-4)
         assert out.yaw_norm == pytest.approx(0.5, abs=1e-4)
@@ -55,7 +61,7 @@ def test_sticks_and_buttons_reach_raw_sticks(source: JoystickSource) -> None:
 
         pad.set_button("a", False)
         pad.set_button("b", True)
-        out = source.poll(0.2)
+        out = _poll(source, 0.2)
         assert out.disarm and not out.arm
 
 
@@ -66,14 +72,14 @@ MODE_BUTTONS = [("x", Mode.MANUAL), ("y", Mode.ASSIST), ("back", Mode.CONTINUOUS
 def test_mode_buttons(source: JoystickSource, button: str, mode: Mode) -> None:
     with _pad() as pad:
         pad.set_button(button, True)
-        assert source.poll(0.0).mode_request is mode  # type: ignore[union-attr]
+        assert _poll(source, 0.0).mode_request is mode
 
 
 def test_hot_unplug_sends_neutral_and_replug_resumes(source: JoystickSource) -> None:
     pad = _pad()
     pad.set_axis("lefty", -0.8)
     pad.set_button("a", True)
-    assert source.poll(0.0).surge_norm == pytest.approx(0.8, abs=1e-4)  # type: ignore[union-attr]
+    assert _poll(source, 0.0).surge_norm == pytest.approx(0.8, abs=1e-4)
     pad.detach()
     assert source.poll(0.1) == RawSticks()
     assert not source.connected

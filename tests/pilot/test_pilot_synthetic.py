@@ -158,11 +158,16 @@ class TestSteering:
 
     def test_slows_near_the_ring_and_lets_go_after_passing(self) -> None:
         pilot = SyntheticPilot(DEFAULT_PARTICIPANTS[0], RING_AHEAD)
-        body, t_s, far, near = PointMass(), 0.0, [], []
+        body, t_s = PointMass(), 0.0
+        far: list[float] = []
+        near: list[float] = []
         while t_s < 60.0 and not pilot.passed:
             sticks = pilot.command(t_s, body.state())
             x_m = body.position_m[0]
-            (far if x_m < 2.5 else near if 4.0 < x_m < 5.0 else []).append(sticks.surge_norm)
+            if x_m < 2.5:
+                far.append(sticks.surge_norm)
+            elif 4.0 < x_m < 5.0:
+                near.append(sticks.surge_norm)
             body.step(sticks, DT_S)
             t_s += DT_S
         assert pilot.passed
@@ -296,7 +301,7 @@ class TestPerceptionAndGeometry:
         for k in range(100):
             line.push(k * 0.1, f"s{k}")
         assert line.at(9.0) == (9.0, "s90")
-        assert line.at(9.05)[1] == "s90"  # type: ignore[index]
-        assert line.at(8.95)[1] == "s89"  # type: ignore[index]
+        assert line.at(9.05) == (9.0, "s90")
+        assert line.at(8.95) == (8.9, "s89")
         with pytest.raises(ValueError):
             line.push(1.0, "late")
