@@ -7,7 +7,8 @@ COPY schemas ./schemas
 COPY services ./services
 COPY dashboards ./dashboards
 COPY deploy ./deploy
-RUN pip install . && useradd --system --no-create-home blimp
+RUN pip install . && useradd --system --create-home blimp
 USER blimp
+RUN rerun analytics disable >/dev/null 2>&1 || true
 ENTRYPOINT ["blimp"]
 CMD ["--help"]

@@ -51,12 +51,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
 
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError]
-    try:
-        from services.pilot.script import ManeuverFileError
+    from dashboards.screenshot import RendererUnavailable, ScreenshotError
+    from services.pilot.script import ManeuverFileError
 
-        errors.append(ManeuverFileError)
-    except ImportError:
-        pass
+    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError]
     return tuple(errors)
 
 

@@ -42,7 +42,8 @@ class TelemetryConfig(BaseModel):
     # Pipeline.
     queue_size: int = Field(20000, ge=100, le=1_000_000,
                             description="Messages buffered between the bus and the logger.")
-    flush_interval_s: float = Field(0.2, gt=0, le=5, description="Rows reach the viewer this often.")
+    flush_interval_s: float = Field(0.2, gt=0, le=5,
+                                    description="Rows reach the viewer this often.")
     health_period_s: float = Field(1.0, gt=0, le=60, description="Health summary period.")
     stale_after_s: float = Field(3.0, gt=0, description="A heartbeat older than this is stale.")
     rings: tuple[RingConfig, ...] = ()

@@ -90,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--save", type=Path)
     parser.add_argument("--spawn", action="store_true")
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--vehicles", default="blimp1,blimp2", help="Comma-separated ids.")
     parser.add_argument("--realtime", action="store_true")
     parser.add_argument("--hold", action="store_true", help="Keep serving until SIGTERM/Ctrl-C.")
     args = parser.parse_args(argv)
@@ -98,8 +99,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     options = ViewerOptions(web=args.web, web_port=args.web_port, grpc_port=args.grpc_port,
                             save_path=args.save, spawn=True if args.spawn else None)
-    live = run_demo(options, duration_s=args.duration, realtime=args.realtime, hold=args.hold,
-                    announce=lambda line: print(line, flush=True), stop=stop)
+    vehicles = tuple(v for v in args.vehicles.split(",") if v)
+    live = run_demo(options, duration_s=args.duration, vehicles=vehicles, realtime=args.realtime,
+                    hold=args.hold, announce=lambda line: print(line, flush=True), stop=stop)
     live.close()
     return 0
 

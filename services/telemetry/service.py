@@ -10,6 +10,7 @@ heartbeat while it is dropping.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import threading
@@ -76,7 +77,7 @@ class TelemetryPipeline:
         self._last_health = 0.0
         self._last_received: dict[tuple[str, str], int] = {}
 
-    # -- bus side (any thread; must not block) -----------------------------------------------------
+    # -- bus side (any thread; must not block) ----------------------------------------------------
 
     def subscribe(self, bus: Any) -> None:
         """Subscribe to every logged topic of every configured vehicle selector."""
@@ -111,7 +112,7 @@ class TelemetryPipeline:
             self.received[cell] += 1
         return True
 
-    # -- worker ------------------------------------------------------------------------------------
+    # -- worker -----------------------------------------------------------------------------------
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._work, name="telemetry-logger", daemon=True)
@@ -122,10 +123,8 @@ class TelemetryPipeline:
         if self._thread is None:
             return
         self._stop.set()
-        try:
+        with contextlib.suppress(queue.Full):
             self._queue.put(None, timeout=1.0)
-        except queue.Full:
-            pass
         self._thread.join(timeout_s)
         self._thread = None
 
@@ -181,7 +180,8 @@ class TelemetryPipeline:
     def _housekeeping(self, force_health: bool = False) -> None:
         if self._known != self._blueprint_vehicles:
             self._blueprint_vehicles = list(self._known)
-            self._safe(lambda: self.rec.send_blueprint(dashboard_blueprint(self._blueprint_vehicles)))
+            blueprint = dashboard_blueprint(self._blueprint_vehicles)
+            self._safe(lambda: self.rec.send_blueprint(blueprint))
         now = self._wall()
         self._safe(lambda: self.logger.maybe_flush(now))
         if force_health or now - self._last_health >= self.config.health_period_s:
@@ -217,7 +217,7 @@ class TelemetryPipeline:
             self.log_errors += 1
             self.last_error = f"{type(exc).__name__}: {exc}"
 
-    # -- reporting ---------------------------------------------------------------------------------
+    # -- reporting --------------------------------------------------------------------------------
 
     def counters(self) -> dict[str, int]:
         """For the heartbeat: per topic (all vehicles) dropped and logged; queue depth.

@@ -1,0 +1,170 @@
+"""Where a live recording goes: native viewer, web viewer, remote viewer, .rrd file, or several.
+
+`open_recording` builds one `rr.RecordingStream` with every sink asked for (Rerun tees a stream to
+several sinks with `set_sinks`): a spawned native viewer where a display exists, a gRPC server
+plus the web viewer for browsers (`web=True`), a viewer or server elsewhere (`connect_url`), and a
+file (`save_path`). With no display and nothing asked for, it records to a file and says how to
+view it. `replay` shows a recorded file the same way.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import urllib.parse
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from dashboards.screenshot import rerun_executable, viewer_env
+
+APPLICATION_ID = "blimp"
+
+
+def has_display(env: Mapping[str, str] | None = None) -> bool:
+    """A native viewer window can open here (X11 or Wayland on Linux; always on macOS/Windows)."""
+    env = os.environ if env is None else env
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"))
+
+
+def web_viewer_url(web_port: int, grpc_url: str, host: str = "127.0.0.1") -> str:
+    """The browser URL of a served web viewer that connects to `grpc_url`."""
+    return f"http://{host}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+
+
+def default_save_path(save_dir: Path, now_s: float | None = None) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(time.time() if now_s is None else now_s))
+    return Path(save_dir) / f"blimp-{stamp}.rrd"
+
+
+@dataclass(frozen=True)
+class ViewerOptions:
+    """Sinks of a live recording; any combination. See `open_recording`."""
+
+    spawn: bool | None = None
+    """Spawn the native viewer. None: when a display exists and neither web nor connect is set."""
+    web: bool = False
+    """Serve gRPC on `grpc_port` and the web viewer on `web_port` (open the printed URL)."""
+    web_port: int = 9090
+    grpc_port: int = 9876
+    bind_ip: str = "0.0.0.0"
+    connect_url: str | None = None
+    """Stream to a running viewer or server, e.g. rerun+http://HOST:9876/proxy."""
+    save_path: Path | None = None
+    """Record to this .rrd file."""
+    save_dir: Path = Path("recordings")
+    """Where the headless default (no display, nothing else asked for) records."""
+    spawn_port: int = 9876
+    server_memory_limit: str = "1GiB"
+    """Memory the gRPC server (web mode) keeps for viewers that connect late."""
+
+
+@dataclass
+class LiveRecording:
+    """An open recording and where it goes."""
+
+    rec: rr.RecordingStream
+    sinks: list[str] = field(default_factory=list)
+    save_path: Path | None = None
+    grpc_url: str | None = None
+    web_url: str | None = None
+
+    def close(self) -> None:
+        """Flush everything (the file gets its footer) and disconnect every sink."""
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_ID,
+                   recording_id: str | None = None, recording_name: str | None = None,
+                   blueprint: rrb.Blueprint | None = None,
+                   env: Mapping[str, str] | None = None,
+                   announce: Callable[[str], None] = print) -> LiveRecording:
+    """Open a recording stream with the sinks of `options`; `announce` gets one line per sink."""
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    live = LiveRecording(rec)
+    sinks: list[object] = []
+    display = has_display(env)
+    spawn = options.spawn
+    if spawn is None:
+        spawn = display and not options.web and options.connect_url is None
+    save_path = options.save_path
+    if not (spawn or options.web or options.connect_url or save_path):
+        save_path = default_save_path(options.save_dir)
+        announce(f"no display: recording to {save_path}; view it with `blimp replay {save_path}` "
+                 "(or run with --web to watch live in a browser)")
+    if save_path is not None:
+        save_path = Path(save_path)
+        save_path.parent.mkdir(parents=True, exist_ok=True)
+        sinks.append(rr.FileSink(str(save_path)))
+        live.save_path = save_path
+        live.sinks.append(f"file {save_path}")
+    if options.connect_url:
+        sinks.append(rr.GrpcSink(options.connect_url))
+        live.sinks.append(f"viewer at {options.connect_url}")
+    if spawn:
+        rr.spawn(port=options.spawn_port, connect=False, executable_path=str(rerun_executable()),
+                 recording=rec)
+        url = f"rerun+http://127.0.0.1:{options.spawn_port}/proxy"
+        sinks.append(rr.GrpcSink(url))
+        live.sinks.append(f"native viewer on port {options.spawn_port}")
+    server = None
+    if options.web:
+        server = rr.GrpcServerSink(options.bind_ip, options.grpc_port,
+                                   server_memory_limit=options.server_memory_limit)
+        sinks.append(server)
+    rec.set_sinks(*sinks, default_blueprint=blueprint)  # type: ignore[arg-type]
+    if server is not None:
+        live.grpc_url = f"rerun+http://127.0.0.1:{options.grpc_port}/proxy"
+        rr.serve_web_viewer(web_port=options.web_port, open_browser=False, connect_to=live.grpc_url)
+        live.web_url = web_viewer_url(options.web_port, live.grpc_url)
+        live.sinks.append(f"web viewer {live.web_url}")
+        announce(f"web viewer: {live.web_url}  (gRPC {live.grpc_url})")
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    if blueprint is not None:
+        rec.send_blueprint(blueprint, make_active=True, make_default=True)
+    return live
+
+
+def replay_argv(rrd_path: str | Path, *, web: bool | None = None, web_port: int = 9090,
+                grpc_port: int = 9876, env: Mapping[str, str] | None = None) -> list[str]:
+    """The viewer command for a recorded file: native where a display exists, else web."""
+    path = str(Path(rrd_path))
+    if web is None:
+        web = not has_display(env)
+    exe = str(rerun_executable())
+    if web:
+        return [exe, "--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port),
+                path]
+    return [exe, path]
+
+
+def replay(rrd_path: str | Path, *, web: bool | None = None, web_port: int = 9090,
+           grpc_port: int = 9876, announce: Callable[[str], None] = print) -> int:
+    """Show a recorded file until the viewer (or, in web mode, Ctrl-C) ends; returns its code."""
+    path = Path(rrd_path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such recording")
+    argv = replay_argv(path, web=web, web_port=web_port, grpc_port=grpc_port)
+    if "--serve-web" in argv:
+        url = web_viewer_url(web_port, f"rerun+http://127.0.0.1:{grpc_port}/proxy")
+        announce(f"serving {path} to the web viewer: {url}  (Ctrl-C to stop)")
+    proc = subprocess.Popen(argv, env=viewer_env(), start_new_session=True)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        return 0
