@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 DURATION ?= 30
 ARGS ?=
 
-.PHONY: sim test bench lint system-deps plots screenshot schemas clean
+.PHONY: sim test bench lint system-deps plots screenshot experiment schemas clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,13 @@ lint: $(STAMP)
 
 plots: $(STAMP)
 	$(BIN)/blimp sim-plots docs/img
+
+screenshot: $(STAMP) system-deps
+	$(BIN)/blimp sim --lockstep --duration 30 --pilot synthetic:1 --save runs/readme.rrd
+	$(BIN)/blimp dashboard screenshot runs/readme.rrd docs/img/dashboard.png
+
+experiment: $(STAMP)
+	$(BIN)/blimp experiment crossing --out docs/results/crossing
 
 schemas: $(STAMP)
 	$(BIN)/blimp schemas export build/schemas

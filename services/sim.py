@@ -10,6 +10,7 @@ telemetry last so the recording holds the shutdown. Children get SIGTERM if this
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import signal
 import socket
@@ -112,7 +113,18 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
                 *config.pilot_args]
     elif name == "telemetry":
         cli += list(config.telemetry_args)
+        if config.pilot.startswith("synthetic"):
+            cli += ["--set", f"rings={json.dumps([_synthetic_ring()])}"]
     return cli
+
+
+def _synthetic_ring() -> dict[str, object]:
+    """The synthetic pilot's target ring, drawn by telemetry in the 3D scene."""
+    from services.pilot.service import PilotConfig
+
+    ring = PilotConfig().ring
+    return {"center_ned_m": list(ring.centre_ned_m), "radius_m": ring.radius_m,
+            "normal_ned": list(ring.normal_ned)}
 
 
 def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
