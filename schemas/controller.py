@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from schemas.common import FailsafeState, Finite, Frozen, Header, Mode, NonNegative, Norm, WindowPhase
+from schemas.common import (
+    FailsafeState,
+    Finite,
+    Frozen,
+    Header,
+    Mode,
+    NonNegative,
+    Norm,
+    WindowPhase,
+)
 
 
 class ControllerStatus(Frozen):
@@ -16,7 +25,9 @@ class ControllerStatus(Frozen):
     window_phase: WindowPhase
     time_in_window_s: NonNegative = Field(description="Time since the current window opened, s.")
     window_count: int = Field(ge=0, description="Windows opened since start.")
-    command_surge_norm: Norm = Field(0.0, description="Surge of the command that opened the window.")
+    command_surge_norm: Norm = Field(
+        0.0, description="Surge of the command that opened the window."
+    )
     command_yaw_norm: Norm = Field(0.0, description="Yaw of the command that opened the window.")
     pitch_rad: Finite = Field(description="Measured pitch, rad (nose up +).")
     pitch_target_rad: Finite = Field(description="Balancing target theta0, rad.")

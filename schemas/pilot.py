@@ -17,7 +17,9 @@ class PilotCommand(Frozen):
     surge_norm: Norm = Field(0.0, description="Forward (+) / backward (-) in [-1, 1].")
     sway_norm: Norm = Field(0.0, description="Right (+) / left (-) in [-1, 1].")
     heave_norm: Norm = Field(0.0, description="Up (+) / down (-) in [-1, 1] (note: up is -z).")
-    yaw_norm: Norm = Field(0.0, description="Yaw right, nose clockwise seen from above (+), in [-1, 1].")
+    yaw_norm: Norm = Field(
+        0.0, description="Yaw right, nose clockwise seen from above (+), in [-1, 1]."
+    )
     arm: bool = Field(False, description="Arm button held: request arming.")
     disarm: bool = Field(False, description="Disarm button held: motors neutral at once.")
     mode_request: Mode | None = Field(

@@ -61,42 +61,95 @@ class Topic:
 
 
 PILOT_COMMAND = Topic(
-    "pilot_command", "pilot/command", PilotCommand, Qos.COMMAND, 50.0,
-    Direction.GROUND_TO_VEHICLE, "pilot", "Normalised sticks and buttons; 50 Hz and on change.",
+    "pilot_command",
+    "pilot/command",
+    PilotCommand,
+    Qos.COMMAND,
+    50.0,
+    Direction.GROUND_TO_VEHICLE,
+    "pilot",
+    "Normalised sticks and buttons; 50 Hz and on change.",
 )
 IMU = Topic(
-    "imu", "imu", ImuSample, Qos.STREAM, 100.0, Direction.VEHICLE_INTERNAL, "driver",
+    "imu",
+    "imu",
+    ImuSample,
+    Qos.STREAM,
+    100.0,
+    Direction.VEHICLE_INTERNAL,
+    "driver",
     "Gyro, accelerometer, fused attitude; its stamp is the vehicle clock.",
 )
 MOTOR_COMMAND = Topic(
-    "motor_command", "motors/command", MotorCommand, Qos.COMMAND, 100.0,
-    Direction.VEHICLE_INTERNAL, "controller", "Six normalised motor commands, one per control step.",
+    "motor_command",
+    "motors/command",
+    MotorCommand,
+    Qos.COMMAND,
+    100.0,
+    Direction.VEHICLE_INTERNAL,
+    "controller",
+    "Six normalised motor commands, one per control step.",
 )
 CONTROLLER_STATUS = Topic(
-    "controller_status", "controller/status", ControllerStatus, Qos.TELEMETRY, 100.0,
-    Direction.VEHICLE_TO_GROUND, "controller", "Mode, window phase, PID and stabiliser state.",
+    "controller_status",
+    "controller/status",
+    ControllerStatus,
+    Qos.TELEMETRY,
+    100.0,
+    Direction.VEHICLE_TO_GROUND,
+    "controller",
+    "Mode, window phase, PID and stabiliser state.",
 )
 SIM_TRUTH = Topic(
-    "sim_truth", "sim/truth", VehicleTruth, Qos.TELEMETRY, 100.0,
-    Direction.VEHICLE_TO_GROUND, "driver (sim)", "Simulator ground truth.",
+    "sim_truth",
+    "sim/truth",
+    VehicleTruth,
+    Qos.TELEMETRY,
+    100.0,
+    Direction.VEHICLE_TO_GROUND,
+    "driver (sim)",
+    "Simulator ground truth.",
 )
 HEARTBEAT = Topic(
-    "heartbeat", "health/{service}", Heartbeat, Qos.TELEMETRY, 1.0, Direction.ANY, "every service",
+    "heartbeat",
+    "health/{service}",
+    Heartbeat,
+    Qos.TELEMETRY,
+    1.0,
+    Direction.ANY,
+    "every service",
     "Service state and counters.",
 )
 CONTROLLER_PARAMS = Topic(
-    "controller_params", "controller/params", ParamRequest, Qos.COMMAND, None,
-    Direction.GROUND_TO_VEHICLE, "controller (queryable)",
+    "controller_params",
+    "controller/params",
+    ParamRequest,
+    Qos.COMMAND,
+    None,
+    Direction.GROUND_TO_VEHICLE,
+    "controller (queryable)",
     "Get/set runtime parameters; reply is a ParamReply.",
 )
 PRESENCE = Topic(
-    "presence", "presence/{service}", Frozen, Qos.TELEMETRY, None, Direction.ANY, "every service",
+    "presence",
+    "presence/{service}",
+    Frozen,
+    Qos.TELEMETRY,
+    None,
+    Direction.ANY,
+    "every service",
     "Zenoh liveliness token per running service.",
 )
 
 TOPICS: tuple[Topic, ...] = (
-    PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
-    CONTROLLER_PARAMS, PRESENCE,
+    PILOT_COMMAND,
+    IMU,
+    MOTOR_COMMAND,
+    CONTROLLER_STATUS,
+    SIM_TRUTH,
+    HEARTBEAT,
+    CONTROLLER_PARAMS,
+    PRESENCE,
 )
 
 
@@ -109,7 +162,8 @@ def topic_for_key(key: str) -> Topic | None:
     for topic in TOPICS:
         pattern = topic.suffix.split("/")
         if len(pattern) == len(rest) and all(
-            p == r or (p.startswith("{") and p.endswith("}")) for p, r in zip(pattern, rest, strict=True)
+            p == r or (p.startswith("{") and p.endswith("}"))
+            for p, r in zip(pattern, rest, strict=True)
         ):
             return topic
     return None

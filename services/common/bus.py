@@ -7,6 +7,7 @@ handed to a callback (so it can never reach a motor).
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import defaultdict
@@ -166,10 +167,8 @@ class ZenohBus(_BusBase):
         if self.session is None:
             return
         for entity in reversed(self._declared):
-            try:
+            with contextlib.suppress(Exception):  # already gone with the session
                 entity.undeclare()
-            except Exception:  # noqa: BLE001 - already gone with the session
-                pass
         self._declared.clear()
         self.session.close()
         self.session = None

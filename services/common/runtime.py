@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
@@ -37,8 +38,14 @@ class ServiceRuntime:
     Extra counters come from `counter_sources`, called at each heartbeat.
     """
 
-    def __init__(self, bus: Any, service: str, *, clock: Callable[[], float] = time.monotonic,
-                 heartbeat_period_s: float = HEARTBEAT_PERIOD_S) -> None:
+    def __init__(
+        self,
+        bus: Any,
+        service: str,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
+    ) -> None:
         self.bus = bus
         self.service = service
         self.clock = clock
@@ -52,7 +59,9 @@ class ServiceRuntime:
         self._publisher = bus.publisher(HEARTBEAT, service=service)
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        self.stamp_source: Callable[[], float] | None = None  # vehicle clock, when the service has one
+        self.stamp_source: Callable[[], float] | None = (
+            None  # vehicle clock, when the service has one
+        )
 
     def install_signal_handlers(self) -> None:
         """SIGTERM and SIGINT set `stop`, so the service's loop ends and its `finally` runs."""
@@ -101,10 +110,8 @@ class ServiceRuntime:
     def shutdown(self, grace_s: float = LAST_WORDS_GRACE_S) -> None:
         self.stop.set()
         time.sleep(grace_s)
-        try:
+        with contextlib.suppress(Exception):  # the session may be gone already
             self.set_state(ServiceState.STOPPING)
-        except Exception:  # noqa: BLE001 - the session may be gone already
-            pass
         if self._thread is not None:
             self._thread.join(timeout=2.0)
 
@@ -113,8 +120,15 @@ class WaitTimeout(RuntimeError):
     """What a service waited for did not happen in time; the message is one line."""
 
 
-def wait_until_seen(bus: Any, topic: Any, done: Callable[[set[str]], bool], label: Callable[[Any], str],
-                    timeout_s: float, stop: threading.Event, what: str) -> bool:
+def wait_until_seen(
+    bus: Any,
+    topic: Any,
+    done: Callable[[set[str]], bool],
+    label: Callable[[Any], str],
+    timeout_s: float,
+    stop: threading.Event,
+    what: str,
+) -> bool:
     """Subscribe to `topic` and block until `done(labels seen so far)`.
 
     Returns False if `stop` was set first; raises WaitTimeout after `timeout_s`.
@@ -143,8 +157,12 @@ class DeadlineLoop:
     A late iteration is not made up for by a burst: the next deadline skips ahead.
     """
 
-    def __init__(self, period_s: float, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         self.period_s = period_s
         self._clock = clock
         self._sleep = sleep

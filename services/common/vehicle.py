@@ -1,4 +1,4 @@
-"""Vehicle description shared by the sim and the controller: mass properties, drag, thruster geometry.
+"""Vehicle description shared by sim and controller: mass properties, drag, thruster geometry.
 
 Pure: no zenoh, no rerun, no wall clock. Frames: body FRD (x forward, y right, z down) with the
 origin at the centre of buoyancy (CB); world NED. Defaults are the GT-MAB set of
@@ -12,7 +12,7 @@ Motor order and mounting (the contract between the mixer and the physics):
     1      front_left   (+l, -l, r2)             (+1, +1, 0)/sqrt2            one way
     2      rear_left    (-l, -l, r2)             (-1, +1, 0)/sqrt2            one way
     3      rear_right   (-l, +l, r2)             (-1, -1, 0)/sqrt2            one way
-    4      vert_left    (0, -lv, r2)             (0, 0, -1) (up)              up Tmax_v_up, reverse Tmax_v_dn
+    4      vert_left    (0, -lv, r2)             (0, 0, -1) (up)              Tmax_v_up / Tmax_v_dn
     5      vert_right   (0, +lv, r2)             (0, 0, -1) (up)
 
 with l = r3 / sqrt(2). Pairs: 0+1 forward, 2+3 backward, 1+2 right (+y), 0+3 left (-y),
@@ -60,7 +60,9 @@ class VehicleParams(BaseModel):
     envelope_diameter_m: Positive = Field(0.70, description="Oblate saucer envelope. MEASURED.")
     envelope_height_m: Positive = Field(0.44, description="Envelope height. MEASURED.")
     gondola_height_m: Positive = Field(0.04, description="Gondola height. MEASURED.")
-    mass_kg: Positive = Field(0.1249, description="Total rigid-body mass, neutrally buoyant. IDENTIFIED.")
+    mass_kg: Positive = Field(
+        0.1249, description="Total rigid-body mass, neutrally buoyant. IDENTIFIED."
+    )
     r1_m: Positive = Field(0.09705, description="CG below CB. IDENTIFIED.")
     r2_m: Positive = Field(0.26, description="Thruster plane below CB. IDENTIFIED.")
     inertia_cg_kg_m2: tuple[Positive, Positive, Positive] = Field(
@@ -87,16 +89,26 @@ class VehicleParams(BaseModel):
     r3_m: Positive = Field(0.053, description="Corner thruster distance from the z axis. CODE.")
     lv_m: Positive = Field(0.05, description="Vertical thruster distance from the x axis. ASSUMED.")
     tmax_h_n: Positive = Field(0.0594, description="Max thrust per horizontal thruster. MEASURED.")
-    tmax_v_up_n: Positive = Field(0.0454, description="Max upward thrust per vertical thruster. MEASURED.")
-    tmax_v_dn_n: Positive = Field(0.0183, description="Max reversed thrust per vertical thruster. MEASURED.")
+    tmax_v_up_n: Positive = Field(
+        0.0454, description="Max upward thrust per vertical thruster. MEASURED."
+    )
+    tmax_v_dn_n: Positive = Field(
+        0.0183, description="Max reversed thrust per vertical thruster. MEASURED."
+    )
     motor_lag_s: Positive = Field(0.05, description="First-order motor lag tau_m. ASSUMED.")
     buoyancy_trim_n: Finite = Field(0.0, description="dB_trim: buoyancy minus weight, N. ASSUMED.")
-    imu_rate_hz: Positive = Field(100.0, description="IMU sample rate. ASSUMED (BNO055 fuses at 100 Hz).")
-    gyro_noise_rad_s_sqrt_hz: NonNegative = Field(2.4e-4, description="Gyro white noise density. ASSUMED.")
+    imu_rate_hz: Positive = Field(
+        100.0, description="IMU sample rate. ASSUMED (BNO055 fuses at 100 Hz)."
+    )
+    gyro_noise_rad_s_sqrt_hz: NonNegative = Field(
+        2.4e-4, description="Gyro white noise density. ASSUMED."
+    )
     gyro_bias_max_rad_s: NonNegative = Field(
         math.radians(0.5), description="Gyro bias drawn uniformly up to this per axis. ASSUMED."
     )
-    accel_noise_m_s2_sqrt_hz: NonNegative = Field(2.0e-3, description="Accelerometer noise density. ASSUMED.")
+    accel_noise_m_s2_sqrt_hz: NonNegative = Field(
+        2.0e-3, description="Accelerometer noise density. ASSUMED."
+    )
     accel_bias_max_m_s2: NonNegative = Field(0.02, description="Accelerometer bias bound. ASSUMED.")
     attitude_noise_rad: NonNegative = Field(
         math.radians(1.0), description="Noise of the fused attitude output (BNO055-like). ASSUMED."
@@ -110,13 +122,13 @@ class VehicleParams(BaseModel):
 
 def thruster_positions_m(p: VehicleParams) -> np.ndarray:
     """(6, 3) thruster positions in body axes about the CB, metres, in motor order."""
-    l, lv, r2 = p.corner_offset_m, p.lv_m, p.r2_m
+    c, lv, r2 = p.corner_offset_m, p.lv_m, p.r2_m
     return np.array(
         [
-            [+l, +l, r2],
-            [+l, -l, r2],
-            [-l, -l, r2],
-            [-l, +l, r2],
+            [+c, +c, r2],
+            [+c, -c, r2],
+            [-c, -c, r2],
+            [-c, +c, r2],
             [0.0, -lv, r2],
             [0.0, +lv, r2],
         ]

@@ -24,10 +24,16 @@ class ZenohSettings:
     multicast_scouting: bool | None = None  # None: off whenever explicit endpoints are given
     extra_json5: dict[str, str] = field(default_factory=dict)  # --set-zenoh key=json5 escape
 
-    def with_endpoints(self, connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()) -> "ZenohSettings":
+    def with_endpoints(
+        self, connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()
+    ) -> ZenohSettings:
         return ZenohSettings(
-            self.mode, connect or self.connect, listen or self.listen, self.config_file,
-            self.multicast_scouting, dict(self.extra_json5),
+            self.mode,
+            connect or self.connect,
+            listen or self.listen,
+            self.config_file,
+            self.multicast_scouting,
+            dict(self.extra_json5),
         )
 
 
@@ -74,7 +80,9 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
             # Reconnect quickly after a router or peer restart (default backoff resumes in 2-4 s).
             config.insert_json5(
                 "connect/retry",
-                json.dumps({"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}),
+                json.dumps(
+                    {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+                ),
             )
         for key, value in settings.extra_json5.items():
             config.insert_json5(key, value)

@@ -48,7 +48,9 @@ class ControllerNode:
     """The service's state, separate from the bus so tests can drive it with a MemoryBus."""
 
     def __init__(self, config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> None:
-        vehicle = load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
+        vehicle = (
+            load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
+        )
         params = apply_param_update(ControllerParams(), config.params)
         self.config = config
         self.core = HybridController(vehicle, params, initial_mode=config.initial_mode)
@@ -66,8 +68,14 @@ class ControllerNode:
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
         self._reported: tuple[Any, ...] = ()
-        runtime.counters.update(steps=0, event_steps=0, repeated_samples=0, param_sets=0,
-                                param_refused=0, lockstep_pilot_waits=0)
+        runtime.counters.update(
+            steps=0,
+            event_steps=0,
+            repeated_samples=0,
+            param_sets=0,
+            param_refused=0,
+            lockstep_pilot_waits=0,
+        )
         runtime.stamp_source = lambda: max(self.last_stamp_s, 0.0)
 
     # --- inputs -----------------------------------------------------------------------------
@@ -124,11 +132,17 @@ class ControllerNode:
         self.last_stamp_s = stamp
         if (step.mode, step.armed, step.failsafe) != self._reported:
             self._reported = (step.mode, step.armed, step.failsafe)
-            log.info("t=%.2fs mode %s, %s, failsafe %s", stamp, step.mode.value,
-                     "armed" if step.armed else "disarmed", step.failsafe.value)
+            log.info(
+                "t=%.2fs mode %s, %s, failsafe %s",
+                stamp,
+                step.mode.value,
+                "armed" if step.armed else "disarmed",
+                step.failsafe.value,
+            )
         header_m = Header(source="controller", seq=self.motor_seq(), stamp_s=stamp)
-        self.last_motor = MotorCommand(header=header_m, armed=step.armed,
-                                       throttle_norm=tuple(step.throttle_norm))
+        self.last_motor = MotorCommand(
+            header=header_m, armed=step.armed, throttle_norm=tuple(step.throttle_norm)
+        )
         self.motor_pub.put(self.last_motor)
         latency = time.monotonic() - input_arrival_s
         self.last_status = ControllerStatus(
@@ -148,8 +162,11 @@ class ControllerNode:
         else:
             decoded = decode(ParamRequest, payload)
             if isinstance(decoded, DecodeError):
-                return ParamReply(ok=False, values=self._param_values(),
-                                  error=decoded.reason).model_dump_json().encode()
+                return (
+                    ParamReply(ok=False, values=self._param_values(), error=decoded.reason)
+                    .model_dump_json()
+                    .encode()
+                )
             request = decoded
         if request.op == "set":
             with self.lock:
@@ -157,8 +174,11 @@ class ControllerNode:
                     new = apply_param_update(self.core.params, request.values)
                 except ValueError as exc:
                     self.runtime.counters["param_refused"] += 1
-                    return ParamReply(ok=False, values=self._param_values(),
-                                      error=str(exc)).model_dump_json().encode()
+                    return (
+                        ParamReply(ok=False, values=self._param_values(), error=str(exc))
+                        .model_dump_json()
+                        .encode()
+                    )
                 self.core.set_params(new)
                 self.runtime.counters["param_sets"] += 1
                 log.info("parameters set: %s", json.dumps(request.values))
@@ -180,8 +200,9 @@ class ControllerNode:
 
     def neutral(self) -> None:
         stamp = max(self.last_stamp_s, 0.0)
-        self.motor_pub.put(MotorCommand.neutral(Header(source="controller", seq=self.motor_seq(),
-                                                       stamp_s=stamp)))
+        self.motor_pub.put(
+            MotorCommand.neutral(Header(source="controller", seq=self.motor_seq(), stamp_s=stamp))
+        )
 
 
 def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:

@@ -37,7 +37,9 @@ class DriverConfig(BaseModel):
     wait_for_timeout_s: float = Field(60.0, gt=0)
     duration_s: float | None = Field(None, gt=0, description="Stop after this much vehicle time.")
     seed: int = 0
-    vehicle_file: Path | None = Field(None, description="TOML vehicle parameters (deploy/vehicles).")
+    vehicle_file: Path | None = Field(
+        None, description="TOML vehicle parameters (deploy/vehicles)."
+    )
     publish_truth: bool = True
     fused_attitude: bool = True
     initial_yaw_rate_rad_s: float = Field(0.0, description="Sim: initial spin, for tests.")

@@ -1,4 +1,4 @@
-"""The simulated vehicle as the driver sees it: physics + IMU + motor latency, one IMU period a step.
+"""The simulated vehicle as the driver sees it: physics, IMU, motor latency; one IMU period a step.
 
 Pure (explicit time, no transport): the driver's sim backend and the in-process experiment run the
 same plant, so in-process and Zenoh lockstep flights agree sample for sample.
@@ -36,8 +36,12 @@ class PlantConfig:
 class SimPlant:
     """Advance with `apply(command)` then `advance()`; read `imu_reading()` and `truth()`."""
 
-    def __init__(self, vehicle: VehicleParams, config: PlantConfig,
-                 disturbances: DisturbanceParams | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: PlantConfig,
+        disturbances: DisturbanceParams | None = None,
+    ) -> None:
         self.vehicle = vehicle
         self.config = config
         self.model = BlimpModel(vehicle, disturbances, seed=config.seed)
@@ -46,8 +50,9 @@ class SimPlant:
         self.substeps = max(1, math.ceil(config.physics_rate_hz / config.imu_rate_hz))
         self.dt_s = self.imu_period_s / self.substeps
         q = quaternion_from_euler(0.0, config.initial_pitch_rad, config.initial_yaw_rad)
-        self.state = BlimpState.make(p_m=config.initial_position_m, q=q,
-                                     w_rad_s=(0.0, 0.0, config.initial_yaw_rate_rad_s))
+        self.state = BlimpState.make(
+            p_m=config.initial_position_m, q=q, w_rad_s=(0.0, 0.0, config.initial_yaw_rate_rad_s)
+        )
         self.step_index = 0
         self._pending: deque[tuple[float, tuple[float, ...]]] = deque()
         self._active: tuple[float, ...] = NEUTRAL
@@ -94,6 +99,8 @@ class SimPlant:
             "attitude": tuple(s.q.tolist()),
             "velocity_body_m_s": tuple(s.v_m_s.tolist()),
             "rate_body_rad_s": tuple(s.w_rad_s.tolist()),
-            "roll_rad": float(roll), "pitch_rad": float(pitch), "yaw_rad": float(yaw),
+            "roll_rad": float(roll),
+            "pitch_rad": float(pitch),
+            "yaw_rad": float(yaw),
             "thrust_n": tuple(s.thrust_n.tolist()),
         }

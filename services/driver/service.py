@@ -90,21 +90,34 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     def publish_sample() -> float:
         reading = backend.imu_reading()
         stamp = backend.time_s
-        imu_pub.put(ImuSample(
-            header=Header(source="driver", seq=imu_seq(), stamp_s=stamp),
-            gyro_rad_s=reading.gyro_rad_s, accel_m_s2=reading.accel_m_s2,
-            attitude=reading.attitude if config.fused_attitude else None,
-        ))
+        imu_pub.put(
+            ImuSample(
+                header=Header(source="driver", seq=imu_seq(), stamp_s=stamp),
+                gyro_rad_s=reading.gyro_rad_s,
+                accel_m_s2=reading.accel_m_s2,
+                attitude=reading.attitude if config.fused_attitude else None,
+            )
+        )
         if truth_pub is not None:
             truth = backend.truth()
-            truth_pub.put(VehicleTruth(header=Header(source="driver", seq=truth_seq(), stamp_s=stamp),
-                                       **truth))
+            truth_pub.put(
+                VehicleTruth(
+                    header=Header(source="driver", seq=truth_seq(), stamp_s=stamp), **truth
+                )
+            )
         counters["samples"] += 1
         if counters["samples"] % int(5 * config.imu_rate_hz) == 0 and config.backend == "sim":
             t = backend.truth()
             n, e, d = t["position_m"]
-            log.info("t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
-                     stamp, n, e, -d, np.degrees(t["yaw_rad"]), np.degrees(t["pitch_rad"]))
+            log.info(
+                "t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
+                stamp,
+                n,
+                e,
+                -d,
+                np.degrees(t["yaw_rad"]),
+                np.degrees(t["pitch_rad"]),
+            )
         return stamp
 
     def republish_last() -> None:
@@ -115,8 +128,9 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
 
     def current_motors(now_s: float) -> np.ndarray:
         cmd = inbox.command
-        if cmd is None or (config.clock is ClockMode.REALTIME
-                           and now_s - inbox.arrival_s > config.motor_timeout_s):
+        if cmd is None or (
+            config.clock is ClockMode.REALTIME and now_s - inbox.arrival_s > config.motor_timeout_s
+        ):
             if cmd is not None:
                 counters["motor_timeouts"] += 1
             return NEUTRAL
@@ -127,9 +141,15 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     try:
         if config.wait_for:
             wanted = set(config.wait_for)
-            wait_until_seen(bus, HEARTBEAT, lambda seen: seen >= wanted, lambda m: m.service,
-                            config.wait_for_timeout_s, runtime.stop,
-                            f"a heartbeat of each of {', '.join(sorted(wanted))}")
+            wait_until_seen(
+                bus,
+                HEARTBEAT,
+                lambda seen: seen >= wanted,
+                lambda m: m.service,
+                config.wait_for_timeout_s,
+                runtime.stop,
+                f"a heartbeat of each of {', '.join(sorted(wanted))}",
+            )
             log.info("services up: %s", ", ".join(sorted(wanted)))
         stamp = publish_sample()
         loop = DeadlineLoop(1.0 / config.imu_rate_hz)

@@ -20,21 +20,24 @@ def _one_line_error(result) -> str:
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("args,fragment", [
-    (["sim", "--mode", "turbo"], "--mode"),
-    (["sim", "--duration", "-1"], "--duration"),
-    (["sim", "--vehicle-id", "Bad Id"], "vehicle id"),
-    (["sim", "--pilot", "script:/nonexistent/maneuver.txt"], "nonexistent"),
-    (["driver", "--connect", "127.0.0.1:7447"], "tcp/HOST:PORT"),
-    (["driver", "--mode", "satellite"], "zenoh mode"),
-    (["driver", "--imu-rate", "-5"], "imu_rate_hz"),
-    (["driver", "--backend", "hardware"], "hardware"),
-    (["driver", "--vehicle-file", "/nonexistent.toml"], "nonexistent"),
-    (["controller", "--flight-mode", "turbo"], "--flight-mode"),
-    (["controller", "--set", "params.window_s=banana"], "window_s"),
-    (["controller", "--set", "params.no_such_gain=1"], "no_such_gain"),
-    (["driver", "--zenoh-config", "/nonexistent.json5"], "does not exist"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["sim", "--mode", "turbo"], "--mode"),
+        (["sim", "--duration", "-1"], "--duration"),
+        (["sim", "--vehicle-id", "Bad Id"], "vehicle id"),
+        (["sim", "--pilot", "script:/nonexistent/maneuver.txt"], "nonexistent"),
+        (["driver", "--connect", "127.0.0.1:7447"], "tcp/HOST:PORT"),
+        (["driver", "--mode", "satellite"], "zenoh mode"),
+        (["driver", "--imu-rate", "-5"], "imu_rate_hz"),
+        (["driver", "--backend", "hardware"], "hardware"),
+        (["driver", "--vehicle-file", "/nonexistent.toml"], "nonexistent"),
+        (["controller", "--flight-mode", "turbo"], "--flight-mode"),
+        (["controller", "--set", "params.window_s=banana"], "window_s"),
+        (["controller", "--set", "params.no_such_gain=1"], "no_such_gain"),
+        (["driver", "--zenoh-config", "/nonexistent.json5"], "does not exist"),
+    ],
+)
 def test_bad_arguments_give_one_line(args, fragment):
     line = _one_line_error(run_blimp(*args, timeout_s=30))
     assert line.startswith("error:") and fragment in line, line
@@ -68,8 +71,9 @@ def test_help_and_topics():
 @pytest.mark.timeout(90)
 def test_param_get_and_set_over_zenoh():
     port = free_port()
-    with spawn(*BLIMP, "controller", "--vehicle-id", "ptest",
-               "--listen", f"tcp/127.0.0.1:{port}") as proc:
+    with spawn(
+        *BLIMP, "controller", "--vehicle-id", "ptest", "--listen", f"tcp/127.0.0.1:{port}"
+    ):
         connect = ["--connect", f"tcp/127.0.0.1:{port}", "--vehicle-id", "ptest"]
         deadline = time.monotonic() + 30
         while True:
@@ -80,7 +84,9 @@ def test_param_get_and_set_over_zenoh():
         assert got.returncode == 0, got.stderr
         values = json.loads(got.stdout)
         assert values["balancing_s"] == pytest.approx(0.1)
-        ok = run_blimp("param", "set", "balancing_s=0.12", "stabilising_s=0.08", *connect, timeout_s=30)
+        ok = run_blimp(
+            "param", "set", "balancing_s=0.12", "stabilising_s=0.08", *connect, timeout_s=30
+        )
         assert ok.returncode == 0, ok.stderr
         assert json.loads(ok.stdout)["balancing_s"] == pytest.approx(0.12)
         refused = run_blimp("param", "set", "balancing_s=-1", *connect, timeout_s=30)

@@ -18,9 +18,12 @@ from tests.helpers.procs import REPO, run_blimp
 def test_compose_file_is_valid():
     compose = shutil.which("docker-compose")
     if compose is None:
-        pytest.fail("docker-compose is missing: `make test` installs it (deploy/setup/system-deps.sh)")
-    result = subprocess.run([compose, "config", "-q"], cwd=REPO, capture_output=True, text=True,
-                            timeout=30)
+        pytest.fail(
+            "docker-compose is missing: `make test` installs it (deploy/setup/system-deps.sh)"
+        )
+    result = subprocess.run(
+        [compose, "config", "-q"], cwd=REPO, capture_output=True, text=True, timeout=30
+    )
     assert result.returncode == 0, result.stderr
 
 
@@ -30,13 +33,17 @@ def _compose_commands() -> list[tuple[str, list[str]]]:
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("name,command", _compose_commands(), ids=lambda x: x if isinstance(x, str) else "")
+@pytest.mark.parametrize(
+    "name,command", _compose_commands(), ids=lambda x: x if isinstance(x, str) else ""
+)
 def test_compose_commands_parse(name, command):
     result = run_blimp(*command, "--help", timeout_s=30)
     assert result.returncode == 0, f"{name}: {result.stderr}"
 
 
-@pytest.mark.parametrize("path", sorted((REPO / "deploy" / "zenoh").glob("*.json5")), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", sorted((REPO / "deploy" / "zenoh").glob("*.json5")), ids=lambda p: p.name
+)
 def test_zenoh_configs_load(path: Path):
     zenoh.Config.from_file(str(path))
 

@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -18,30 +18,42 @@ def env() -> dict[str, str]:
     return {**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"}
 
 
-def run_blimp(*args: str, timeout_s: float = 60.0, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+def run_blimp(
+    *args: str, timeout_s: float = 60.0, cwd: Path | None = None
+) -> subprocess.CompletedProcess[str]:
     """Run `blimp ARGS` to completion; a hang raises TimeoutExpired (the process is killed)."""
-    return subprocess.run([*BLIMP, *args], capture_output=True, text=True, timeout=timeout_s,
-                          cwd=cwd or REPO, env=env(), stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [*BLIMP, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=cwd or REPO,
+        env=env(),
+        stdin=subprocess.DEVNULL,
+    )
 
 
 @contextmanager
 def spawn(*argv: str, cwd: Path | None = None) -> Iterator[subprocess.Popen[str]]:
     """Start a process in its own session; on exit it and its children are killed."""
-    proc = subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            cwd=cwd or REPO, env=env(), start_new_session=True,
-                            stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        list(argv),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=cwd or REPO,
+        env=env(),
+        start_new_session=True,
+        stdin=subprocess.DEVNULL,
+    )
     try:
         yield proc
     finally:
         if proc.poll() is None:
-            try:
+            with suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        try:
+        with suppress(subprocess.TimeoutExpired):
             proc.communicate(timeout=5)
-        except subprocess.TimeoutExpired:
-            pass
 
 
 def free_port() -> int:

@@ -8,7 +8,14 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
+from schemas.topics import (
+    CONTROLLER_STATUS,
+    HEARTBEAT,
+    IMU,
+    MOTOR_COMMAND,
+    PILOT_COMMAND,
+    SIM_TRUTH,
+)
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 

@@ -22,8 +22,19 @@ def session(tmp_path_factory):
     rrd = tmp_path_factory.mktemp("sim") / "session.rrd"
     port = free_port()
     with recording(port, VID) as (rec, _bus):
-        with spawn(*BLIMP, "sim", "--lockstep", "--duration", "12", "--vehicle-id", VID,
-                   "--save", str(rrd), "--connect", f"tcp/127.0.0.1:{port}") as proc:
+        with spawn(
+            *BLIMP,
+            "sim",
+            "--lockstep",
+            "--duration",
+            "12",
+            "--vehicle-id",
+            VID,
+            "--save",
+            str(rrd),
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+        ) as proc:
             out, _ = proc.communicate(timeout=90)
             assert proc.returncode == 0, out
         time.sleep(0.2)
@@ -38,8 +49,11 @@ def test_recorded_attitude_matches_the_ground_truth(session):
     for angle in ("roll", "pitch", "yaw"):
         times, values = read_scalars(chunks, entity_path(SIM_TRUTH, VID, "attitude", angle))
         assert len(times) > 1000
-        matched = [(v, getattr(by_stamp[t], f"{angle}_rad")) for t, v in zip(times, values, strict=True)
-                   if t in by_stamp]
+        matched = [
+            (v, getattr(by_stamp[t], f"{angle}_rad"))
+            for t, v in zip(times, values, strict=True)
+            if t in by_stamp
+        ]
         assert len(matched) > 1000
         recorded, sent = np.array(matched).T
         assert np.max(np.abs(recorded - sent)) < 1e-9
@@ -65,6 +79,7 @@ def test_recorded_window_phases_change_as_the_status_said(session):
 def test_every_services_heartbeat_is_recorded(session):
     chunks, _, _ = session
     for service in ("driver", "controller", "pilot", "telemetry"):
-        states = read_states(chunks, f"{HEARTBEAT.key(VID, service=service)}/state",
-                             timeline=ARRIVAL_TIME)
+        states = read_states(
+            chunks, f"{HEARTBEAT.key(VID, service=service)}/state", timeline=ARRIVAL_TIME
+        )
         assert "running" in {s for _, s in states}, service

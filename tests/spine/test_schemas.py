@@ -11,8 +11,18 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from schemas import (
-    MESSAGE_MODELS, ControllerStatus, FailsafeState, Header, Heartbeat, ImuSample, Mode,
-    MotorCommand, PilotCommand, ServiceState, VehicleTruth, WindowPhase,
+    MESSAGE_MODELS,
+    ControllerStatus,
+    FailsafeState,
+    Header,
+    Heartbeat,
+    ImuSample,
+    Mode,
+    MotorCommand,
+    PilotCommand,
+    ServiceState,
+    VehicleTruth,
+    WindowPhase,
 )
 from schemas.codec import DecodeError, decode, encode
 from tests.helpers.procs import run_blimp
@@ -23,21 +33,53 @@ def header(seq: int = 0, stamp: float = 0.0) -> Header:
 
 
 EXAMPLES = [
-    PilotCommand(header=header(), surge_norm=0.5, yaw_norm=-1.0, arm=True, mode_request=Mode.ASSIST),
-    ImuSample(header=header(), gyro_rad_s=(0.0, 0.1, -0.2), accel_m_s2=(0.0, 0.0, -9.81),
-              attitude=(1.0, 0.0, 0.0, 0.0)),
+    PilotCommand(
+        header=header(), surge_norm=0.5, yaw_norm=-1.0, arm=True, mode_request=Mode.ASSIST
+    ),
+    ImuSample(
+        header=header(),
+        gyro_rad_s=(0.0, 0.1, -0.2),
+        accel_m_s2=(0.0, 0.0, -9.81),
+        attitude=(1.0, 0.0, 0.0, 0.0),
+    ),
     MotorCommand(header=header(), armed=True, throttle_norm=(0.1, 0.2, 0.0, 1.0, -1.0, 0.5)),
-    ControllerStatus(header=header(), mode=Mode.ASSIST, armed=True,
-                     window_phase=WindowPhase.BALANCING, time_in_window_s=0.05, window_count=3,
-                     pitch_rad=0.01, pitch_target_rad=0.04, pitch_error_rad=-0.03,
-                     omega_z_rad_s=0.02, omega_y_rad_s=0.0, stabiliser_torque_n_m=0.0,
-                     stabiliser_u_n_m=0.003, balance_force_n=0.001,
-                     throttle_norm=(0.0,) * 6, saturated=False, failsafe=FailsafeState.OK),
-    VehicleTruth(header=header(), position_m=(1.0, 2.0, -1.0), attitude=(1.0, 0.0, 0.0, 0.0),
-                 velocity_body_m_s=(0.1, 0.0, 0.0), rate_body_rad_s=(0.0, 0.0, 0.0),
-                 roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0, thrust_n=(0.0,) * 6),
-    Heartbeat(header=header(), service="driver", state=ServiceState.RUNNING, uptime_s=1.0,
-              counters={"imu.published": 3}),
+    ControllerStatus(
+        header=header(),
+        mode=Mode.ASSIST,
+        armed=True,
+        window_phase=WindowPhase.BALANCING,
+        time_in_window_s=0.05,
+        window_count=3,
+        pitch_rad=0.01,
+        pitch_target_rad=0.04,
+        pitch_error_rad=-0.03,
+        omega_z_rad_s=0.02,
+        omega_y_rad_s=0.0,
+        stabiliser_torque_n_m=0.0,
+        stabiliser_u_n_m=0.003,
+        balance_force_n=0.001,
+        throttle_norm=(0.0,) * 6,
+        saturated=False,
+        failsafe=FailsafeState.OK,
+    ),
+    VehicleTruth(
+        header=header(),
+        position_m=(1.0, 2.0, -1.0),
+        attitude=(1.0, 0.0, 0.0, 0.0),
+        velocity_body_m_s=(0.1, 0.0, 0.0),
+        rate_body_rad_s=(0.0, 0.0, 0.0),
+        roll_rad=0.0,
+        pitch_rad=0.0,
+        yaw_rad=0.0,
+        thrust_n=(0.0,) * 6,
+    ),
+    Heartbeat(
+        header=header(),
+        service="driver",
+        state=ServiceState.RUNNING,
+        uptime_s=1.0,
+        counters={"imu.published": 3},
+    ),
 ]
 
 
@@ -60,8 +102,12 @@ def test_ranges_enforced():
     with pytest.raises(ValidationError):  # one-way horizontal thruster cannot reverse
         MotorCommand(header=header(), armed=True, throttle_norm=(-0.1, 0, 0, 0, 0, 0))
     with pytest.raises(ValidationError):
-        ImuSample(header=header(), gyro_rad_s=(0, 0, 0), accel_m_s2=(0, 0, -9.81),
-                  attitude=(2.0, 0.0, 0.0, 0.0))
+        ImuSample(
+            header=header(),
+            gyro_rad_s=(0, 0, 0),
+            accel_m_s2=(0, 0, -9.81),
+            attitude=(2.0, 0.0, 0.0, 0.0),
+        )
     with pytest.raises(ValidationError):
         Header(source="Bad Name", seq=0, stamp_s=0.0)
     with pytest.raises(ValidationError):

@@ -16,28 +16,36 @@ def _node() -> tuple[ControllerNode, MemoryBus, list[MotorCommand]]:
     bus = MemoryBus("mem")
     motors: list[MotorCommand] = []
     bus.subscribe(MOTOR_COMMAND, lambda m, _k: motors.append(m))
-    node = ControllerNode(ControllerConfig(vehicle_id="mem"), bus, ServiceRuntime(bus, "controller"))
+    node = ControllerNode(
+        ControllerConfig(vehicle_id="mem"), bus, ServiceRuntime(bus, "controller")
+    )
     bus.subscribe(PILOT_COMMAND, node.on_pilot)
     bus.subscribe(IMU, node.on_imu)
     return node, bus, motors
 
 
 def _imu(k: int) -> ImuSample:
-    return ImuSample(header=Header(source="driver", seq=k, stamp_s=k * 0.01),
-                     gyro_rad_s=(0.0, 0.0, 0.0), accel_m_s2=(0.0, 0.0, -9.81),
-                     attitude=(1.0, 0.0, 0.0, 0.0))
+    return ImuSample(
+        header=Header(source="driver", seq=k, stamp_s=k * 0.01),
+        gyro_rad_s=(0.0, 0.0, 0.0),
+        accel_m_s2=(0.0, 0.0, -9.81),
+        attitude=(1.0, 0.0, 0.0, 0.0),
+    )
 
 
 def test_no_motor_turns_before_arming_and_bad_pilot_payloads_never_reach_motors():
     node, bus, motors = _node()
     imu_pub, pilot_pub = bus.publisher(IMU), bus.publisher(PILOT_COMMAND)
     for k in range(5):
-        pilot_pub.put(PilotCommand(header=Header(source="pilot", seq=k, stamp_s=k * 0.01),
-                                   surge_norm=1.0))
+        pilot_pub.put(
+            PilotCommand(header=Header(source="pilot", seq=k, stamp_s=k * 0.01), surge_norm=1.0)
+        )
         imu_pub.put(_imu(k))
     assert motors and all(not m.armed and sum(m.throttle_norm) == 0 for m in motors)
-    bus.put_raw(PILOT_COMMAND.key("mem"), b'{"header": {"source": "pilot", "seq": 9, '
-                b'"stamp_s": 1}, "surge_norm": 7.0, "arm": true}')
+    bus.put_raw(
+        PILOT_COMMAND.key("mem"),
+        b'{"header": {"source": "pilot", "seq": 9, "stamp_s": 1}, "surge_norm": 7.0, "arm": true}',
+    )
     imu_pub.put(_imu(6))
     assert not motors[-1].armed
     assert bus.stats.topics["pilot_command"].rejected == 1
@@ -59,8 +67,13 @@ def test_imu_watchdog_neutralises_armed_motors():
     imu_pub, pilot_pub = bus.publisher(IMU), bus.publisher(PILOT_COMMAND)
     for k in range(150):
         arm = k < 100
-        pilot_pub.put(PilotCommand(header=Header(source="pilot", seq=k, stamp_s=k * 0.01),
-                                   surge_norm=0.0 if arm else 0.5, arm=arm))
+        pilot_pub.put(
+            PilotCommand(
+                header=Header(source="pilot", seq=k, stamp_s=k * 0.01),
+                surge_norm=0.0 if arm else 0.5,
+                arm=arm,
+            )
+        )
         imu_pub.put(_imu(k))
     assert motors[-1].armed, "armed and flying before the IMU stops"
     node.check_imu_watchdog(node.imu_arrival_s + 1.0)

@@ -34,7 +34,9 @@ def test_topic_for_key_round_trip():
 
 
 def test_no_key_literals_outside_the_table():
-    pattern = re.compile(r"""["'](blimp/|pilot/command|motors/command|controller/status|sim/truth|health/)""")
+    pattern = re.compile(
+        r"""["'](blimp/|pilot/command|motors/command|controller/status|sim/truth|health/)"""
+    )
     offenders = []
     for path in list((REPO / "services").rglob("*.py")) + list((REPO / "dashboards").rglob("*.py")):
         if pattern.search(path.read_text()):
