@@ -381,10 +381,7 @@ def sim(
                         telemetry_args=tuple(telemetry_args),
                         driver_args=_set_args(driver_set), controller_args=_set_args(controller_set),
                         pilot_args=_set_args(pilot_set))
-        code = run_sim(cfg)
-        if save_path is not None and not no_telemetry:
-            typer.echo(f"recorded {save_path}; view it with: blimp replay {save_path}")
-        return code
+        return run_sim(cfg)  # telemetry itself says where the recording is
 
     guarded(main)
 
