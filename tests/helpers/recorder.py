@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections import defaultdict
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -47,3 +48,17 @@ def recording(port: int, vehicle_id: str) -> Iterator[tuple[Recorder, ZenohBus]]
         for topic in (PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT):
             bus.subscribe(topic, recorder.on(topic.name))
         yield recorder, bus
+
+
+def record_sim(vehicle_id: str, *sim_args: str, timeout_s: float = 90.0) -> Recorder:
+    """Run `blimp sim SIM_ARGS` to its end with a recorder attached; the sim must exit 0."""
+    from tests.helpers.procs import BLIMP, free_port, spawn
+
+    port = free_port()
+    with recording(port, vehicle_id) as (rec, _bus):
+        with spawn(*BLIMP, "sim", "--vehicle-id", vehicle_id,
+                   "--connect", f"tcp/127.0.0.1:{port}", *sim_args) as proc:
+            out, _ = proc.communicate(timeout=timeout_s)
+            assert proc.returncode == 0, out
+        time.sleep(0.2)  # the last messages in flight
+    return rec

@@ -2,37 +2,17 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
-from tests.helpers.procs import BLIMP, free_port, spawn
-from tests.helpers.recorder import recording
+from tests.helpers.recorder import record_sim
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 
 
 def _lockstep_imu(seed: int, duration_s: float = 8.0) -> list[tuple]:
-    port = free_port()
-    with recording(port, "lock") as (rec, _bus):
-        with spawn(
-            *BLIMP,
-            "sim",
-            "--lockstep",
-            "--duration",
-            str(duration_s),
-            "--seed",
-            str(seed),
-            "--vehicle-id",
-            "lock",
-            "--no-telemetry",
-            "--connect",
-            f"tcp/127.0.0.1:{port}",
-        ) as proc:
-            out, _ = proc.communicate(timeout=60)
-            assert proc.returncode == 0, out
-        time.sleep(0.2)
-        samples = rec.get("imu")
+    rec = record_sim("lock", "--lockstep", "--duration", str(duration_s), "--seed", str(seed),
+                     "--no-telemetry", timeout_s=60)
+    samples = rec.get("imu")
     by_stamp: dict[float, tuple] = {}
     for s in samples:  # a lockstep retry re-sends a sample with the same stamp and content
         by_stamp.setdefault(

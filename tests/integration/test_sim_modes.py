@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from schemas.common import WindowPhase
-from tests.helpers.procs import BLIMP, free_port, spawn
-from tests.helpers.recorder import recording
+from tests.helpers.recorder import record_sim
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 
@@ -16,15 +13,8 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("mode", ["assist", "manual", "continuous"])
 def test_each_mode_flies(mode):
-    port = free_port()
-    with recording(port, "modes") as (rec, _bus):
-        with spawn(*BLIMP, "sim", "--lockstep", "--duration", "9", "--mode", mode,
-                   "--vehicle-id", "modes", "--no-telemetry",
-                   "--connect", f"tcp/127.0.0.1:{port}") as proc:
-            out, _ = proc.communicate(timeout=90)
-            assert proc.returncode == 0, out
-        time.sleep(0.2)
-        statuses, truths = rec.get("controller_status"), rec.get("sim_truth")
+    rec = record_sim("modes", "--lockstep", "--duration", "9", "--mode", mode, "--no-telemetry")
+    statuses, truths = rec.get("controller_status"), rec.get("sim_truth")
     armed = [s for s in statuses if s.armed]
     assert armed and {s.mode.value for s in armed} == {mode}
     assert truths[-1].position_m[0] > 0.5, "the scripted surge moved the blimp forward"

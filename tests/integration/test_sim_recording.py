@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
 from dashboards.entities import ARRIVAL_TIME, entity_path
 from dashboards.export import load_chunks, read_scalars, read_states
 from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, SIM_TRUTH
-from tests.helpers.procs import BLIMP, free_port, spawn
-from tests.helpers.recorder import recording
+from tests.helpers.recorder import record_sim
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 VID = "rec"
@@ -20,25 +17,8 @@ VID = "rec"
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     rrd = tmp_path_factory.mktemp("sim") / "session.rrd"
-    port = free_port()
-    with recording(port, VID) as (rec, _bus):
-        with spawn(
-            *BLIMP,
-            "sim",
-            "--lockstep",
-            "--duration",
-            "12",
-            "--vehicle-id",
-            VID,
-            "--save",
-            str(rrd),
-            "--connect",
-            f"tcp/127.0.0.1:{port}",
-        ) as proc:
-            out, _ = proc.communicate(timeout=90)
-            assert proc.returncode == 0, out
-        time.sleep(0.2)
-        truths, statuses = rec.get("sim_truth"), rec.get("controller_status")
+    rec = record_sim(VID, "--lockstep", "--duration", "12", "--save", str(rrd))
+    truths, statuses = rec.get("sim_truth"), rec.get("controller_status")
     return load_chunks(rrd), truths, statuses
 
 

@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from tests.helpers.procs import BLIMP, free_port, spawn
-from tests.helpers.recorder import recording
+from tests.helpers.procs import BLIMP, spawn
+from tests.helpers.recorder import record_sim
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 
@@ -20,16 +20,10 @@ def _increasing(seqs: list[int]) -> bool:
 
 @pytest.mark.timeout(90)
 def test_sim_flows_and_responds_to_the_script(tmp_path):
-    port = free_port()
-    with recording(port, "itest") as (rec, _bus):
-        with spawn(*BLIMP, "sim", "--duration", "15", "--vehicle-id", "itest", "--no-telemetry",
-                   "--connect", f"tcp/127.0.0.1:{port}") as proc:
-            out, _ = proc.communicate(timeout=60)
-            assert proc.returncode == 0, out
-        time.sleep(0.2)
-        pilots, imus = rec.get("pilot_command"), rec.get("imu")
-        motors, statuses = rec.get("motor_command"), rec.get("controller_status")
-        beats = rec.get("heartbeat")
+    rec = record_sim("itest", "--duration", "15", "--no-telemetry", timeout_s=60)
+    pilots, imus = rec.get("pilot_command"), rec.get("imu")
+    motors, statuses = rec.get("motor_command"), rec.get("controller_status")
+    beats = rec.get("heartbeat")
     counts = (len(pilots), len(imus), len(motors), len(statuses))
     # The flight starts once every service is up (a few seconds on a loaded machine).
     assert min(counts) > 200, counts
