@@ -63,6 +63,7 @@ class Mode(enum.StrEnum):
     DISARMED = "disarmed"
     MANUAL = "manual"
     ASSIST = "assist"
+    ASSIST_RATE = "assist_rate"
     CONTINUOUS = "continuous"
     FAILSAFE = "failsafe"
 

@@ -23,5 +23,6 @@ class PilotCommand(Frozen):
     arm: bool = Field(False, description="Arm button held: request arming.")
     disarm: bool = Field(False, description="Disarm button held: motors neutral at once.")
     mode_request: Mode | None = Field(
-        None, description="Requested flight mode (MANUAL, ASSIST or CONTINUOUS), or none."
+        None,
+        description="Requested flight mode (MANUAL, ASSIST, ASSIST_RATE or CONTINUOUS), or none.",
     )

@@ -27,7 +27,8 @@ DEPLOY = REPO_ROOT / "deploy"
 
 # --- shared options ---------------------------------------------------------------------------
 VehicleOpt = Annotated[str, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/...")]
-ModeOpt = Annotated[str, typer.Option("--mode", help="Zenoh session mode: peer, client or router.")]
+ServiceVehicleOpt = Annotated[str | None, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/... (default: the config file's, else blimp1).")]
+ModeOpt = Annotated[str | None, typer.Option("--mode", help="Zenoh session mode: peer, client or router (default: the --zenoh-config file's, else peer).")]
 ConnectOpt = Annotated[list[str] | None, typer.Option("--connect", help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447.")]
 ListenOpt = Annotated[list[str] | None, typer.Option("--listen", help="Zenoh endpoint to listen on (repeatable).")]
 ZenohCfgOpt = Annotated[Path | None, typer.Option("--zenoh-config", help="Zenoh JSON5 config file (deploy/zenoh/).")]
@@ -52,9 +53,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError]
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
+    from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
 
-    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError]
+    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError]
     return tuple(errors)
 
 
@@ -64,6 +66,9 @@ def guarded(fn: Callable[[], int | None]) -> None:
         code = fn()
     except _user_errors() as exc:
         fail(str(exc))
+    except OSError as exc:  # a path that cannot be written or read: one line, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        fail(f"{where}{exc.strerror or exc}")
     except Exception as exc:
         if type(exc).__name__ == "ZError":  # zenoh's error: one line of it is the reason
             fail(f"zenoh: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc}")
@@ -76,7 +81,7 @@ def _setup_logging(verbose: bool = False) -> None:
                         format="%(levelname).1s %(name)s: %(message)s", stream=sys.stderr)
 
 
-def zenoh_settings(mode: str, connect: list[str] | None, listen: list[str] | None,
+def zenoh_settings(mode: str | None, connect: list[str] | None, listen: list[str] | None,
                    zenoh_config: Path | None) -> Any:
     from services.common.zenoh_config import ZenohSettings
 
@@ -109,7 +114,7 @@ def _check_vehicle_id(vehicle_id: str) -> None:
 # --- services --------------------------------------------------------------------------------
 @app.command()
 def driver(
-    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
     backend: Annotated[str, typer.Option(help="sim or hardware.")] = "sim",
@@ -128,7 +133,6 @@ def driver(
         from services.driver import service
         from services.driver.config import DriverConfig
 
-        _check_vehicle_id(vehicle_id)
         cfg = load_layered(DriverConfig, config, {
             "vehicle_id": vehicle_id, "backend": backend,
             "clock": "lockstep" if lockstep else None, "imu_rate_hz": imu_rate,
@@ -139,17 +143,17 @@ def driver(
             raise CliError("only --backend sim is available: the hardware backend needs the "
                            "vehicle's IMU and ESC drivers (not in this repository yet)")
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
-        return run_service("driver", vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
+        return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
 
     guarded(main)
 
 
 @app.command()
 def controller(
-    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
-    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist or continuous.")] = None,
+    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate or continuous.")] = None,
     lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
 ) -> None:
@@ -159,9 +163,10 @@ def controller(
         from services.common.config import load_layered, parse_set
         from services.controller import service
 
-        _check_vehicle_id(vehicle_id)
-        if flight_mode is not None and flight_mode not in ("manual", "assist", "continuous"):
-            raise CliError(f"--flight-mode {flight_mode!r}: use manual, assist or continuous")
+        if flight_mode is not None and flight_mode not in (
+                "manual", "assist", "assist_rate", "continuous"):
+            raise CliError(
+                f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate or continuous")
         cfg = load_layered(service.ControllerConfig, config, {
             "vehicle_id": vehicle_id, "initial_mode": flight_mode,
             "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
@@ -173,7 +178,7 @@ def controller(
         except ValueError as exc:
             raise CliError(f"controller params: {exc}") from exc
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
-        return run_service("controller", vehicle_id, settings,
+        return run_service("controller", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r))
 
     guarded(main)
@@ -181,7 +186,7 @@ def controller(
 
 @app.command()
 def pilot(
-    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
     input_: Annotated[str, typer.Option("--input", help="script:FILE, keyboard, joystick[:DEVICE] or synthetic[:PARTICIPANT].")] = "script:default",
@@ -194,13 +199,12 @@ def pilot(
         from services.pilot import service
         from services.sim import resolve_pilot
 
-        _check_vehicle_id(vehicle_id)
         cfg = load_layered(service.PilotConfig, config, {
             "vehicle_id": vehicle_id, "input": resolve_pilot(input_, DEPLOY / "maneuvers"),
             "lockstep": True if lockstep else None}, parse_set(set_))
         source = service.make_source(cfg)  # validates the input (file errors) before zenoh
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
-        return run_service("pilot", vehicle_id, settings,
+        return run_service("pilot", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r, source))
 
     guarded(main)
@@ -208,7 +212,7 @@ def pilot(
 
 @app.command()
 def telemetry(
-    vehicle_id: VehicleOpt = "blimp1", mode: ModeOpt = "peer", connect: ConnectOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
     vehicles: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle id to record (repeatable); default: every vehicle.")] = None,
@@ -226,14 +230,13 @@ def telemetry(
         from services.telemetry import service
         from services.telemetry.config import TelemetryConfig
 
-        _check_vehicle_id(vehicle_id)
         cfg = load_layered(TelemetryConfig, config, {
             "vehicle_id": vehicle_id, "vehicles": tuple(vehicles) if vehicles else None,
             "save_path": save, "web": True if web else None, "web_port": web_port,
             "grpc_port": grpc_port, "connect_url": rerun_connect, "spawn": spawn},
             parse_set(set_))
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
-        return run_service("telemetry", vehicle_id, settings,
+        return run_service("telemetry", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r,
                                                     announce=lambda m: typer.echo(m, err=True)))
 
@@ -303,12 +306,15 @@ def router(
     vehicle_id: VehicleOpt = "ground",
     listen: ListenOpt = None, connect: ConnectOpt = None, zenoh_config: ZenohCfgOpt = None,
 ) -> None:
-    """A Zenoh router for multi-machine sessions (default listen tcp/0.0.0.0:7447)."""
+    """A Zenoh router for multi-machine sessions (default listen tcp/0.0.0.0:7447 without a config file)."""
 
     def main() -> int:
         from services.router import service
 
-        endpoints = tuple(listen or ["tcp/0.0.0.0:7447"])
+        _check_vehicle_id(vehicle_id)
+        # The default endpoint only without a config file: a file's (TLS) endpoints must stand.
+        default = [] if zenoh_config is not None else ["tcp/0.0.0.0:7447"]
+        endpoints = tuple(listen or default)
         settings = zenoh_settings("router", connect, list(endpoints), zenoh_config)
         return run_service("router", vehicle_id, settings,
                            lambda b, r: service.run(b, r, endpoints))
@@ -332,7 +338,7 @@ def sim(
     duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
     vehicle_id: VehicleOpt = "blimp1",
     pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic.")] = "script:default",
-    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual or continuous.")] = "assist",
+    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual, assist_rate or continuous.")] = "assist",
     lockstep: Annotated[bool, typer.Option(help="Deterministic lockstep sim, as fast as the processes allow.")] = False,
     seed: Annotated[int, typer.Option(help="Noise seed of the sim.")] = 0,
     connect: ConnectOpt = None,
@@ -352,8 +358,8 @@ def sim(
         from services.sim import SimConfig, resolve_pilot, run_sim
 
         _check_vehicle_id(vehicle_id)
-        if flight_mode not in ("assist", "manual", "continuous"):
-            raise CliError(f"--mode {flight_mode!r}: use assist, manual or continuous")
+        if flight_mode not in ("assist", "manual", "assist_rate", "continuous"):
+            raise CliError(f"--mode {flight_mode!r}: use assist, manual, assist_rate or continuous")
         if duration is not None and duration <= 0:
             raise CliError("--duration must be positive")
         pilot_spec = resolve_pilot(pilot_, DEPLOY / "maneuvers")
@@ -402,7 +408,7 @@ def experiment_crossing(
     out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results/crossing"),
     seeds: Annotated[int, typer.Option(help="Seeds per participant and mode (0..N-1).")] = 3,
     participants: Annotated[str, typer.Option(help="Synthetic participants, e.g. 1,2,3.")] = "1,2,3",
-    modes: Annotated[str, typer.Option(help="Flight modes: manual,assist,continuous.")] = "manual,assist,continuous",
+    modes: Annotated[str, typer.Option(help="Flight modes: manual,assist,continuous (and/or assist_rate).")] = "manual,assist,continuous",
     transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
     rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<participant>-<mode>-<seed>.rrd per flight.")] = False,
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
@@ -433,9 +439,9 @@ def experiment_crossing(
         if not 0 < duration_max <= 600:
             raise CliError("--duration-max must be in (0, 600] s")
         mode_list = tuple(m.strip().lower() for m in modes.split(",") if m.strip())
-        bad = [m for m in mode_list if m not in ("manual", "assist", "continuous")]
+        bad = [m for m in mode_list if m not in ("manual", "assist", "assist_rate", "continuous")]
         if bad or not mode_list:
-            raise CliError(f"--modes {modes!r}: use manual, assist and/or continuous")
+            raise CliError(f"--modes {modes!r}: use manual, assist, assist_rate and/or continuous")
         try:
             cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
                                  modes=mode_list, seeds=seeds, max_flight_s=duration_max)
@@ -522,7 +528,11 @@ def _param_query(vehicle_id: str, connect: list[str] | None, body: dict[str, Any
 @param_app.command("get")
 def param_get(vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None) -> None:
     """Print the controller's parameters."""
-    guarded(lambda: _param_query(vehicle_id, connect, {"op": "get"}))
+    def main() -> int:
+        _check_vehicle_id(vehicle_id)
+        return _param_query(vehicle_id, connect, {"op": "get"})
+
+    guarded(main)
 
 
 @param_app.command("set")
@@ -535,6 +545,7 @@ def param_set(
     def main() -> int:
         from services.common.config import parse_set
 
+        _check_vehicle_id(vehicle_id)
         return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
 
     guarded(main)

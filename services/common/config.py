@@ -40,6 +40,10 @@ def parse_set(pairs: list[str] | None) -> dict[str, Any]:
         *parents, leaf = key.strip().split(".")
         for part in parents:
             node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {pair!r}: {part!r} was already given a value")
+        if isinstance(node.get(leaf), dict):
+            raise ConfigError(f"--set {pair!r}: {key!r} was already given nested keys")
         node[leaf] = value
     return out
 
@@ -63,6 +67,8 @@ def load_layered(model: type[C], file: Path | None, flags: dict[str, Any],
             data = tomllib.loads(Path(file).read_text())
         except OSError as exc:
             raise ConfigError(f"{file}: cannot read: {exc.strerror}") from exc
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{file}: not UTF-8 text ({exc.reason})") from exc
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{file}: not valid TOML: {exc}") from exc
     data = _merge(data, {k: v for k, v in flags.items() if v is not None})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
 import threading
 import time
@@ -13,6 +14,7 @@ from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
 from schemas.topics import HEARTBEAT, PRESENCE
 
+log = logging.getLogger("runtime")
 HEARTBEAT_PERIOD_S = 1.0
 LAST_WORDS_GRACE_S = 0.15
 """Zenoh has no flush: after a service's final neutral command, wait this long before the
@@ -104,8 +106,9 @@ class ServiceRuntime:
         while not self.stop.wait(self._period_s):
             try:
                 self.publish_heartbeat()
-            except Exception:  # noqa: BLE001 - session closing under us at shutdown
-                return
+            except Exception as exc:  # noqa: BLE001 - one failed beat must not silence the rest
+                self.counters["heartbeat_errors"] = self.counters.get("heartbeat_errors", 0) + 1
+                log.warning("heartbeat not published: %s", exc)
 
     def shutdown(self, grace_s: float = LAST_WORDS_GRACE_S) -> None:
         self.stop.set()

@@ -200,6 +200,8 @@ def load_vehicle_params(path: str | Path) -> VehicleParams:
         data = tomllib.loads(path.read_text())
     except OSError as exc:
         raise VehicleParamsError(f"{path}: cannot read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise VehicleParamsError(f"{path}: not UTF-8 text ({exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise VehicleParamsError(f"{path}: not valid TOML: {exc}") from exc
     try:

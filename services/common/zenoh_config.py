@@ -17,7 +17,7 @@ class ZenohConfigError(ValueError):
 class ZenohSettings:
     """What a service needs to open its session. Flags override the file, the file the defaults."""
 
-    mode: str = "peer"
+    mode: str | None = None  # None: the config file's mode, else zenoh's default (peer)
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     config_file: Path | None = None
@@ -42,6 +42,8 @@ _ENDPOINT_PREFIXES = ("tcp/", "udp/", "tls/", "quic/", "unixsock-stream/", "ws/"
 
 
 def _check_endpoint(endpoint: str) -> None:
+    if endpoint.startswith("unixsock-stream/") and len(endpoint) > len("unixsock-stream/"):
+        return
     if not endpoint.startswith(_ENDPOINT_PREFIXES) or ":" not in endpoint.split("/", 1)[1]:
         raise ZenohConfigError(
             f"endpoint {endpoint!r} is not of the form tcp/HOST:PORT (or udp/, tls/, quic/)"
@@ -50,7 +52,7 @@ def _check_endpoint(endpoint: str) -> None:
 
 def build_config(settings: ZenohSettings) -> zenoh.Config:
     """Build the zenoh.Config; raises ZenohConfigError with a one-line reason."""
-    if settings.mode not in _MODES:
+    if settings.mode is not None and settings.mode not in _MODES:
         raise ZenohConfigError(f"zenoh mode {settings.mode!r} is not one of {', '.join(_MODES)}")
     for endpoint in (*settings.connect, *settings.listen):
         _check_endpoint(endpoint)
@@ -66,7 +68,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
     else:
         config = zenoh.Config()
     try:
-        config.insert_json5("mode", json.dumps(settings.mode))
+        if settings.mode is not None:
+            config.insert_json5("mode", json.dumps(settings.mode))
         if settings.connect:
             config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
         if settings.listen:

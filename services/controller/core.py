@@ -11,6 +11,9 @@ Per mode (DISARMED and FAILSAFE hold every motor neutral):
   bang-bang stabiliser owns yaw with u = what the mixer has left; the pitch PID continues if
   `pid_in_stabilising_phase`. IDLE: sticks straight, as MANUAL. The stabiliser never acts
   outside the STABILISING phase.
+- ASSIST_RATE (a variant, `rate_assist.py`): ASSIST with the yaw stick as a turn-rate request
+  r_cmd inside the window: BALANCING drives omega_z towards r_cmd (torque clamped to the stick's),
+  STABILISING's bang-bang regulates omega_z - r_cmd; IDLE as ASSIST.
 - CONTINUOUS: the always-on conventional stabiliser of `continuous.py`.
 Heave drives the vertical thrusters in every flight mode and phase.
 """
@@ -31,6 +34,7 @@ from services.controller.events import CommandEventDetector, Sticks, sticks_acti
 from services.controller.mixer import Mixer, MixResult
 from services.controller.modes import ModeMachine
 from services.controller.params import ControllerParams
+from services.controller.rate_assist import balancing_yaw_torque_n_m, rate_command_rad_s
 from services.controller.stabiliser import BangBangStabiliser, YawLagModel
 from services.controller.windows import WindowScheduler
 
@@ -218,6 +222,8 @@ class HybridController:
         self._anticipate = p.motor_lag_anticipation_s > 0.0
         self._fx_assist_n = p.planar_authority_fraction * self._mixer.fx_max_n
         self._fy_assist_n = p.planar_authority_fraction * self._mixer.fy_max_n
+        self._rate_max_rad_s = p.assist_rate_max_yaw_rate_rad_s
+        self._rate_kp = p.assist_rate_yaw_kp_n_m_s_per_rad
 
     def step(
         self,
@@ -292,7 +298,9 @@ class HybridController:
         ref: Sticks = (surge, sway, heave, yaw)  # outside ASSIST: the current sticks
         bal: BalanceOutput
 
-        if mode is Mode.ASSIST:
+        if mode is Mode.ASSIST or mode is Mode.ASSIST_RATE:
+            rate_mode = mode is Mode.ASSIST_RATE
+            r_cmd = rate_command_rad_s(yaw, self._rate_max_rad_s) if rate_mode else 0.0
             sticks = (surge, sway, heave, yaw)
             event = self._events.update(t_s, sticks, forced=ms.changed)
             if event:
@@ -326,12 +334,16 @@ class HybridController:
                 if phase is WindowPhase.BALANCING:
                     self._stabiliser.reset()
                     mz = yaw * mixer.mz_max_n_m
+                    if rate_mode:
+                        mz = balancing_yaw_torque_n_m(
+                            r_rate, r_cmd, yaw, mixer.mz_max_n_m, self._rate_kp
+                        )
                 else:
                     u = self._u_fraction * mixer.yaw_authority_n_m(fx, fy)
                     pending = (
                         self._lag.pending_rate_rad_s(self._iz_kg_m2) if self._anticipate else 0.0
                     )
-                    stab_torque = self._stabiliser.update(r_rate, pending, u)
+                    stab_torque = self._stabiliser.update(r_rate - r_cmd, pending, u)
                     mz = stab_torque
         elif mode is Mode.CONTINUOUS:
             bal = self._continuous.update_balance(

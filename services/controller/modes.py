@@ -13,8 +13,8 @@ Rules (motors are neutral in DISARMED and FAILSAFE):
   a fresh command with a stick deflected keeps FAILSAFE (the pilot must centre first, so the
   vehicle never lurches into a stale deflection). After `failsafe_disarm_s` in FAILSAFE the
   vehicle disarms.
-- Flight-mode requests (MANUAL, ASSIST, CONTINUOUS) switch at once while armed; FAILSAFE cannot
-  be requested.
+- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, CONTINUOUS) switch at once while armed;
+  FAILSAFE cannot be requested.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from schemas.common import FailsafeState, Mode
 from schemas.pilot import PilotCommand
 
-FLIGHT_MODES = frozenset({Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS})
+FLIGHT_MODES = frozenset({Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS})
 
 
 @dataclass(slots=True)

@@ -222,6 +222,24 @@ class ControllerParams(BaseModel):
         description="CONTINUOUS yaw-rate setpoint at full yaw stick, rad/s (ArduPilot: 0.5).",
     )
 
+    # --- ASSIST_RATE mode: ASSIST with the yaw stick as a turn-rate request inside the window
+    assist_rate_max_yaw_rate_rad_s: float = Field(
+        0.15,
+        gt=0.0,
+        le=1.0,
+        description="ASSIST_RATE: turn rate r_cmd at full yaw stick, rad/s; the balancing phase "
+        "drives omega_z towards it and the stabilising phase's bang-bang regulates to it. "
+        "Default: what one 100 ms stabilising phase can take back to below the 0.05 rad/s "
+        "perception threshold when the stick is released (yaw authority ~0.1 rad/s per phase).",
+    )
+    assist_rate_yaw_kp_n_m_s_per_rad: float = Field(
+        0.06,
+        ge=0.0,
+        le=1.0,
+        description="ASSIST_RATE: balancing-phase yaw torque per rad/s of (r_cmd - omega_z), "
+        "N m s/rad, clamped to the stick's torque; default Iz / 0.1 s (twice the motor lag).",
+    )
+
     @model_validator(mode="after")
     def _phases_fill_the_window(self) -> ControllerParams:
         total = self.balancing_s + self.stabilising_s

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import queue
 import threading
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field
 
 from schemas.codec import DecodeError, decode
-from schemas.common import Header, Mode
+from schemas.common import Header, Mode, VehicleId
 from schemas.controller import ControllerStatus
 from schemas.health import ServiceState
 from schemas.imu import ImuSample
@@ -33,13 +34,15 @@ log = logging.getLogger("controller")
 
 
 class ControllerConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    vehicle_id: str = "blimp1"
+    vehicle_id: VehicleId = "blimp1"
     initial_mode: Mode = Mode.ASSIST
     lockstep: bool = Field(False, description="Wait for the pilot's command for each sample.")
-    lockstep_pilot_wait_s: float = Field(0.5, gt=0)
-    imu_timeout_s: float = Field(0.3, gt=0, description="No IMU for this long: motors neutral.")
+    lockstep_pilot_wait_s: float = Field(0.5, gt=0, le=10)
+    imu_timeout_s: float = Field(
+        0.3, gt=0, le=2.0, description="No IMU for this long: motors neutral."
+    )
     vehicle_file: Path | None = None
     params: dict[str, Any] = Field(default_factory=dict, description="ControllerParams overrides.")
 
@@ -67,6 +70,7 @@ class ControllerNode:
         self.status_pub = bus.publisher(CONTROLLER_STATUS)
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
+        self.lockstep_inbox: queue.Queue[tuple[ImuSample, float]] = queue.Queue()
         self._reported: tuple[Any, ...] = ()
         runtime.counters.update(
             steps=0,
@@ -81,7 +85,19 @@ class ControllerNode:
     # --- inputs -----------------------------------------------------------------------------
     def on_imu(self, message: ImuSample, _key: str) -> None:
         arrival = time.monotonic()
+        if self.runtime.stop.is_set():
+            return  # after the final neutral command nothing may be published
+        if self.config.lockstep:
+            # Lockstep waits for the pilot's command of this sample; never block a zenoh
+            # delivery thread with that (through a router, the pilot's command may arrive on it).
+            self.lockstep_inbox.put((message, arrival))
+            return
+        self.handle_imu(message, arrival)
+
+    def handle_imu(self, message: ImuSample, arrival: float) -> None:
         with self.lock:
+            if self.runtime.stop.is_set():
+                return
             stamp = message.header.stamp_s
             if stamp <= self.last_stamp_s + 1e-12:
                 # A repeated sample (lockstep retry): answer again with the same command.
@@ -93,6 +109,14 @@ class ControllerNode:
                 self._wait_for_pilot(stamp)
             self.imu, self.imu_arrival_s = message, arrival
             self._step(arrival)
+
+    def lockstep_worker(self) -> None:
+        while not self.runtime.stop.is_set():
+            try:
+                message, arrival = self.lockstep_inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self.handle_imu(message, arrival)
 
     def _wait_for_pilot(self, stamp_s: float) -> None:
         deadline = time.monotonic() + self.config.lockstep_pilot_wait_s
@@ -109,8 +133,10 @@ class ControllerNode:
             previous = self.pilot
             self.pilot, self.pilot_arrival_s = message, arrival
             self.pilot_cond.notify_all()
-            if self.config.lockstep or self.imu is None:
+            if self.config.lockstep or self.imu is None or self.runtime.stop.is_set():
                 return
+            if arrival - self.imu_arrival_s > self.config.imu_timeout_s:
+                return  # no fresh attitude: the IMU watchdog holds the motors neutral
             if previous is None or self.core.is_command_event(previous, message):
                 # The paper's "immediately preempt": do not wait for the next IMU sample.
                 self.runtime.counters["event_steps"] += 1
@@ -129,7 +155,6 @@ class ControllerNode:
         stamp = self.imu.header.stamp_s
         now = time.monotonic()
         step = self.core.step(stamp, self.imu, self.pilot, self._pilot_age_s(stamp, now))
-        self.last_stamp_s = stamp
         if (step.mode, step.armed, step.failsafe) != self._reported:
             self._reported = (step.mode, step.armed, step.failsafe)
             log.info(
@@ -144,6 +169,8 @@ class ControllerNode:
             header=header_m, armed=step.armed, throttle_norm=tuple(step.throttle_norm)
         )
         self.motor_pub.put(self.last_motor)
+        # Only now is this sample answered: a failure above leaves it to be stepped on retry.
+        self.last_stamp_s = stamp
         latency = time.monotonic() - input_arrival_s
         self.last_status = ControllerStatus(
             header=Header(source="controller", seq=self.status_seq(), stamp_s=stamp),
@@ -211,6 +238,9 @@ def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:
     bus.subscribe(IMU, node.on_imu)
     if hasattr(bus, "declare_queryable"):
         bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query)
+    worker = threading.Thread(target=node.lockstep_worker, name="lockstep", daemon=True)
+    if config.lockstep:
+        worker.start()
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     try:
@@ -219,6 +249,9 @@ def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:
                 node.check_imu_watchdog(time.monotonic())
         return 0
     finally:
+        runtime.stop.set()  # inputs arriving from now on are ignored
         with node.lock:
             node.neutral()
+        if worker.is_alive():
+            worker.join(timeout=2.0)
         runtime.shutdown()

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.common import VehicleId
+
 
 class ClockMode(StrEnum):
     REALTIME = "realtime"  # what a human flies: one IMU period per wall-clock period
@@ -14,12 +16,12 @@ class ClockMode(StrEnum):
 
 
 class DriverConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    vehicle_id: str = "blimp1"
+    vehicle_id: VehicleId = "blimp1"
     backend: str = Field("sim", pattern=r"^(sim|hardware)$")
     clock: ClockMode = ClockMode.REALTIME
-    imu_rate_hz: float = Field(100.0, gt=0, le=1000)
+    imu_rate_hz: float = Field(100.0, ge=10, le=1000)
     physics_rate_hz: float = Field(200.0, ge=100, le=5000, description="RK4 step rate.")
     motor_latency_s: float = Field(0.0, ge=0, le=0.5, description="Sim: command to motor delay.")
     motor_timeout_s: float = Field(
@@ -29,12 +31,12 @@ class DriverConfig(BaseModel):
         0.5, gt=0, le=30, description="Lockstep: re-publish the sample after this wait."
     )
     lockstep_give_up_s: float = Field(
-        20.0, gt=0, description="Lockstep: stop with an error after waiting this long in total."
+        20.0, gt=0, le=600, description="Lockstep: give up after waiting this long in total."
     )
     wait_for: tuple[str, ...] = Field(
         (), description="Services whose heartbeat must be seen before the first sample (sim)."
     )
-    wait_for_timeout_s: float = Field(60.0, gt=0)
+    wait_for_timeout_s: float = Field(60.0, gt=0, le=600)
     duration_s: float | None = Field(None, gt=0, description="Stop after this much vehicle time.")
     seed: int = 0
     vehicle_file: Path | None = Field(
@@ -42,5 +44,5 @@ class DriverConfig(BaseModel):
     )
     publish_truth: bool = True
     fused_attitude: bool = True
-    initial_yaw_rate_rad_s: float = Field(0.0, description="Sim: initial spin, for tests.")
-    initial_pitch_rad: float = Field(0.0, description="Sim: initial pitch, for tests.")
+    initial_yaw_rate_rad_s: float = Field(0.0, ge=-5, le=5, description="Sim: initial spin.")
+    initial_pitch_rad: float = Field(0.0, ge=-1, le=1, description="Sim: initial pitch.")

@@ -83,48 +83,45 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     imu_seq, truth_seq = SequenceCounter(), SequenceCounter()
     runtime.stamp_source = lambda: backend.time_s
     counters = runtime.counters
-    counters.update(motor_timeouts=0, lockstep_retries=0, overruns=0, samples=0)
+    counters.update(motor_timeout_samples=0, lockstep_retries=0, overruns=0, samples=0)
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
+
+    last_sent: list[Any] = []
 
     def publish_sample() -> float:
         reading = backend.imu_reading()
         stamp = backend.time_s
-        imu_pub.put(
+        sent: list[Any] = [
             ImuSample(
                 header=Header(source="driver", seq=imu_seq(), stamp_s=stamp),
                 gyro_rad_s=reading.gyro_rad_s,
                 accel_m_s2=reading.accel_m_s2,
                 attitude=reading.attitude if config.fused_attitude else None,
             )
-        )
+        ]
+        imu_pub.put(sent[0])
         if truth_pub is not None:
-            truth = backend.truth()
-            truth_pub.put(
-                VehicleTruth(
-                    header=Header(source="driver", seq=truth_seq(), stamp_s=stamp), **truth
-                )
+            truth = VehicleTruth(
+                header=Header(source="driver", seq=truth_seq(), stamp_s=stamp), **backend.truth()
             )
+            truth_pub.put(truth)
+            sent.append(truth)
+        last_sent[:] = sent
         counters["samples"] += 1
-        if counters["samples"] % int(5 * config.imu_rate_hz) == 0 and config.backend == "sim":
+        if counters["samples"] % max(1, int(5 * config.imu_rate_hz)) == 0:
             t = backend.truth()
             n, e, d = t["position_m"]
-            log.info(
-                "t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
-                stamp,
-                n,
-                e,
-                -d,
-                np.degrees(t["yaw_rad"]),
-                np.degrees(t["pitch_rad"]),
-            )
+            log.info("t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
+                     stamp, n, e, -d, np.degrees(t["yaw_rad"]), np.degrees(t["pitch_rad"]))
         return stamp
 
     def republish_last() -> None:
-        # Same stamp and content with fresh sequence numbers: subscribers treat a repeated stamp
-        # as "answer again", so a sample lost before the controller subscribed is not a deadlock.
-        publish_sample()
-        counters["samples"] -= 1
+        # The identical messages again (same stamp, same sequence numbers): subscribers answer a
+        # repeated stamp again, so a sample lost before the controller subscribed is no deadlock.
+        imu_pub.put(last_sent[0])
+        if truth_pub is not None:
+            truth_pub.put(last_sent[1])
 
     def current_motors(now_s: float) -> np.ndarray:
         cmd = inbox.command
@@ -132,7 +129,7 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
             config.clock is ClockMode.REALTIME and now_s - inbox.arrival_s > config.motor_timeout_s
         ):
             if cmd is not None:
-                counters["motor_timeouts"] += 1
+                counters["motor_timeout_samples"] += 1
             return NEUTRAL
         if not cmd.armed:
             return NEUTRAL

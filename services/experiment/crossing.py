@@ -50,6 +50,9 @@ from services.pilot.synthetic_source import make_synthetic_source
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FLIGHT_MODES: tuple[Mode, ...] = (Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS)
+"""The default modes of the experiment (the paper's comparison plus the peer)."""
+ALLOWED_MODES: tuple[Mode, ...] = (*FLIGHT_MODES, Mode.ASSIST_RATE)
+"""Modes `--modes` accepts: the defaults and the ASSIST_RATE variant."""
 PHASE_CODE = {WindowPhase.IDLE: 0, WindowPhase.BALANCING: 1, WindowPhase.STABILISING: 2}
 PHASE_NAMES = {v: k.value for k, v in PHASE_CODE.items()}
 
@@ -94,8 +97,8 @@ class CrossingConfig(BaseModel):
         if not v:
             raise ValueError("at least one mode")
         for m in v:
-            if m not in FLIGHT_MODES:
-                raise ValueError(f"mode {m}: use manual, assist or continuous")
+            if m not in ALLOWED_MODES:
+                raise ValueError(f"mode {m}: use manual, assist, assist_rate or continuous")
         return v
 
     def ring(self) -> TargetRing:

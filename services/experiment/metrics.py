@@ -89,6 +89,18 @@ def window_end_rates(phase: np.ndarray, window_count: np.ndarray, omega_z: np.nd
     return out if command_yaw is not None else out[:, 0]
 
 
+def window_end_rate_errors(phase: np.ndarray, window_count: np.ndarray, omega_z: np.ndarray,
+                           r_cmd: np.ndarray) -> np.ndarray:
+    """|omega_z - r_cmd| at the end of each completed window (ends as `window_end_rates`), with
+    r_cmd the turn rate the controller's stick implied at the window's last sample (ASSIST_RATE).
+    """
+    phase, count = np.asarray(phase), np.asarray(window_count)
+    wz, rc = np.asarray(omega_z, dtype=float), np.asarray(r_cmd, dtype=float)
+    in_window = phase != IDLE
+    k = np.nonzero(in_window[:-1] & (~in_window[1:] | (count[1:] != count[:-1])))[0]
+    return np.abs(wz[k + 1] - rc[k])
+
+
 def stabiliser_outside_share(phase: np.ndarray, torque: np.ndarray) -> float | None:
     """Share of the steps with a non-zero stabiliser torque that are not in STABILISING."""
     active = np.abs(np.asarray(torque)) > 0.0
@@ -140,6 +152,8 @@ class RunMetrics:
     mean_surge_norm: float
     yaw_limit_zero_surge_rad_s: float
     yaw_limit_mean_surge_rad_s: float
+    windows_end_near_command_share: float | None = None
+    """ASSIST_RATE only: share of windows ending with |omega_z - r_cmd| below the threshold."""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -166,6 +180,11 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
     straight = ends_yaw[ends_yaw[:, 1] == 0.0, 0]
     auto = automatic_action(log.throttle, log.manual_throttle, log.armed)
     mean_surge = float(np.mean(log.sticks[span, 0])) if len(t[span]) else 0.0
+    near_cmd: float | None = None
+    if log.mode is Mode.ASSIST_RATE and ends.size:
+        err = window_end_rate_errors(log.phase, log.window_count, log.rate[:, 2],
+                                     log.sticks[:, 3] * params.assist_rate_max_yaw_rate_rad_s)
+        near_cmd = float(np.mean(err < PERCEPTION_THRESHOLD_RAD_S))
     return RunMetrics(
         participant=log.participant,
         participant_name=participant_name(log.participant),
@@ -196,6 +215,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         mean_surge_norm=mean_surge,
         yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0),
         yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge),
+        windows_end_near_command_share=near_cmd,
     )
 
 
@@ -261,6 +281,9 @@ def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
     straight = sum(r.straight_windows for r in rs)
     straight_below = sum(round((r.straight_windows_end_below_threshold_share or 0.0)
                                * r.straight_windows) for r in rs)
+    near = [r for r in rs if r.windows_end_near_command_share is not None]
+    near_windows = sum(r.windows for r in near)
+    near_below = sum(round(r.windows_end_near_command_share * r.windows) for r in near)
     return {
         "runs": len(rs),
         "passes": sum(r.passed for r in rs),
@@ -280,13 +303,15 @@ def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
         "median_automatic_action_outside_window_share": _median(auto_out),
         "median_yaw_limit_zero_surge_rad_s": _median([r.yaw_limit_zero_surge_rad_s for r in rs]),
         "median_yaw_limit_mean_surge_rad_s": _median([r.yaw_limit_mean_surge_rad_s for r in rs]),
+        "windows_end_near_command_share": near_below / near_windows if near_windows else None,
     }
 
 
-def targets(runs: list[RunMetrics]) -> list[Target]:
-    """The issue's targets for ASSIST against MANUAL, measured; never tuned to pass."""
+def targets(runs: list[RunMetrics], mode: Mode = Mode.ASSIST) -> list[Target]:
+    """The issue's targets for ASSIST (or `mode`) against MANUAL, measured; never tuned to pass."""
     m = Mode.MANUAL.value
-    a = Mode.ASSIST.value
+    a = mode.value
+    name = a.upper()
     vs = comparison(runs, a, m)
     s = mode_summary(runs, a)
     out: list[Target] = []
@@ -295,9 +320,9 @@ def targets(runs: list[RunMetrics]) -> list[Target]:
         out.append(Target(name, value, text, ok, note))
 
     r = vs["median_rms_omega_z_ratio"]
-    add("median RMS omega_z ratio ASSIST/MANUAL", r, "<= 0.35", None if r is None else r <= 0.35)
+    add(f"median RMS omega_z ratio {name}/MANUAL", r, "<= 0.35", None if r is None else r <= 0.35)
     p = s["max_peak_omega_z_rad_s"]
-    add("ASSIST peak |omega_z| (max over runs), rad/s", p, "<= 0.25",
+    add(f"{name} peak |omega_z| (max over runs), rad/s", p, "<= 0.25",
         None if p is None else p <= 0.25)
     ry = vs["median_rms_omega_y_ratio"]
     red = None if ry is None else 1.0 - ry
@@ -305,17 +330,20 @@ def targets(runs: list[RunMetrics]) -> list[Target]:
         None if red is None else red >= 0.5)
     tr = vs["max_time_ratio"]
     ok_ring = vs["passes_every_baseline_ring"] and (tr is None or tr <= 1.5)
-    add("ASSIST passes every ring MANUAL passes, max time ratio", tr,
+    add(f"{name} passes every ring MANUAL passes, max time ratio", tr,
         "all passed, <= 1.5x", ok_ring if vs["baseline_passes"] else None,
-        f"ASSIST {vs['passes']}/{vs['pairs']}, MANUAL {vs['baseline_passes']}/{vs['pairs']}")
+        f"{name} {vs['passes']}/{vs['pairs']}, MANUAL {vs['baseline_passes']}/{vs['pairs']}")
     o = s["max_stabiliser_outside_window_share"]
-    add("stabiliser activity outside window (ASSIST, max share)", o, "0 %",
+    add(f"stabiliser activity outside window ({name}, max share)", o, "0 %",
         None if o is None else o == 0.0)
     w = s["windows_end_below_threshold_share"]
-    add(f"windows ending |omega_z| < {PERCEPTION_THRESHOLD_RAD_S} rad/s (ASSIST, pooled)", w,
+    near = s["windows_end_near_command_share"]
+    add(f"windows ending |omega_z| < {PERCEPTION_THRESHOLD_RAD_S} rad/s ({name}, pooled)", w,
         ">= 0.90", None if w is None else w >= 0.9,
         f"{s['windows']} windows; of the {s['straight_windows']} opened with the yaw stick "
-        f"centred: {_pct(s['straight_windows_end_below_threshold_share'])}")
+        f"centred: {_pct(s['straight_windows_end_below_threshold_share'])}"
+        + ("" if near is None else f"; ending |omega_z - r_cmd| < {PERCEPTION_THRESHOLD_RAD_S}:"
+           f" {_pct(near)}"))
     return out
 
 
@@ -326,10 +354,20 @@ def _pct(x: float | None) -> str:
 def aggregate(runs: list[RunMetrics]) -> dict[str, Any]:
     modes = sorted({r.mode for r in runs})
     m, a, c = Mode.MANUAL.value, Mode.ASSIST.value, Mode.CONTINUOUS.value
-    return {
+    out = {
         "modes": {mode: mode_summary(runs, mode) for mode in modes},
         "assist_vs_manual": comparison(runs, a, m),
         "continuous_vs_manual": comparison(runs, c, m),
         "assist_vs_continuous": comparison(runs, a, c),
         "targets": [{**asdict(t), "status": t.status} for t in targets(runs)],
     }
+    ar = Mode.ASSIST_RATE.value
+    if ar in modes:  # the variant: only when flown, so the default report is unchanged
+        out.update({
+            "assist_rate_vs_manual": comparison(runs, ar, m),
+            "assist_rate_vs_continuous": comparison(runs, ar, c),
+            "assist_rate_vs_assist": comparison(runs, ar, a),
+            "targets_assist_rate": [{**asdict(t), "status": t.status}
+                                    for t in targets(runs, Mode.ASSIST_RATE)],
+        })
+    return out

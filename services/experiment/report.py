@@ -26,7 +26,8 @@ from services.experiment.crossing import (
 )
 from services.experiment.metrics import RunMetrics, aggregate, run_metrics, targets
 
-COLOURS = {"manual": "tab:red", "assist": "tab:blue", "continuous": "tab:green"}
+COLOURS = {"manual": "tab:red", "assist": "tab:blue", "continuous": "tab:green",
+           "assist_rate": "tab:purple"}
 
 
 def run_experiment(config: CrossingConfig, transport: str = "inprocess",
@@ -83,6 +84,7 @@ RUN_COLUMNS = (
     ("automatic_action_outside_window_share", "auto outside"),
     ("yaw_limit_zero_surge_rad_s", "dwz/100ms @0"),
     ("yaw_limit_mean_surge_rad_s", "dwz/100ms @mean surge"),
+    ("windows_end_near_command_share", "win end |wz-r_cmd|<0.05"),
 )
 
 
@@ -122,12 +124,19 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
     for t in targets(runs):
         lines.append(f"| {_md(t.name)} | {_fmt(t.measured)} | {t.target} | {t.status} | "
                      f"{_md(t.note)} |")
+    if "targets_assist_rate" in agg:
+        lines += ["", "## Targets (ASSIST_RATE vs MANUAL; the variant, not the paper's version)",
+                  "", "| target | measured | goal | status | note |", "|---|---|---|---|---|"]
+        for t in agg["targets_assist_rate"]:
+            lines.append(f"| {_md(t['name'])} | {_fmt(t['measured'])} | {t['target']} | "
+                         f"{t['status']} | {_md(t['note'])} |")
     lines += ["", "## Per mode", "",
               "| mode | runs | passes | median RMS wz | max peak wz | median RMS wy | "
               "median f wy Hz | median t pass s | median floor | windows | win end <0.05 | "
               "yaw-centred windows | of them end <0.05 | "
-              "median auto outside window | dwz/100ms @0 | @mean surge |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "median auto outside window | dwz/100ms @0 | @mean surge | "
+              "win end \\|wz - r_cmd\\| <0.05 |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for mode, s in agg["modes"].items():
         lines.append(
             f"| {mode} | {s['runs']} | {s['passes']} | {_fmt(s['median_rms_omega_z_rad_s'])} | "
@@ -139,15 +148,21 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
             f"{_fmt(s['straight_windows_end_below_threshold_share'])} | "
             f"{_fmt(s['median_automatic_action_outside_window_share'])} | "
             f"{_fmt(s['median_yaw_limit_zero_surge_rad_s'])} | "
-            f"{_fmt(s['median_yaw_limit_mean_surge_rad_s'])} |")
+            f"{_fmt(s['median_yaw_limit_mean_surge_rad_s'])} | "
+            f"{_fmt(s['windows_end_near_command_share'])} |")
     lines += ["", "## Comparisons (median over participants and seeds)", "",
               "| comparison | pairs | RMS wz ratio | RMS wy ratio | f wy Hz (a / b) | "
               "passes (a / b) | a passes every b ring | median time ratio | max time ratio |",
               "|---|---|---|---|---|---|---|---|---|"]
     for key, label in (("assist_vs_manual", "ASSIST / MANUAL"),
                        ("continuous_vs_manual", "CONTINUOUS / MANUAL"),
-                       ("assist_vs_continuous", "ASSIST / CONTINUOUS")):
-        c = agg[key]
+                       ("assist_vs_continuous", "ASSIST / CONTINUOUS"),
+                       ("assist_rate_vs_manual", "ASSIST_RATE / MANUAL"),
+                       ("assist_rate_vs_continuous", "ASSIST_RATE / CONTINUOUS"),
+                       ("assist_rate_vs_assist", "ASSIST_RATE / ASSIST")):
+        c = agg.get(key)
+        if c is None:
+            continue
         if not c["pairs"]:
             continue
         lines.append(
@@ -186,7 +201,8 @@ def plot_rates(out: Path, logs: list[FlightLog], seed: int = 0) -> list[Path]:
             ax = axes[row][0]
             for mode, style, label in ((Mode.MANUAL, "-", "without assistance (MANUAL)"),
                                        (Mode.ASSIST, "-", "with assistance (ASSIST)"),
-                                       (Mode.CONTINUOUS, "--", "always-on (CONTINUOUS)")):
+                                       (Mode.CONTINUOUS, "--", "always-on (CONTINUOUS)"),
+                                       (Mode.ASSIST_RATE, "-.", "rate variant (ASSIST_RATE)")):
                 for lg in chosen:
                     if lg.participant == p and lg.mode is mode:
                         ax.plot(lg.t, lg.rate[:, axis], style, color=COLOURS[mode.value],

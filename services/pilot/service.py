@@ -16,7 +16,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from schemas.common import Header
+from schemas.common import Header, VehicleId
 from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH
@@ -38,7 +38,7 @@ log = logging.getLogger("pilot")
 class PilotConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    vehicle_id: str = "blimp1"
+    vehicle_id: VehicleId = "blimp1"
     input: str = Field("script:deploy/maneuvers/default.txt",
                        description="script:FILE, keyboard, joystick[:DEVICE], synthetic[:N].")
     rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
@@ -116,6 +116,8 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
     observe = getattr(source, "observe", None)
 
     def on_truth(truth: VehicleTruth, _key: str) -> None:
+        if runtime.stop.is_set():
+            return  # after the final neutral command nothing may be published
         with lock:
             stamp = truth.header.stamp_s
             if config.lockstep and stamp <= last["stamp"] + 1e-12:
@@ -162,7 +164,12 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
         return 0
     finally:
         try:
-            publish(MappedSticks(), max(last["stamp"], time.monotonic() - start))
+            runtime.stop.set()
+            with lock:
+                # Lockstep stamps are sim time: a wall-clock stamp would lie in the sim's future.
+                final_stamp = (max(last["stamp"], 0.0) if config.lockstep
+                               else time.monotonic() - start)
+                publish(MappedSticks(), final_stamp)
         finally:
             source.close()
             runtime.shutdown()

@@ -6,6 +6,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.common import VehicleId
+
 VehicleSelector = str
 """A vehicle id, or '*' for every vehicle on the network."""
 
@@ -25,7 +27,7 @@ class RingConfig(BaseModel):
 class TelemetryConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    vehicle_id: str = Field("blimp1", description="This service's own id: its heartbeat key.")
+    vehicle_id: VehicleId = Field("blimp1", description="This service's own id: its heartbeat key.")
     vehicles: tuple[VehicleSelector, ...] = Field(
         ("*",), min_length=1,
         description="Vehicles to record: ids, or '*' for every vehicle (found as they appear).",

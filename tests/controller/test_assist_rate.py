@@ -96,22 +96,27 @@ def test_no_automatic_action_outside_the_window(noisy):
     assert idle > 20
 
 
-def rate_turn(yaw: float, surge: float = 0.0, noisy: bool = False,
-              duration_s: float = 10.0) -> LoopResult:
-    return run_closed_loop(constant((surge, 0.0, 0.0, yaw), 0.5), duration_s,
-                           mode=Mode.ASSIST_RATE, noisy_imu=noisy)
+def rate_turn(
+    yaw: float, surge: float = 0.0, noisy: bool = False, duration_s: float = 10.0
+) -> LoopResult:
+    return run_closed_loop(
+        constant((surge, 0.0, 0.0, yaw), 0.5), duration_s, mode=Mode.ASSIST_RATE, noisy_imu=noisy
+    )
 
 
-@pytest.mark.parametrize(("yaw", "surge", "noisy"),
-                         [(1.0, 0.0, False), (-1.0, 0.0, True), (1.0, 0.6, True)])
+@pytest.mark.parametrize(
+    ("yaw", "surge", "noisy"), [(1.0, 0.0, False), (-1.0, 0.0, True), (1.0, 0.6, True)]
+)
 def test_held_full_yaw_stick_gives_a_bounded_turn_rate(yaw, surge, noisy):
     r = rate_turn(yaw, surge, noisy)
     wz = r.omega_z_rad_s
     late = wz[r.t_s >= 3.0]
     heading = r.yaw_rad[-1] - r.yaw_rad[50]
-    print(f"\nASSIST_RATE yaw {yaw:+.0f} surge {surge} noisy {noisy}: max |omega_z| "
-          f"{np.abs(wz).max():.3f} rad/s (r_max {R_MAX}), mean after 3 s {late.mean():+.3f}, "
-          f"{math.degrees(heading):+.0f} deg in 9.5 s")
+    print(
+        f"\nASSIST_RATE yaw {yaw:+.0f} surge {surge} noisy {noisy}: max |omega_z| "
+        f"{np.abs(wz).max():.3f} rad/s (r_max {R_MAX}), mean after 3 s {late.mean():+.3f}, "
+        f"{math.degrees(heading):+.0f} deg in 9.5 s"
+    )
     assert np.abs(wz).max() < R_MAX + 0.05  # bounded near the requested rate
     assert np.sign(late.mean()) == np.sign(yaw)
     assert abs(late.mean()) > 0.5 * R_MAX  # and it really turns at about that rate
