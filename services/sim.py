@@ -60,11 +60,13 @@ class SimConfig:
 
 
 class Child:
-    def __init__(self, name: str, argv: list[str], out: object) -> None:
+    def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False) -> None:
         self.name = name
         self.argv = argv
         self.proc = subprocess.Popen(
-            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            # The keyboard pilot reads the terminal; every other child gets no input.
+            stdin=None if terminal else subprocess.DEVNULL,
             start_new_session=True, text=True, bufsize=1,
             preexec_fn=functools.partial(_die_with_parent, os.getpid()),
             env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"},
@@ -146,7 +148,8 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     failed: list[str] = []
     try:
         for name in names:
-            children[name] = Child(name, child_argv(name, config), out)
+            keyboard = name == "pilot" and config.pilot.startswith("keyboard")
+            children[name] = Child(name, child_argv(name, config), out, terminal=keyboard)
         started = time.monotonic()
         while not stop.is_set():
             for name, child in children.items():

@@ -9,8 +9,10 @@ Per mode (DISARMED and FAILSAFE hold every motor neutral):
 - ASSIST (the paper): a command event opens a window. BALANCING: the pitch PID works around the
   commanded force and the stick's yaw torque is mixed after the translation. STABILISING: the
   bang-bang stabiliser owns yaw with u = what the mixer has left; the pitch PID continues if
-  `pid_in_stabilising_phase`. IDLE: sticks straight, as MANUAL. The stabiliser never acts
-  outside the STABILISING phase.
+  `pid_in_stabilising_phase`. IDLE: sticks straight, as MANUAL. The stabiliser is never
+  commanded outside the STABILISING phase (its torque, lagging in the motors, still arrives after
+  it: `stabiliser_release_before_end_s` can stop it early). A surge (sway) event resets the
+  pitch (roll) integrator; yaw and heave events do not.
 - ASSIST_RATE (a variant, `rate_assist.py`): ASSIST with the yaw stick as a turn-rate request
   r_cmd inside the window: BALANCING drives omega_z towards r_cmd (torque clamped to the stick's),
   STABILISING's bang-bang regulates omega_z - r_cmd; IDLE as ASSIST.
@@ -40,6 +42,7 @@ from services.controller.windows import WindowScheduler
 
 Throttle6 = tuple[float, float, float, float, float, float]
 NEUTRAL_THROTTLE: Throttle6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_TIME_EPS_S = 1e-9
 
 
 @dataclass(slots=True)
@@ -224,6 +227,9 @@ class HybridController:
         self._fy_assist_n = p.planar_authority_fraction * self._mixer.fy_max_n
         self._rate_max_rad_s = p.assist_rate_max_yaw_rate_rad_s
         self._rate_kp = p.assist_rate_yaw_kp_n_m_s_per_rad
+        # The bang-bang stops this long before the stabilising phase ends (0: at its end).
+        self._release_early = p.stabiliser_release_before_end_s > 0.0
+        self._release_at_s = p.window_s - p.stabiliser_release_before_end_s
 
     def step(
         self,
@@ -302,10 +308,16 @@ class HybridController:
             rate_mode = mode is Mode.ASSIST_RATE
             r_cmd = rate_command_rad_s(yaw, self._rate_max_rad_s) if rate_mode else 0.0
             sticks = (surge, sway, heave, yaw)
+            prev_ref = self._events.reference
             event = self._events.update(t_s, sticks, forced=ms.changed)
-            if event:
-                # A new command: new target, fresh integrator (covers the surge change).
-                self._balance.reset()
+            if event and not ms.changed:  # a mode change has reset both integrators already
+                # A new surge (sway) command: new pitch (roll) target, fresh integrator. A yaw or
+                # heave event keeps the integrators: their targets did not move.
+                thr = self._events.threshold_norm
+                if abs(surge - prev_ref[0]) > thr:
+                    self._balance.pitch.reset()
+                if abs(sway - prev_ref[1]) > thr:
+                    self._balance.roll.reset()
             ws = self._windows.update(t_s, event, sticks_active(sticks))
             phase = ws.phase
             time_in_window = ws.time_in_window_s
@@ -338,6 +350,11 @@ class HybridController:
                         mz = balancing_yaw_torque_n_m(
                             r_rate, r_cmd, yaw, mixer.mz_max_n_m, self._rate_kp
                         )
+                elif self._release_early and time_in_window + _TIME_EPS_S >= self._release_at_s:
+                    # Released early (stabiliser_release_before_end_s): the lagging motors
+                    # deliver the rest of the push before the phase ends.
+                    self._stabiliser.reset()
+                    mz = 0.0
                 else:
                     u = self._u_fraction * mixer.yaw_authority_n_m(fx, fy)
                     pending = (
@@ -358,7 +375,13 @@ class HybridController:
 
         mix: MixResult = mixer.mix(fx, fy, fz, mz)
         if mix.saturated_translation:
-            self._sat_sign_x, self._sat_sign_y = _sign(fx), _sign(fy)
+            # Freeze only the axis that caused the saturation: the one whose demand, as a share
+            # of its own full authority, is the larger (both when equal, or when each alone
+            # exceeds its authority). A small correction on the other axis keeps integrating.
+            rx = abs(fx) / mixer.fx_max_n
+            ry = abs(fy) / mixer.fy_max_n
+            self._sat_sign_x = _sign(fx) if (rx >= ry or rx >= 1.0) else 0.0
+            self._sat_sign_y = _sign(fy) if (ry >= rx or ry >= 1.0) else 0.0
         else:
             self._sat_sign_x = self._sat_sign_y = 0.0
         self._last_mz_cmd_n_m = mix.mz_n_m

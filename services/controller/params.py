@@ -136,6 +136,14 @@ class ControllerParams(BaseModel):
         description="Bang-bang amplitude u as a fraction of the yaw torque the mixer has left "
         "after the translational command.",
     )
+    stabiliser_release_before_end_s: float = Field(
+        0.0,
+        ge=0.0,
+        le=0.5,
+        description="Stop the bang-bang this long before the stabilising phase ends, s, so the "
+        "torque still lagging in the motors (tau_m ~ 0.05 s) is delivered inside the phase; "
+        "0 (the paper) pushes to the end of the phase. At most stabilising_s.",
+    )
     motor_lag_anticipation_s: float = Field(
         0.05,
         ge=0.0,
@@ -246,6 +254,11 @@ class ControllerParams(BaseModel):
         if not math.isclose(total, self.window_s, rel_tol=0.0, abs_tol=_WINDOW_SUM_TOLERANCE_S):
             raise ValueError(
                 f"balancing_s + stabilising_s ({total:g}) must equal window_s ({self.window_s:g})"
+            )
+        if self.stabiliser_release_before_end_s > self.stabilising_s + _WINDOW_SUM_TOLERANCE_S:
+            raise ValueError(
+                f"stabiliser_release_before_end_s ({self.stabiliser_release_before_end_s:g}) "
+                f"must not exceed stabilising_s ({self.stabilising_s:g})"
             )
         return self
 

@@ -39,7 +39,14 @@ class ControllerConfig(BaseModel):
     vehicle_id: VehicleId = "blimp1"
     initial_mode: Mode = Mode.ASSIST
     lockstep: bool = Field(False, description="Wait for the pilot's command for each sample.")
-    lockstep_pilot_wait_s: float = Field(0.5, gt=0, le=10)
+    lockstep_pilot_wait_s: float = Field(
+        5.0,
+        gt=0,
+        le=30,
+        description="Lockstep: longest wait for the pilot's command of a sample, s; after it the "
+        "controller steps with the previous command and counts `lockstep_pilot_waits` (a "
+        "flight with any such wait is not the deterministic one: the experiment refuses it).",
+    )
     imu_timeout_s: float = Field(
         0.3, gt=0, le=2.0, description="No IMU for this long: motors neutral."
     )

@@ -10,6 +10,9 @@ Two transports give the same flight:
   pilot polled at t -> mapped -> PilotCommand stamped t -> IMU sample -> controller step (pilot
   age 0) -> plant.apply(throttle or neutral) -> plant.advance().
 - `run_flight_zenoh`: `blimp sim --lockstep` as a subprocess, recorded by a Zenoh subscriber.
+  It raises `LockstepDivergence` rather than return a flight that may differ from the
+  deterministic one: a sample missing up to the stop index, or a controller heartbeat reporting
+  `lockstep_pilot_waits` > 0 (it stepped on a stale pilot command).
 
 The plant seed is the run's seed; the pilot's seed is `pilot_seed(participant, seed)`, the
 same in both transports. A flight stops `stop_after_pass_s` after the truth trajectory passed
@@ -317,17 +320,30 @@ class _Recorder:
         self.by_topic: dict[str, dict[float, Any]] = {"truth": {}, "imu": {}, "pilot": {},
                                                       "status": {}}
 
+        self.controller_heartbeats = 0
+        self.lockstep_pilot_waits = 0
+
     def on(self, name: str):  # noqa: ANN202
         def callback(message: Any, _key: str) -> None:
             with self.lock:  # a lockstep retry repeats a stamp with the same content: keep first
                 self.by_topic[name].setdefault(message.header.stamp_s, message)
         return callback
 
+    def on_controller_heartbeat(self, message: Any, _key: str) -> None:
+        with self.lock:  # the counter only grows: keep the largest value seen
+            self.controller_heartbeats += 1
+            waits = int(message.counters.get("lockstep_pilot_waits", 0))
+            self.lockstep_pilot_waits = max(self.lockstep_pilot_waits, waits)
+
+
+class LockstepDivergence(RuntimeError):
+    """A Zenoh lockstep flight is not the deterministic flight (missing samples, stale pilot)."""
+
 
 def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed: int,
                      log_path: Path | None = None) -> FlightLog:
     """The same flight over real Zenoh processes (`blimp sim --lockstep`), recorded and cut."""
-    from schemas.topics import CONTROLLER_STATUS, IMU, PILOT_COMMAND, SIM_TRUTH
+    from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, PILOT_COMMAND, SIM_TRUTH
     from services.common.bus import ZenohBus
     from services.common.zenoh_config import ZenohSettings, build_config
     from services.sim import free_tcp_port
@@ -346,6 +362,7 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
         for topic, name in ((SIM_TRUTH, "truth"), (IMU, "imu"), (PILOT_COMMAND, "pilot"),
                             (CONTROLLER_STATUS, "status")):
             bus.subscribe(topic, rec.on(name))
+        bus.subscribe(HEARTBEAT, rec.on_controller_heartbeat, service="controller")
         proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 cwd=REPO_ROOT, start_new_session=True, stdin=subprocess.DEVNULL,
                                 env={**os.environ, "PYTHONUNBUFFERED": "1",
@@ -368,18 +385,44 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
         time.sleep(0.2)
     with rec.lock:
         topics = {k: dict(v) for k, v in rec.by_topic.items()}
+        heartbeats, waits = rec.controller_heartbeats, rec.lockstep_pilot_waits
+    name = f"zenoh flight {participant}/{mode.value}/{seed}"
     stamps = sorted(set(topics["truth"]) & set(topics["imu"]) & set(topics["pilot"])
                     & set(topics["status"]))
     if not stamps:
-        raise RuntimeError("the recorder saw no complete sample")
+        raise LockstepDivergence(f"{name}: the recorder saw no complete sample")
+    if heartbeats == 0:
+        raise LockstepDivergence(f"{name}: no controller heartbeat seen, so its "
+                                 "lockstep_pilot_waits counter could not be checked")
+    if waits:
+        raise LockstepDivergence(
+            f"{name}: the controller stepped {waits} time(s) with a stale pilot command "
+            "(lockstep_pilot_waits > 0: the pilot missed the lockstep wait); the flight is not "
+            "the deterministic one")
     n_expected = int(round(duration * config.imu_rate_hz)) + 1
     first = stamps[0]
     log = _assemble(config, participant, mode, seed, "zenoh",
                     [topics["truth"][s] for s in stamps], [topics["imu"][s] for s in stamps],
                     [topics["pilot"][s] for s in stamps],
                     [topics["status"][s] for s in stamps], VehicleParams())
+    # Every sample from t = 0 up to the stop index must be there, complete (no gap, no late start).
+    period = 1.0 / config.imu_rate_hz
+    grid = np.round(log.t / period).astype(int)
+    if first != 0.0 or not np.array_equal(grid, np.arange(len(log))):
+        missing = sorted(set(range(int(grid[-1]) + 1)) - set(grid.tolist()))
+        raise LockstepDivergence(
+            f"{name}: {len(missing)} sample(s) missing before the stop index (first at "
+            f"t = {missing[0] * period if missing else first:.2f} s); the recording is incomplete")
+    limit = config.max_flight_s
+    if log.passed_t_s is not None:
+        limit = min(limit, log.passed_t_s + config.stop_after_pass_s)
+    if log.t[-1] < limit - 1e-9 - 0.5 * period:
+        raise LockstepDivergence(
+            f"{name}: the recording ends at t = {log.t[-1]:.2f} s, before the stop rule's "
+            f"{limit:.2f} s; the samples after it are missing")
     log.extra.update(first_stamp_s=first, complete_samples=len(stamps),
-                     expected_samples=n_expected)
+                     expected_samples=n_expected, kept_samples=len(log),
+                     controller_heartbeats=heartbeats, lockstep_pilot_waits=waits)
     return log
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
+from services.controller.events import CommandEventDetector
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams
 from services.experiment.crossing import PHASE_CODE, FlightLog, participant_name
@@ -24,6 +25,7 @@ PERCEPTION_THRESHOLD_RAD_S = 0.05
 AUTO_ACTION_TOL = 1e-6
 IDLE = PHASE_CODE[WindowPhase.IDLE]
 STABILISING = PHASE_CODE[WindowPhase.STABILISING]
+_TIME_EPS_S = 1e-9
 
 
 def rms(x: np.ndarray) -> float:
@@ -36,24 +38,55 @@ def peak_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else float("nan")
 
 
-def dominant_frequency_hz(x: np.ndarray, rate_hz: float) -> float:
-    """Frequency of the largest non-DC peak of the Hann-windowed spectrum of x (mean removed)."""
+DISTINCT_PEAK_RATIO = 3.0
+"""A spectral peak counts as a dominant frequency only if its bin power is at least this many
+times the median bin power (DC excluded); a damped, flat spectrum has no dominant frequency."""
+SWING_BAND_HZ = (0.5, 0.9)
+"""The gondola swing band (free swing 0.70 Hz) for the omega_y power share."""
+
+
+def power_spectrum(x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies, power) of the linearly detrended, Hann-windowed x, DC bin dropped."""
     x = np.asarray(x, dtype=float)
-    if x.size < 8:
+    n = x.size
+    if n < 8:
+        return np.zeros(0), np.zeros(0)
+    k = np.arange(n, dtype=float)
+    slope, intercept = np.polyfit(k, x, 1)
+    x = (x - (slope * k + intercept)) * np.hanning(n)
+    power = np.abs(np.fft.rfft(x)) ** 2
+    freqs = np.fft.rfftfreq(n, 1.0 / rate_hz)
+    return freqs[1:], power[1:]
+
+
+def dominant_frequency_hz(x: np.ndarray, rate_hz: float,
+                          distinct_ratio: float = DISTINCT_PEAK_RATIO) -> float:
+    """Frequency of the largest peak of the detrended, Hann-windowed power spectrum of x, or NaN
+    when there is no distinct peak: peak bin power < `distinct_ratio` x the median bin power."""
+    freqs, power = power_spectrum(x, rate_hz)
+    if power.size < 3 or not np.any(power > 0.0):
         return float("nan")
-    x = (x - x.mean()) * np.hanning(x.size)
-    spectrum = np.abs(np.fft.rfft(x))
-    freqs = np.fft.rfftfreq(x.size, 1.0 / rate_hz)
-    spectrum[0] = 0.0
-    if not np.any(spectrum > 0.0):
+    k = int(np.argmax(power))
+    if power[k] < distinct_ratio * float(np.median(power)):
         return float("nan")
-    k = int(np.argmax(spectrum))
-    if 0 < k < spectrum.size - 1:  # parabolic interpolation of the peak on the log spectrum
-        a, b, c = np.log(spectrum[k - 1:k + 2] + 1e-300)
+    df = float(freqs[1] - freqs[0])
+    if 0 < k < power.size - 1:  # parabolic interpolation of the peak on the log spectrum
+        a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
         denom = a - 2 * b + c
         shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
-        return float((k + shift) * (freqs[1] - freqs[0]))
+        return float(freqs[k] + shift * df)
     return float(freqs[k])
+
+
+def band_power_share(x: np.ndarray, rate_hz: float,
+                     band_hz: tuple[float, float] = SWING_BAND_HZ) -> float:
+    """Share of the (detrended, Hann-windowed, non-DC) power of x inside `band_hz`; NaN if none."""
+    freqs, power = power_spectrum(x, rate_hz)
+    total = float(np.sum(power))
+    if power.size == 0 or total <= 0.0:
+        return float("nan")
+    inside = (freqs >= band_hz[0]) & (freqs <= band_hz[1])
+    return float(np.sum(power[inside]) / total)
 
 
 def path_length_m(position: np.ndarray) -> float:
@@ -102,7 +135,9 @@ def window_end_rate_errors(phase: np.ndarray, window_count: np.ndarray, omega_z:
 
 
 def stabiliser_outside_share(phase: np.ndarray, torque: np.ndarray) -> float | None:
-    """Share of the steps with a non-zero stabiliser torque that are not in STABILISING."""
+    """Commanded: share of the steps with a non-zero stabiliser torque command not in
+    STABILISING. The controller only assigns that torque in STABILISING, so this is 0 by
+    construction; `delivered_impulse_shares` is the measure that can fail."""
     active = np.abs(np.asarray(torque)) > 0.0
     if not np.any(active):
         return None
@@ -116,11 +151,90 @@ def automatic_action(throttle: np.ndarray, manual_throttle: np.ndarray,
     return (diff > AUTO_ACTION_TOL) & np.asarray(armed, dtype=bool)
 
 
+def human_windows(t: np.ndarray, sticks: np.ndarray, armed: np.ndarray,
+                  params: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
+    """(events, in_window) per sample, from the logged sticks alone, the same for every mode.
+
+    The pilot's command events are found with the controller's own `CommandEventDetector`
+    (threshold and debounce of `params`); arming is an event too (a button, as in
+    `HybridController.is_command_event`). The human window is the T_w = `params.window_s`
+    after each event, preempted by the next one; nothing else (no back-to-back repeats, no
+    controller phase label) enters it.
+    """
+    t = np.asarray(t, dtype=float)
+    sticks = np.asarray(sticks, dtype=float)
+    armed = np.asarray(armed, dtype=bool)
+    det = CommandEventDetector(params.event_threshold_norm, params.event_debounce_s)
+    events = np.zeros(t.size, dtype=bool)
+    in_window = np.zeros(t.size, dtype=bool)
+    was_armed = False
+    opened: float | None = None
+    for k in range(t.size):
+        if not armed[k]:
+            det.reset()
+            was_armed, opened = False, None
+            continue
+        st = (float(sticks[k, 0]), float(sticks[k, 1]), float(sticks[k, 2]),
+              float(sticks[k, 3]))
+        events[k] = det.update(float(t[k]), st, forced=not was_armed)
+        was_armed = True
+        if events[k]:
+            opened = float(t[k])
+        if opened is not None and float(t[k]) - opened + _TIME_EPS_S < params.window_s:
+            in_window[k] = True
+    return events, in_window
+
+
+def lagged_torque_impulse(t: np.ndarray, torque: np.ndarray, tau_s: float) -> np.ndarray:
+    """Per interval [t_k, t_k+1): integral of |delivered torque| dt, N m s, with the commanded
+    torque (held over the interval) passed through the motors' first-order lag tau_s (exact
+    for a step; the last sample has no interval and gets 0)."""
+    t = np.asarray(t, dtype=float)
+    cmd = np.asarray(torque, dtype=float)
+    out = np.zeros(t.size)
+    lag = 0.0
+    for k in range(t.size - 1):
+        dt = float(t[k + 1] - t[k])
+        c = float(cmd[k])
+        if dt <= 0.0:
+            continue
+        if tau_s <= 0.0:
+            out[k], lag = abs(c) * dt, c
+            continue
+        d = lag - c  # lag(s) = c + d exp(-s / tau)
+
+        def area(s: float, c: float = c, d: float = d) -> float:
+            return c * s + d * tau_s * (1.0 - math.exp(-s / tau_s))
+
+        s0 = dt
+        if c != 0.0 and d != 0.0 and 0.0 < -c / d < 1.0:  # lag crosses zero inside
+            s0 = min(-tau_s * math.log(-c / d), dt)
+        out[k] = abs(area(s0)) + abs(area(dt) - area(s0))
+        lag = c + d * math.exp(-dt / tau_s)
+    return out
+
+
+def delivered_impulse_shares(impulse: np.ndarray, phase: np.ndarray,
+                             in_window: np.ndarray) -> tuple[float | None, float | None]:
+    """Shares of the delivered stabiliser impulse outside STABILISING and outside the human
+    window (None when the stabiliser delivered nothing)."""
+    imp = np.asarray(impulse, dtype=float)
+    total = float(np.sum(imp))
+    if total <= 0.0:
+        return None, None
+    outside_stab = float(np.sum(imp[np.asarray(phase) != STABILISING]) / total)
+    outside_human = float(np.sum(imp[~np.asarray(in_window, dtype=bool)]) / total)
+    return outside_stab, outside_human
+
+
 def yaw_authority_limit_rad_s(vehicle: VehicleParams, params: ControllerParams,
-                              surge_norm: float) -> float:
-    """Largest omega_z change one stabilising phase can make at this surge (instant motors)."""
+                              surge_norm: float, mode: Mode = Mode.MANUAL) -> float:
+    """Largest omega_z change one stabilising phase can make at this surge (instant motors),
+    with the surge force the mode actually commands (MANUAL: full planar force; ASSIST,
+    ASSIST_RATE and CONTINUOUS: `planar_authority_fraction` of it)."""
     mixer = Mixer(vehicle)
-    fx = abs(surge_norm) * mixer.fx_max_n
+    fraction = 1.0 if mode is Mode.MANUAL else params.planar_authority_fraction
+    fx = abs(surge_norm) * fraction * mixer.fx_max_n
     return mixer.yaw_authority_n_m(fx, 0.0) / vehicle.inertia_cg_kg_m2[2] * params.stabilising_s
 
 
@@ -140,15 +254,29 @@ class RunMetrics:
     peak_omega_z_rad_s: float
     rms_omega_y_rad_s: float
     dominant_omega_y_hz: float
+    """NaN when the omega_y spectrum has no distinct peak (see DISTINCT_PEAK_RATIO)."""
+    omega_y_swing_band_share: float
+    """Share of the omega_y power in the swing band SWING_BAND_HZ."""
     heading_change_deg: float
     turning_floor_rad_s: float
     windows: int
     windows_end_below_threshold_share: float | None
     straight_windows: int
     straight_windows_end_below_threshold_share: float | None
-    stabiliser_outside_window_share: float | None
+    stabiliser_commanded_outside_stabilising_share: float | None
+    """Steps with a stabiliser torque command outside STABILISING (0 by construction)."""
+    stabiliser_delivered_impulse_n_m_s: float
+    """Integral of |stabiliser torque through the motor lag| over the span, N m s."""
+    stabiliser_delivered_outside_stabilising_share: float | None
+    stabiliser_delivered_outside_human_window_share: float | None
+    human_events: int
+    """Pilot command events found from the logged sticks (the same detector in every mode)."""
+    armed_time_in_human_window_share: float | None
     automatic_action_steps: int
-    automatic_action_outside_window_share: float | None
+    automatic_action_outside_human_window_share: float | None
+    """Share of the automatic-action steps outside the human windows (mode-independent)."""
+    automatic_action_outside_phase_label_share: float | None
+    """By the controller's own phase label (IDLE): true by construction, kept for reference."""
     mean_surge_norm: float
     yaw_limit_zero_surge_rad_s: float
     yaw_limit_mean_surge_rad_s: float
@@ -175,15 +303,21 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
     wz, wy = log.rate[span, 2], log.rate[span, 1]
     flight_time = float(t[span][-1] - t[span][0]) if len(t[span]) > 1 else 0.0
     heading = heading_change_rad(log.yaw[span])
-    ends_yaw = window_end_rates(log.phase, log.window_count, log.rate[:, 2], log.command_yaw)
+    phase, count = log.phase[span], log.window_count[span]
+    ends_yaw = window_end_rates(phase, count, log.rate[span, 2], log.command_yaw[span])
     ends = ends_yaw[:, 0]
     straight = ends_yaw[ends_yaw[:, 1] == 0.0, 0]
-    auto = automatic_action(log.throttle, log.manual_throttle, log.armed)
+    armed = np.asarray(log.armed[span], dtype=bool)
+    auto = automatic_action(log.throttle[span], log.manual_throttle[span], armed)
+    events, in_window = human_windows(t, log.sticks, log.armed, params)
+    events, in_window = events[span], in_window[span]
+    impulse = lagged_torque_impulse(t, log.stabiliser_torque, vehicle.motor_lag_s)[span]
+    delivered_stab, delivered_human = delivered_impulse_shares(impulse, phase, in_window)
     mean_surge = float(np.mean(log.sticks[span, 0])) if len(t[span]) else 0.0
     near_cmd: float | None = None
     if log.mode is Mode.ASSIST_RATE and ends.size:
-        err = window_end_rate_errors(log.phase, log.window_count, log.rate[:, 2],
-                                     log.sticks[:, 3] * params.assist_rate_max_yaw_rate_rad_s)
+        err = window_end_rate_errors(phase, count, log.rate[span, 2],
+                                     log.sticks[span, 3] * params.assist_rate_max_yaw_rate_rad_s)
         near_cmd = float(np.mean(err < PERCEPTION_THRESHOLD_RAD_S))
     return RunMetrics(
         participant=log.participant,
@@ -200,6 +334,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         peak_omega_z_rad_s=peak_abs(wz),
         rms_omega_y_rad_s=rms(wy),
         dominant_omega_y_hz=dominant_frequency_hz(wy, rate_hz),
+        omega_y_swing_band_share=band_power_share(wy, rate_hz),
         heading_change_deg=math.degrees(heading),
         turning_floor_rad_s=abs(heading) / flight_time if flight_time > 0 else float("nan"),
         windows=int(ends.size),
@@ -208,13 +343,23 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         straight_windows=int(straight.size),
         straight_windows_end_below_threshold_share=(
             float(np.mean(straight < PERCEPTION_THRESHOLD_RAD_S)) if straight.size else None),
-        stabiliser_outside_window_share=stabiliser_outside_share(log.phase, log.stabiliser_torque),
+        stabiliser_commanded_outside_stabilising_share=stabiliser_outside_share(
+            phase, log.stabiliser_torque[span]),
+        stabiliser_delivered_impulse_n_m_s=float(np.sum(impulse)),
+        stabiliser_delivered_outside_stabilising_share=delivered_stab,
+        stabiliser_delivered_outside_human_window_share=delivered_human,
+        human_events=int(np.sum(events)),
+        armed_time_in_human_window_share=(float(np.mean(in_window[armed]))
+                                          if np.any(armed) else None),
         automatic_action_steps=int(np.sum(auto)),
-        automatic_action_outside_window_share=(float(np.mean(log.phase[auto] == IDLE))
-                                               if np.any(auto) else None),
+        automatic_action_outside_human_window_share=(float(np.mean(~in_window[auto]))
+                                                     if np.any(auto) else None),
+        automatic_action_outside_phase_label_share=(float(np.mean(phase[auto] == IDLE))
+                                                    if np.any(auto) else None),
         mean_surge_norm=mean_surge,
-        yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0),
-        yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge),
+        yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0, log.mode),
+        yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge,
+                                                             log.mode),
         windows_end_near_command_share=near_cmd,
     )
 

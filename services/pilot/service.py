@@ -65,9 +65,11 @@ def make_source(config: PilotConfig) -> PilotSource:
 
         return ScriptSource(load_maneuver(Path(arg)), start_t_s=0.0 if config.lockstep else None)
     if kind == "keyboard":
-        from services.pilot.keyboard import KeyboardSource
+        from services.pilot.keyboard import KEY_HELP, KeyboardSource
 
-        return KeyboardSource()
+        source = KeyboardSource()
+        log.info("keyboard pilot: %s", " ".join(KEY_HELP.split()))
+        return source
     if kind == "joystick":
         from services.pilot.joystick import JoystickSource
 
