@@ -202,6 +202,7 @@ def pilot(
         cfg = load_layered(service.PilotConfig, config, {
             "vehicle_id": vehicle_id, "input": resolve_pilot(input_, DEPLOY / "maneuvers"),
             "lockstep": True if lockstep else None}, parse_set(set_))
+        _setup_logging()
         source = service.make_source(cfg)  # validates the input (file errors) before zenoh
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
         return run_service("pilot", cfg.vehicle_id, settings,

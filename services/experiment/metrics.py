@@ -406,6 +406,10 @@ def comparison(runs: list[RunMetrics], a: str, b: str) -> dict[str, Any]:
                                              for x, y in pairs if y.rms_omega_y_rad_s > 0]),
         "median_dominant_omega_y_hz": _median([x.dominant_omega_y_hz for x, _ in pairs]),
         "baseline_median_dominant_omega_y_hz": _median([y.dominant_omega_y_hz for _, y in pairs]),
+        "median_omega_y_swing_band_share": _median([x.omega_y_swing_band_share
+                                                    for x, _ in pairs]),
+        "baseline_median_omega_y_swing_band_share": _median([y.omega_y_swing_band_share
+                                                             for _, y in pairs]),
         "passes": sum(x.passed for x, _ in pairs),
         "baseline_passes": sum(y.passed for _, y in pairs),
         "passes_every_baseline_ring": all(x.passed for x, _ in b_passed),
@@ -415,12 +419,13 @@ def comparison(runs: list[RunMetrics], a: str, b: str) -> dict[str, Any]:
     }
 
 
+def _max(values: list[float | None]) -> float | None:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return max(values) if values else None
+
+
 def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
     rs = [r for r in runs if r.mode == mode]
-    outside = [r.stabiliser_outside_window_share for r in rs
-               if r.stabiliser_outside_window_share is not None]
-    auto_out = [r.automatic_action_outside_window_share for r in rs
-                if r.automatic_action_outside_window_share is not None]
     windows = sum(r.windows for r in rs)
     below = sum(round((r.windows_end_below_threshold_share or 0.0) * r.windows) for r in rs)
     straight = sum(r.straight_windows for r in rs)
@@ -437,15 +442,32 @@ def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
         "median_peak_omega_z_rad_s": _median([r.peak_omega_z_rad_s for r in rs]),
         "median_rms_omega_y_rad_s": _median([r.rms_omega_y_rad_s for r in rs]),
         "median_dominant_omega_y_hz": _median([r.dominant_omega_y_hz for r in rs]),
+        "distinct_omega_y_peaks": sum(math.isfinite(r.dominant_omega_y_hz) for r in rs),
+        "median_omega_y_swing_band_share": _median([r.omega_y_swing_band_share for r in rs]),
         "median_time_to_pass_s": _median([r.time_to_pass_s for r in rs if r.passed]),
         "median_turning_floor_rad_s": _median([r.turning_floor_rad_s for r in rs]),
-        "max_stabiliser_outside_window_share": max(outside) if outside else None,
+        "max_stabiliser_commanded_outside_stabilising_share": _max(
+            [r.stabiliser_commanded_outside_stabilising_share for r in rs]),
+        "max_stabiliser_delivered_outside_stabilising_share": _max(
+            [r.stabiliser_delivered_outside_stabilising_share for r in rs]),
+        "median_stabiliser_delivered_outside_stabilising_share": _median(
+            [r.stabiliser_delivered_outside_stabilising_share for r in rs]),
+        "max_stabiliser_delivered_outside_human_window_share": _max(
+            [r.stabiliser_delivered_outside_human_window_share for r in rs]),
+        "median_stabiliser_delivered_outside_human_window_share": _median(
+            [r.stabiliser_delivered_outside_human_window_share for r in rs]),
         "windows": windows,
         "windows_end_below_threshold_share": below / windows if windows else None,
         "straight_windows": straight,
         "straight_windows_end_below_threshold_share": (straight_below / straight
                                                        if straight else None),
-        "median_automatic_action_outside_window_share": _median(auto_out),
+        "median_human_events": _median([float(r.human_events) for r in rs]),
+        "median_armed_time_in_human_window_share": _median(
+            [r.armed_time_in_human_window_share for r in rs]),
+        "median_automatic_action_outside_human_window_share": _median(
+            [r.automatic_action_outside_human_window_share for r in rs]),
+        "median_automatic_action_outside_phase_label_share": _median(
+            [r.automatic_action_outside_phase_label_share for r in rs]),
         "median_yaw_limit_zero_surge_rad_s": _median([r.yaw_limit_zero_surge_rad_s for r in rs]),
         "median_yaw_limit_mean_surge_rad_s": _median([r.yaw_limit_mean_surge_rad_s for r in rs]),
         "windows_end_near_command_share": near_below / near_windows if near_windows else None,
@@ -478,9 +500,15 @@ def targets(runs: list[RunMetrics], mode: Mode = Mode.ASSIST) -> list[Target]:
     add(f"{name} passes every ring MANUAL passes, max time ratio", tr,
         "all passed, <= 1.5x", ok_ring if vs["baseline_passes"] else None,
         f"{name} {vs['passes']}/{vs['pairs']}, MANUAL {vs['baseline_passes']}/{vs['pairs']}")
-    o = s["max_stabiliser_outside_window_share"]
-    add(f"stabiliser activity outside window ({name}, max share)", o, "0 %",
-        None if o is None else o == 0.0)
+    o = s["max_stabiliser_delivered_outside_stabilising_share"]
+    add(f"delivered stabiliser yaw impulse outside STABILISING ({name}, max share)", o, "0 %",
+        None if o is None else o == 0.0,
+        f"through the {VehicleParams().motor_lag_s * 1000:.0f} ms motor lag; median "
+        f"{_pct(s['median_stabiliser_delivered_outside_stabilising_share'], 1)}; outside the "
+        f"human window: max {_pct(s['max_stabiliser_delivered_outside_human_window_share'], 1)}"
+        f", median {_pct(s['median_stabiliser_delivered_outside_human_window_share'], 1)}; "
+        f"commanded torque outside STABILISING: "
+        f"{_pct(s['max_stabiliser_commanded_outside_stabilising_share'], 1)} (by construction)")
     w = s["windows_end_below_threshold_share"]
     near = s["windows_end_near_command_share"]
     add(f"windows ending |omega_z| < {PERCEPTION_THRESHOLD_RAD_S} rad/s ({name}, pooled)", w,
@@ -492,8 +520,8 @@ def targets(runs: list[RunMetrics], mode: Mode = Mode.ASSIST) -> list[Target]:
     return out
 
 
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.0f} %"
+def _pct(x: float | None, digits: int = 0) -> str:
+    return "-" if x is None else f"{100 * x:.{digits}f} %"
 
 
 def aggregate(runs: list[RunMetrics]) -> dict[str, Any]:
