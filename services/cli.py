@@ -413,6 +413,7 @@ def experiment_crossing(
     transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
     rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<participant>-<mode>-<seed>.rrd per flight.")] = False,
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
+    param: Annotated[list[str] | None, typer.Option("--param", help="Controller parameter KEY=VALUE (JSON value), repeatable; default: the defaults.")] = None,
 ) -> None:
     """The paper's ring-crossing experiment: synthetic participants, MANUAL vs ASSIST vs CONTINUOUS."""
 
@@ -443,15 +444,29 @@ def experiment_crossing(
         bad = [m for m in mode_list if m not in ("manual", "assist", "assist_rate", "continuous")]
         if bad or not mode_list:
             raise CliError(f"--modes {modes!r}: use manual, assist, assist_rate and/or continuous")
+        controller_params: dict[str, object] = {}
+        for item in param or []:
+            key, sep, value = item.partition("=")
+            if not sep or not key.strip():
+                raise CliError(f"--param {item!r}: use KEY=VALUE")
+            try:
+                controller_params[key.strip()] = json.loads(value)
+            except json.JSONDecodeError:
+                raise CliError(f"--param {item!r}: VALUE must be JSON (a number, true, ...)") from None
         try:
             cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
-                                 modes=mode_list, seeds=seeds, max_flight_s=duration_max)
+                                 modes=mode_list, seeds=seeds, max_flight_s=duration_max,
+                                 controller_params=controller_params)
+            cfg.controller_params_obj()
         except ValidationError as exc:
             raise CliError(f"experiment: {exc.errors()[0]['msg']}") from None
+        except ValueError as exc:
+            raise CliError(f"--param: {exc}") from None
         command = " ".join(shlex.quote(a) for a in (
             "blimp", "experiment", "crossing", "--out", str(out), "--seeds", str(seeds),
             "--participants", participants, "--modes", modes, "--transport", transport,
-            "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}"))
+            "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}",
+            *(a for item in param or [] for a in ("--param", item))))
         started = time.monotonic()
         runs, logs = [], []
         total = len(cfg.participants) * len(cfg.modes) * cfg.seeds

@@ -2,7 +2,13 @@
 
 The analysed span of a flight runs from arming (the first armed sample) to the ring pass (or
 the end of the log when the ring was not passed): that is the piloted flight the paper's
-figures show. omega_z and omega_y are the true body rates r and q.
+figures show. Every metric uses that span (window ends and automatic action included).
+omega_z and omega_y are the true body rates r and q.
+
+The human window is mode-independent: the T_w after each pilot command event found from the
+logged sticks by the controller's own `CommandEventDetector` (`human_windows`). Automatic action
+is a step whose throttle differs from a shadow MANUAL controller's for the same inputs. The
+stabiliser's delivered torque is its command passed through the motors' first-order lag.
 """
 
 from __future__ import annotations
@@ -39,8 +45,17 @@ def peak_abs(x: np.ndarray) -> float:
 
 
 DISTINCT_PEAK_RATIO = 3.0
-"""A spectral peak counts as a dominant frequency only if its bin power is at least this many
-times the median bin power (DC excluded); a damped, flat spectrum has no dominant frequency."""
+"""A spectral peak counts as a dominant frequency only if its (smoothed) power is at least this
+many times the median (smoothed) power of the analysis band; else there is none (NaN)."""
+PEAK_BAND_HZ = 3.0
+"""Analysis band of the dominant frequency, (0, 3] Hz: the swing (0.70 Hz) and the pilot's
+content. Above it the truth rates' spectrum is nearly empty, so a median over the whole
+spectrum would make every peak 'distinct'."""
+PEAK_SMOOTHING_BINS = 9
+"""Moving average over this many periodogram bins (a Daniell estimate; 0.36 Hz for a 25 s
+span): one raw bin's power scatters like chi-squared with 2 degrees of freedom, so on raw
+bins white noise has a '3x median' peak almost always; smoothed over 9 bins about 1 white-noise
+record of 25 s in 10 still passes the 3x rule (measured in tests/experiment/test_metrics.py)."""
 SWING_BAND_HZ = (0.5, 0.9)
 """The gondola swing band (free swing 0.70 Hz) for the omega_y power share."""
 
@@ -53,7 +68,10 @@ def power_spectrum(x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarra
         return np.zeros(0), np.zeros(0)
     k = np.arange(n, dtype=float)
     slope, intercept = np.polyfit(k, x, 1)
-    x = (x - (slope * k + intercept)) * np.hanning(n)
+    resid = x - (slope * k + intercept)
+    if float(np.max(np.abs(resid))) <= 1e-9 * (float(np.max(np.abs(x))) + 1e-300):
+        return np.zeros(0), np.zeros(0)  # nothing but a line (round-off is not a spectrum)
+    x = resid * np.hanning(n)
     power = np.abs(np.fft.rfft(x)) ** 2
     freqs = np.fft.rfftfreq(n, 1.0 / rate_hz)
     return freqs[1:], power[1:]
@@ -61,16 +79,24 @@ def power_spectrum(x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarra
 
 def dominant_frequency_hz(x: np.ndarray, rate_hz: float,
                           distinct_ratio: float = DISTINCT_PEAK_RATIO) -> float:
-    """Frequency of the largest peak of the detrended, Hann-windowed power spectrum of x, or NaN
-    when there is no distinct peak: peak bin power < `distinct_ratio` x the median bin power."""
+    """Frequency of the distinct peak of x's spectrum, or NaN when there is none.
+
+    Spectrum: `power_spectrum` (linear detrend, Hann window) within (0, PEAK_BAND_HZ]. A peak
+    exists only if the spectrum smoothed over PEAK_SMOOTHING_BINS bins has a maximum of at least
+    `distinct_ratio` x its median; its frequency is then the largest raw bin's (parabolic
+    interpolation on the log power).
+    """
     freqs, power = power_spectrum(x, rate_hz)
-    if power.size < 3 or not np.any(power > 0.0):
+    band = freqs <= PEAK_BAND_HZ
+    freqs, power = freqs[band], power[band]
+    if power.size < PEAK_SMOOTHING_BINS + 2 or not np.any(power > 0.0):
         return float("nan")
-    k = int(np.argmax(power))
-    if power[k] < distinct_ratio * float(np.median(power)):
+    smooth = np.convolve(power, np.ones(PEAK_SMOOTHING_BINS) / PEAK_SMOOTHING_BINS, mode="same")
+    if float(np.max(smooth)) < distinct_ratio * float(np.median(smooth)):
         return float("nan")
+    k = int(np.argmax(power))  # the frequency from the raw bins (smoothing flattens the top)
     df = float(freqs[1] - freqs[0])
-    if 0 < k < power.size - 1:  # parabolic interpolation of the peak on the log spectrum
+    if 0 < k < power.size - 1:
         a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
         denom = a - 2 * b + c
         shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
@@ -494,7 +520,11 @@ def targets(runs: list[RunMetrics], mode: Mode = Mode.ASSIST) -> list[Target]:
     ry = vs["median_rms_omega_y_ratio"]
     red = None if ry is None else 1.0 - ry
     add("RMS omega_y reduction vs MANUAL (median)", red, ">= 0.50",
-        None if red is None else red >= 0.5)
+        None if red is None else red >= 0.5,
+        f"omega_y power in the {SWING_BAND_HZ[0]}-{SWING_BAND_HZ[1]} Hz swing band (median): "
+        f"{_pct(vs['median_omega_y_swing_band_share'])} vs MANUAL "
+        f"{_pct(vs['baseline_median_omega_y_swing_band_share'])}; distinct omega_y peaks: "
+        f"{s['distinct_omega_y_peaks']}/{s['runs']} runs")
     tr = vs["max_time_ratio"]
     ok_ring = vs["passes_every_baseline_ring"] and (tr is None or tr <= 1.5)
     add(f"{name} passes every ring MANUAL passes, max time ratio", tr,

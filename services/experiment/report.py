@@ -55,7 +55,7 @@ def _fmt(v: Any, digits: int = 3) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
-        return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
+        return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
     return str(v)
 
 
@@ -78,10 +78,16 @@ RUN_COLUMNS = (
     ("passed", "passed"), ("time_to_pass_s", "t pass s"), ("path_length_m", "path m"),
     ("rms_omega_z_rad_s", "RMS wz"), ("peak_omega_z_rad_s", "peak |wz|"),
     ("turning_floor_rad_s", "floor |dpsi|/T"), ("rms_omega_y_rad_s", "RMS wy"),
-    ("dominant_omega_y_hz", "f wy Hz"), ("windows", "windows"),
+    ("dominant_omega_y_hz", "f wy Hz"), ("omega_y_swing_band_share", "wy swing-band share"),
+    ("windows", "windows"),
     ("windows_end_below_threshold_share", "win end <0.05"),
-    ("stabiliser_outside_window_share", "stab outside"),
-    ("automatic_action_outside_window_share", "auto outside"),
+    ("stabiliser_commanded_outside_stabilising_share", "stab cmd outside STAB"),
+    ("stabiliser_delivered_outside_stabilising_share", "stab delivered outside STAB"),
+    ("stabiliser_delivered_outside_human_window_share", "stab delivered outside human win"),
+    ("human_events", "events"),
+    ("armed_time_in_human_window_share", "armed time in human win"),
+    ("automatic_action_outside_human_window_share", "auto outside human win"),
+    ("automatic_action_outside_phase_label_share", "auto outside own phase label"),
     ("yaw_limit_zero_surge_rad_s", "dwz/100ms @0"),
     ("yaw_limit_mean_surge_rad_s", "dwz/100ms @mean surge"),
     ("windows_end_near_command_share", "win end |wz-r_cmd|<0.05"),
@@ -114,10 +120,31 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
         "Pilot model: services/pilot/synthetic.py (DEFAULT_PARTICIPANTS), the same in every "
         "mode; plant seed = run seed, pilot seed = 1000 * participant + seed. Nothing here was "
         "tuned to meet a target.", "",
-        "Metrics span arming to the ring pass (or the end). omega = true body rates. "
+        "Every metric spans arming to the ring pass (or the end). omega = true body rates. "
         "`floor` = |heading change| / flight time, the least mean |omega_z| the turn needs. "
         "`dwz/100ms` = the most one 100 ms stabilising phase can change omega_z "
-        "(mixer yaw authority / Iz, instant motors) at zero and at the run's mean surge.", "",
+        "(mixer yaw authority / Iz, instant motors) at zero and at the run's mean surge, with "
+        "the surge force the mode commands (MANUAL full, the others "
+        "planar_authority_fraction of it).", "",
+        "Human window (the same in every mode): the T_w = 200 ms after each pilot command "
+        "event, found from the logged sticks by the controller's CommandEventDetector (same "
+        "threshold and debounce; arming counts as an event), preempted by the next. "
+        "Automatic action: a step whose throttle differs (> 1e-6) from a shadow MANUAL "
+        "controller's for the same inputs. `auto outside human win` = share of those steps "
+        "outside every human window; `armed time in human win` = share of armed time inside "
+        "one. `auto outside own phase label` = the old measure by the controller's own IDLE "
+        "label (true by construction: CONTINUOUS is always IDLE, ASSIST only acts in a "
+        "phase), kept for reference only.", "",
+        "Stabiliser: `cmd` = steps with a commanded stabiliser torque (only ever assigned in "
+        "STABILISING, so 0 by construction); `delivered` = share of the integral of |torque "
+        "through the motors' first-order lag (tau_m = VehicleParams.motor_lag_s)| that lands "
+        "outside the STABILISING phase / outside the human window. The target uses delivered.",
+        "",
+        "f wy: the linearly detrended, Hann-windowed omega_y power spectrum in 0-3 Hz has a "
+        "distinct peak when, smoothed over 9 bins, its maximum is >= 3x its median; f wy is "
+        "then the largest raw bin's frequency, else `-` (medians skip those runs; "
+        "`(distinct peaks)` counts the runs that had one). Swing-band share: omega_y power in "
+        "0.5-0.9 Hz / all non-DC power.", "",
         "## Targets (ASSIST vs MANUAL)", "",
         "| target | measured | goal | status | note |", "|---|---|---|---|---|",
     ]
@@ -132,28 +159,41 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
                          f"{t['status']} | {_md(t['note'])} |")
     lines += ["", "## Per mode", "",
               "| mode | runs | passes | median RMS wz | max peak wz | median RMS wy | "
-              "median f wy Hz | median t pass s | median floor | windows | win end <0.05 | "
+              "median f wy Hz (distinct peaks) | median wy swing-band share | "
+              "median t pass s | median floor | windows | win end <0.05 | "
               "yaw-centred windows | of them end <0.05 | "
-              "median auto outside window | dwz/100ms @0 | @mean surge | "
+              "median armed time in human win | median auto outside human win | "
+              "median auto outside own phase label | "
+              "max stab cmd outside STAB | max / median stab delivered outside STAB | "
+              "max / median stab delivered outside human win | dwz/100ms @0 | @mean surge | "
               "win end \\|wz - r_cmd\\| <0.05 |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|" + "---|" * 23]
     for mode, s in agg["modes"].items():
         lines.append(
             f"| {mode} | {s['runs']} | {s['passes']} | {_fmt(s['median_rms_omega_z_rad_s'])} | "
             f"{_fmt(s['max_peak_omega_z_rad_s'])} | {_fmt(s['median_rms_omega_y_rad_s'])} | "
-            f"{_fmt(s['median_dominant_omega_y_hz'], 2)} | "
+            f"{_fmt(s['median_dominant_omega_y_hz'], 2)} ({s['distinct_omega_y_peaks']}) | "
+            f"{_fmt(s['median_omega_y_swing_band_share'])} | "
             f"{_fmt(s['median_time_to_pass_s'], 1)} | {_fmt(s['median_turning_floor_rad_s'])} | "
             f"{s['windows']} | {_fmt(s['windows_end_below_threshold_share'])} | "
             f"{s['straight_windows']} | "
             f"{_fmt(s['straight_windows_end_below_threshold_share'])} | "
-            f"{_fmt(s['median_automatic_action_outside_window_share'])} | "
+            f"{_fmt(s['median_armed_time_in_human_window_share'])} | "
+            f"{_fmt(s['median_automatic_action_outside_human_window_share'])} | "
+            f"{_fmt(s['median_automatic_action_outside_phase_label_share'])} | "
+            f"{_fmt(s['max_stabiliser_commanded_outside_stabilising_share'])} | "
+            f"{_fmt(s['max_stabiliser_delivered_outside_stabilising_share'])} / "
+            f"{_fmt(s['median_stabiliser_delivered_outside_stabilising_share'])} | "
+            f"{_fmt(s['max_stabiliser_delivered_outside_human_window_share'])} / "
+            f"{_fmt(s['median_stabiliser_delivered_outside_human_window_share'])} | "
             f"{_fmt(s['median_yaw_limit_zero_surge_rad_s'])} | "
             f"{_fmt(s['median_yaw_limit_mean_surge_rad_s'])} | "
             f"{_fmt(s['windows_end_near_command_share'])} |")
     lines += ["", "## Comparisons (median over participants and seeds)", "",
               "| comparison | pairs | RMS wz ratio | RMS wy ratio | f wy Hz (a / b) | "
+              "wy swing-band share (a / b) | "
               "passes (a / b) | a passes every b ring | median time ratio | max time ratio |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for key, label in (("assist_vs_manual", "ASSIST / MANUAL"),
                        ("continuous_vs_manual", "CONTINUOUS / MANUAL"),
                        ("assist_vs_continuous", "ASSIST / CONTINUOUS"),
@@ -170,6 +210,8 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
             f"{_fmt(c['median_rms_omega_y_ratio'])} | "
             f"{_fmt(c['median_dominant_omega_y_hz'], 2)} / "
             f"{_fmt(c['baseline_median_dominant_omega_y_hz'], 2)} | "
+            f"{_fmt(c['median_omega_y_swing_band_share'])} / "
+            f"{_fmt(c['baseline_median_omega_y_swing_band_share'])} | "
             f"{c['passes']} / {c['baseline_passes']} | {_fmt(c['passes_every_baseline_ring'])} | "
             f"{_fmt(c['median_time_ratio'], 2)} | {_fmt(c['max_time_ratio'], 2)} |")
     lines += ["", "## Per run", "",

@@ -259,3 +259,101 @@ def test_step_with_accelerometer_only_imu():
     )
     s = c.step(0.01, tilt, pilot(arm=True), 0.0)
     assert s.pitch_rad == pytest.approx(0.1)
+
+
+def _pid_state(c: HybridController) -> tuple[float, ...]:
+    b, cb = c._balance, c._continuous.balancing
+    return (b.pitch.integral, b.roll.integral, cb.pitch.integral, cb.roll.integral,
+            c._continuous.yaw_rate.integral, c._lag.torque_n_m)
+
+
+def test_out_of_order_stamp_is_a_zero_dt_step():
+    c = armed()
+    fly(c, 0.01, 30, surge_norm=0.6)
+    tilted = imu(0.31, gyro=(0.0, 0.05, 0.02), pitch_rad=0.1)
+    a = c.step(0.31, tilted, pilot(arm=True, surge_norm=0.6), 0.0)
+    state = _pid_state(c)
+    late = ImuSample(header=Header(source="driver", seq=0, stamp_s=0.25),
+                     gyro_rad_s=tilted.gyro_rad_s, accel_m_s2=tilted.accel_m_s2,
+                     attitude=tilted.attitude)
+    b = c.step(0.25, late, pilot(arm=True, surge_norm=0.6), 0.0)
+    assert b.throttle_norm == a.throttle_norm
+    assert b.time_in_window_s == a.time_in_window_s and b.window_phase is a.window_phase
+    assert b.window_count == a.window_count and _pid_state(c) == state
+
+
+@pytest.mark.parametrize("mode", [Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS, Mode.MANUAL])
+def test_repeating_a_step_at_the_same_stamp_changes_nothing(mode):
+    c = armed(mode)
+    for k in range(1, 60):  # tilted, turning, surging: every integrator is busy
+        t = k * DT
+        c.step(t, imu(t, gyro=(0.01, 0.05, 0.08), pitch_rad=0.15),
+               pilot(arm=True, surge_norm=0.7, yaw_norm=0.2 if k < 30 else 0.4), 0.0)
+    t = 0.6
+    sample = imu(t, gyro=(0.01, 0.05, 0.08), pitch_rad=0.15)
+    cmd = pilot(arm=True, surge_norm=0.7, yaw_norm=0.4)
+    first = c.step(t, sample, cmd, 0.0)
+    state = _pid_state(c)
+    for _ in range(3):
+        again = c.step(t, sample, cmd, 0.0)
+        assert again == first
+        assert _pid_state(c) == state
+
+
+def _tilted_assist(params: ControllerParams, pitch_rad: float) -> HybridController:
+    c = armed(params=params)
+    for k in range(1, 100):  # settle the attitude filter on the tilted reading
+        c.step(k * DT, imu(k * DT, pitch_rad=pitch_rad), pilot(arm=True), 0.0)
+    return c
+
+
+def test_only_a_surge_event_resets_the_pitch_integrator():
+    c = _tilted_assist(ControllerParams(), 0.1)  # a small error: the PID is not at its limit
+    ki = c.params.pitch_ki_n_per_rad_s
+    t = 1.0
+    for _ in range(40):  # surge held: windows back to back, the pitch integrator builds up
+        c.step(t, imu(t, pitch_rad=0.1), pilot(arm=True, surge_norm=0.5), 0.0)
+        t += DT
+    assert abs(c._balance.pitch.integral) > 1e-3
+    t += 0.09  # past the debounce: each event below is 0.1 s after the previous step
+    events = (
+        ({"surge_norm": 0.5, "yaw_norm": 0.5}, False),  # yaw: pitch target unchanged
+        ({"surge_norm": 0.5, "yaw_norm": 0.5, "heave_norm": 0.4}, False),  # heave
+        ({"surge_norm": 0.5, "yaw_norm": 0.5, "heave_norm": 0.4, "sway_norm": 0.3}, False),
+        ({"surge_norm": 0.9, "yaw_norm": 0.5, "heave_norm": 0.4, "sway_norm": 0.3}, True),
+    )
+    for sticks, resets in events:
+        before = c._balance.pitch.integral
+        s = c.step(t, imu(t, pitch_rad=0.1), pilot(arm=True, **sticks), 0.0)
+        assert s.command_event
+        step_worth = ki * s.pitch_error_rad * 0.1
+        expect = step_worth if resets else before + step_worth
+        assert c._balance.pitch.integral == pytest.approx(expect, rel=1e-9), sticks
+        t += 0.1
+
+
+def test_translation_saturation_freezes_only_the_axis_that_caused_it():
+    c = _tilted_assist(ControllerParams(planar_authority_fraction=1.0), -0.2)
+    t = 1.0
+    s = None
+    for _ in range(5):  # full surge with a little sway: the translation saturates along x
+        s = c.step(t, imu(t, pitch_rad=-0.2), pilot(arm=True, surge_norm=1.0, sway_norm=0.1), 0.0)
+        t += DT
+    assert s is not None and s.saturated
+    assert c._sat_sign_x == 1.0 and c._sat_sign_y == 0.0
+
+
+def test_stabiliser_release_before_end_option():
+    spin = (0.0, 0.0, 0.1)
+    torques = {}
+    for release in (0.0, 0.05):
+        c = armed(params=ControllerParams(stabiliser_release_before_end_s=release))
+        steps = [c.step(0.01 + k * DT, imu(0.01 + k * DT, gyro=spin),
+                        pilot(arm=True, surge_norm=0.3), 0.0) for k in range(60)]
+        torques[release] = [(round(s.time_in_window_s, 3), s.stabiliser_torque_n_m) for s in steps
+                            if s.window_phase is S]
+    assert all(tq < 0.0 for _, tq in torques[0.0])  # the paper: pushes to the phase's end
+    assert all((tq < 0.0) == (tw < 0.15 - 1e-9) for tw, tq in torques[0.05])
+    assert any(tq == 0.0 for _, tq in torques[0.05])
+    with pytest.raises(ValueError):
+        ControllerParams(stabiliser_release_before_end_s=0.15)

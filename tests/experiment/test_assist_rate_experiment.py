@@ -35,8 +35,12 @@ def test_report_rows_for_assist_rate(tmp_path):
     rate = by["assist_rate"]
     assert rate.windows > 0 and rate.windows_end_near_command_share is not None
     assert by["manual"].windows_end_near_command_share is None
-    assert rate.automatic_action_outside_window_share in (0.0, None)
-    assert rate.stabiliser_outside_window_share in (0.0, None)
+    # by the controller's own labels (true by construction) ...
+    assert rate.automatic_action_outside_phase_label_share in (0.0, None)
+    assert rate.stabiliser_commanded_outside_stabilising_share in (0.0, None)
+    # ... and the measures that can fail are reported, as shares
+    assert 0.0 <= rate.automatic_action_outside_human_window_share <= 1.0
+    assert 0.0 < rate.armed_time_in_human_window_share < 1.0
     agg = write_tables(tmp_path, cfg, runs, "inprocess", "test")
     assert agg["assist_rate_vs_manual"]["pairs"] == 1
     text = (tmp_path / "metrics.md").read_text()

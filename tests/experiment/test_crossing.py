@@ -49,12 +49,28 @@ def test_mode_signatures(small_runs):
     assert manual.automatic_action_steps == 0 and manual.windows == 0
     manual_log = logs_by[Mode.MANUAL]
     np.testing.assert_array_equal(manual_log.throttle, manual_log.manual_throttle)
-    # ASSIST acts only inside windows; CONTINUOUS acts outside any window
+    # By the controller's own phase labels ASSIST acts only in windows and CONTINUOUS only
+    # outside (true by construction, kept for reference) ...
     assert assist.windows > 0
-    assert assist.stabiliser_outside_window_share == 0.0
+    assert assist.stabiliser_commanded_outside_stabilising_share == 0.0
     assert assist.automatic_action_steps > 0
-    assert assist.automatic_action_outside_window_share == 0.0
-    assert cont.automatic_action_outside_window_share == pytest.approx(1.0)
+    assert assist.automatic_action_outside_phase_label_share == 0.0
+    assert cont.automatic_action_outside_phase_label_share == pytest.approx(1.0)
+    # ... the mode-independent human windows are the same for every mode (same sticks until
+    # the flights diverge) and the shares are measured, not fixed by the mode
+    for r in runs:
+        assert 0.0 < r.armed_time_in_human_window_share < 1.0 and r.human_events > 0
+    assert manual.automatic_action_outside_human_window_share is None
+    # CONTINUOUS acts at every armed step, so its outside share is the armed time outside
+    # the human windows; ASSIST's back-to-back windows under a held stick act outside them too
+    assert cont.automatic_action_steps == cont.samples - int(np.argmax(logs_by[Mode.CONTINUOUS]
+                                                                      .armed))
+    assert cont.automatic_action_outside_human_window_share == pytest.approx(
+        1.0 - cont.armed_time_in_human_window_share, abs=0.01)
+    assert 0.0 < assist.automatic_action_outside_human_window_share < 1.0
+    # the delivered (lagged) stabiliser torque spills out of the STABILISING phase
+    assert 0.0 < assist.stabiliser_delivered_outside_stabilising_share < 1.0
+    assert cont.stabiliser_delivered_outside_stabilising_share is None
     # the assistance damps the swing the surge excites
     assert assist.rms_omega_y_rad_s < manual.rms_omega_y_rad_s
 

@@ -37,6 +37,69 @@ def test_dominant_frequency_of_nothing_is_nan():
     assert math.isnan(m.dominant_frequency_hz(np.ones(3), 100.0))
 
 
+def test_no_dominant_frequency_in_a_flat_spectrum_or_a_trend():
+    # white noise mostly has no distinct peak (on raw bins nearly every record would have one)
+    found = [math.isfinite(m.dominant_frequency_hz(np.random.default_rng(s).standard_normal(2500),
+                                                   100.0)) for s in range(100)]
+    assert sum(found) <= 15
+    t = np.arange(0, 30, 0.01)
+    # a drift is detrended away: the 0.7 Hz swing underneath is found, not the drift's leakage
+    x = 0.5 * t + 0.05 * np.sin(2 * math.pi * 0.7 * t)
+    assert m.dominant_frequency_hz(x, 100.0) == pytest.approx(0.7, abs=0.02)
+    assert math.isnan(m.dominant_frequency_hz(0.5 * t, 100.0))  # a pure ramp: nothing left
+
+
+def test_swing_band_power_share():
+    t = np.arange(0, 30, 0.01)
+    swing = np.sin(2 * math.pi * 0.7 * t)
+    slow = np.sin(2 * math.pi * 0.2 * t)
+    assert m.band_power_share(swing, 100.0) == pytest.approx(1.0, abs=0.01)
+    assert m.band_power_share(slow, 100.0) == pytest.approx(0.0, abs=0.01)
+    assert m.band_power_share(swing + slow, 100.0) == pytest.approx(0.5, abs=0.02)
+    assert math.isnan(m.band_power_share(np.zeros(100), 100.0))
+
+
+def test_human_windows_follow_the_sticks_not_the_controller():
+    p = ControllerParams()
+    t = np.round(np.arange(0, 2, 0.01), 10)
+    sticks = np.zeros((t.size, 4))
+    sticks[t >= 0.5, 0] = 0.5  # surge event at 0.5 s, held
+    sticks[t >= 0.55, 3] = 0.3  # yaw event 50 ms later (debounce 50 ms: fires at once)
+    sticks[t >= 1.5] = 0.0  # back to neutral: an event too
+    armed = t >= 0.2
+    events, in_window = m.human_windows(t, sticks, armed, p)
+    assert t[events].tolist() == pytest.approx([0.2, 0.5, 0.55, 1.5])  # arming is an event
+    expect = ((t >= 0.2) & (t < 0.4)) | ((t >= 0.5) & (t < 0.75)) | ((t >= 1.5) & (t < 1.7))
+    np.testing.assert_array_equal(in_window, expect)  # the held stick opens no more windows
+    # a change inside the debounce is held back and fires when the debounce ends
+    sticks2 = sticks.copy()
+    sticks2[t >= 0.52, 1] = 0.4
+    events2, _ = m.human_windows(t, sticks2, armed, p)
+    assert t[events2].tolist() == pytest.approx([0.2, 0.5, 0.55, 1.5])
+    assert not m.human_windows(t, sticks, np.zeros(t.size, dtype=bool), p)[1].any()
+
+
+def test_lagged_torque_impulse():
+    t = np.round(np.arange(0, 1, 0.01), 10)
+    torque = np.where((t >= 0.1) & (t < 0.2), 1.0, 0.0)  # a 100 ms push of 1 N m
+    imp = m.lagged_torque_impulse(t, torque, 0.05)
+    # the whole 0.1 N m s arrives eventually, 0.1 - 0.05 (1 - e^-2) of it inside the push
+    assert np.sum(imp) == pytest.approx(0.1 * (1 - math.exp(-0.8 / 0.05)) + 0.0, rel=1e-3)
+    inside = np.sum(imp[(t >= 0.1) & (t < 0.2)])
+    assert inside == pytest.approx(0.1 - 0.05 * (1 - math.exp(-2.0)), rel=1e-9)
+    np.testing.assert_allclose(m.lagged_torque_impulse(t, torque, 0.0)[:-1],
+                               np.abs(torque[:-1]) * 0.01)
+    # a reversal: |torque| is integrated through the zero crossing, not cancelled
+    rev = np.where(t < 0.3, 1.0, -1.0)
+    imp = m.lagged_torque_impulse(t, rev, 0.05)
+    assert np.all(imp[:-1] > 0.0)
+    phase = np.where((t >= 0.1) & (t < 0.2), STAB, IDLE)
+    stab, human = m.delivered_impulse_shares(m.lagged_torque_impulse(t, torque, 0.05), phase,
+                                             np.ones(t.size, dtype=bool))
+    assert stab == pytest.approx(0.05 * (1 - math.exp(-2.0)) / 0.1, rel=1e-3) and human == 0.0
+    assert m.delivered_impulse_shares(np.zeros(t.size), phase, phase == STAB) == (None, None)
+
+
 def test_path_length_and_heading_change():
     p = np.array([[0, 0, 0], [3, 4, 0], [3, 4, 2]], dtype=float)
     assert m.path_length_m(p) == pytest.approx(7.0)
@@ -72,6 +135,10 @@ def test_yaw_authority_limit_matches_the_physics_note():
     half = m.yaw_authority_limit_rad_s(v, p, 0.5)
     assert zero == pytest.approx(0.1, rel=0.2)  # "~0.1 rad/s at zero surge" in 100 ms
     assert half < zero
+    # ASSIST commands planar_authority_fraction of MANUAL's surge force: more yaw left
+    assist = m.yaw_authority_limit_rad_s(v, p, 0.5, Mode.ASSIST)
+    assert half < assist < zero
+    assert m.yaw_authority_limit_rad_s(v, p, 0.0, Mode.ASSIST) == zero
 
 
 def _log(mode: Mode, passed: float | None) -> FlightLog:
@@ -100,7 +167,9 @@ def test_run_metrics_span_arming_to_pass():
     assert r.turning_floor_rad_s == pytest.approx(0.05, rel=1e-6)
     assert r.dominant_omega_y_hz == pytest.approx(0.5, abs=0.03)
     assert r.windows == 0 and r.windows_end_below_threshold_share is None
-    assert r.automatic_action_outside_window_share is None
+    assert r.automatic_action_outside_human_window_share is None
+    assert r.automatic_action_outside_phase_label_share is None
+    assert 0.0 < r.omega_y_swing_band_share < 0.6  # 0.5 Hz sits on the band's lower edge
     assert r.mean_surge_norm == pytest.approx(0.5)
 
 
@@ -120,7 +189,8 @@ def test_aggregates_and_targets_are_reported_honestly():
     by_name = {t["name"]: t for t in agg["targets"]}
     assert by_name["median RMS omega_z ratio ASSIST/MANUAL"]["status"] == "PASS"
     # no window and no stabiliser activity in these logs: not applicable, not a fake PASS
-    assert by_name["stabiliser activity outside window (ASSIST, max share)"]["status"] == "n/a"
+    name = "delivered stabiliser yaw impulse outside STABILISING (ASSIST, max share)"
+    assert by_name[name]["status"] == "n/a"
 
 
 def test_window_end_rates_with_the_window_command_yaw():

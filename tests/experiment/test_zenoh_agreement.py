@@ -29,3 +29,20 @@ def test_zenoh_flight_is_bit_identical_to_in_process():
     a, b = asdict(run_metrics(local)), asdict(run_metrics(remote))
     a.pop("transport"), b.pop("transport")
     assert a == b
+
+
+@pytest.mark.timeout(150)
+def test_zenoh_flight_with_a_ring_pass_is_cut_identically_and_checked():
+    # a near ring: participant 1 passes it in ~8 s, so the stop rule cuts the flight
+    cfg = CrossingConfig(ring_centre_ned_m=(1.2, 0.0, -1.5), ring_normal_ned=(1.0, 0.0, 0.0),
+                         ring_radius_m=0.5, max_flight_s=12.0, stop_after_pass_s=1.0,
+                         participants=(1,), seeds=1, zenoh_timeout_s=120.0)
+    local = run_flight_in_process(cfg, 1, Mode.ASSIST, 0)
+    remote = run_flight_zenoh(cfg, 1, Mode.ASSIST, 0)
+    assert local.passed_t_s is not None and remote.passed_t_s == local.passed_t_s
+    assert len(remote) == len(local) < 1201
+    # the checks run_flight_zenoh makes before returning (it raises otherwise)
+    assert remote.extra["lockstep_pilot_waits"] == 0 and remote.extra["controller_heartbeats"] > 0
+    assert remote.extra["kept_samples"] == len(local)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
