@@ -5,7 +5,7 @@ B = circle, X = square, Y = triangle, Back = share/select)::
 
     left stick   up/down = surge forward/back     left/right = yaw left/right
     right stick  up/down = heave up/down          left/right = sway left/right
-    A = arm      B = disarm      X = MANUAL      Y = ASSIST      Back = CONTINUOUS
+    A = arm   B = disarm   X = MANUAL   Y = ASSIST   Back = CONTINUOUS   Start = ASSIST_RATE
 
 Forward and turn share the left thumb, as in driving games, because the ring task is mostly
 "go forward and turn"; heave and sway are secondary and the paper's model decouples heave. The
@@ -64,6 +64,7 @@ class JoystickLayout(BaseModel):
     mode_manual: ButtonName = "x"
     mode_assist: ButtonName = "y"
     mode_continuous: ButtonName = "back"
+    mode_assist_rate: ButtonName = "start"
 
 
 class RawAxisBinding(BaseModel):
@@ -89,6 +90,7 @@ class RawLayout(BaseModel):
     mode_manual: int = Field(2, ge=0)
     mode_assist: int = Field(3, ge=0)
     mode_continuous: int = Field(4, ge=0)
+    mode_assist_rate: int = Field(5, ge=0)
 
 
 class JoystickConfig(BaseModel):
@@ -164,6 +166,7 @@ class _Device:
                 (lay.mode_manual, Mode.MANUAL),
                 (lay.mode_assist, Mode.ASSIST),
                 (lay.mode_continuous, Mode.CONTINUOUS),
+                (lay.mode_assist_rate, Mode.ASSIST_RATE),
             )
             return RawSticks(
                 surge_norm=axis(lay.surge),
@@ -186,6 +189,7 @@ class _Device:
             (raw.mode_manual, Mode.MANUAL),
             (raw.mode_assist, Mode.ASSIST),
             (raw.mode_continuous, Mode.CONTINUOUS),
+            (raw.mode_assist_rate, Mode.ASSIST_RATE),
         )
         return RawSticks(
             surge_norm=raw_axis(raw.surge),

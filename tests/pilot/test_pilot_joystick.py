@@ -65,7 +65,8 @@ def test_sticks_and_buttons_reach_raw_sticks(source: JoystickSource) -> None:
         assert out.disarm and not out.arm
 
 
-MODE_BUTTONS = [("x", Mode.MANUAL), ("y", Mode.ASSIST), ("back", Mode.CONTINUOUS)]
+MODE_BUTTONS = [("x", Mode.MANUAL), ("y", Mode.ASSIST), ("back", Mode.CONTINUOUS),
+                ("start", Mode.ASSIST_RATE)]
 
 
 @pytest.mark.parametrize(("button", "mode"), MODE_BUTTONS)
