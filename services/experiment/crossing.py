@@ -389,6 +389,29 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
     name = f"zenoh flight {participant}/{mode.value}/{seed}"
     stamps = sorted(set(topics["truth"]) & set(topics["imu"]) & set(topics["pilot"])
                     & set(topics["status"]))
+    check_zenoh_recording(name, config, stamps, heartbeats, waits)
+    n_expected = int(round(duration * config.imu_rate_hz)) + 1
+    first = stamps[0]
+    log = _assemble(config, participant, mode, seed, "zenoh",
+                    [topics["truth"][s] for s in stamps], [topics["imu"][s] for s in stamps],
+                    [topics["pilot"][s] for s in stamps],
+                    [topics["status"][s] for s in stamps], VehicleParams())
+    check_zenoh_recording(name, config, stamps, heartbeats, waits, log.t, log.passed_t_s)
+    log.extra.update(first_stamp_s=first, complete_samples=len(stamps),
+                     expected_samples=n_expected, kept_samples=len(log),
+                     controller_heartbeats=heartbeats, lockstep_pilot_waits=waits)
+    return log
+
+
+def check_zenoh_recording(name: str, config: CrossingConfig, stamps: list[float],
+                          heartbeats: int, waits: int, t: np.ndarray | None = None,
+                          passed_t_s: float | None = None) -> None:
+    """Raise LockstepDivergence unless a Zenoh flight is the deterministic one, complete.
+
+    Complete: the controller reported (a heartbeat) that it never stepped on a stale pilot
+    command, and every sample from t = 0 up to the stop rule's end is there (`t`: the kept
+    sample times, once assembled).
+    """
     if not stamps:
         raise LockstepDivergence(f"{name}: the recorder saw no complete sample")
     if heartbeats == 0:
@@ -399,31 +422,23 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
             f"{name}: the controller stepped {waits} time(s) with a stale pilot command "
             "(lockstep_pilot_waits > 0: the pilot missed the lockstep wait); the flight is not "
             "the deterministic one")
-    n_expected = int(round(duration * config.imu_rate_hz)) + 1
-    first = stamps[0]
-    log = _assemble(config, participant, mode, seed, "zenoh",
-                    [topics["truth"][s] for s in stamps], [topics["imu"][s] for s in stamps],
-                    [topics["pilot"][s] for s in stamps],
-                    [topics["status"][s] for s in stamps], VehicleParams())
-    # Every sample from t = 0 up to the stop index must be there, complete (no gap, no late start).
+    if t is None:
+        return
     period = 1.0 / config.imu_rate_hz
-    grid = np.round(log.t / period).astype(int)
-    if first != 0.0 or not np.array_equal(grid, np.arange(len(log))):
+    grid = np.round(t / period).astype(int)
+    if stamps[0] != 0.0 or not np.array_equal(grid, np.arange(len(t))):
         missing = sorted(set(range(int(grid[-1]) + 1)) - set(grid.tolist()))
         raise LockstepDivergence(
             f"{name}: {len(missing)} sample(s) missing before the stop index (first at "
-            f"t = {missing[0] * period if missing else first:.2f} s); the recording is incomplete")
+            f"t = {missing[0] * period if missing else stamps[0]:.2f} s); the recording is "
+            "incomplete")
     limit = config.max_flight_s
-    if log.passed_t_s is not None:
-        limit = min(limit, log.passed_t_s + config.stop_after_pass_s)
-    if log.t[-1] < limit - 1e-9 - 0.5 * period:
+    if passed_t_s is not None:
+        limit = min(limit, passed_t_s + config.stop_after_pass_s)
+    if t[-1] < limit - 1e-9 - 0.5 * period:
         raise LockstepDivergence(
-            f"{name}: the recording ends at t = {log.t[-1]:.2f} s, before the stop rule's "
+            f"{name}: the recording ends at t = {t[-1]:.2f} s, before the stop rule's "
             f"{limit:.2f} s; the samples after it are missing")
-    log.extra.update(first_stamp_s=first, complete_samples=len(stamps),
-                     expected_samples=n_expected, kept_samples=len(log),
-                     controller_heartbeats=heartbeats, lockstep_pilot_waits=waits)
-    return log
 
 
 def run_flight(config: CrossingConfig, participant: int, mode: Mode, seed: int,
