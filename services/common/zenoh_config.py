@@ -22,19 +22,7 @@ class ZenohSettings:
     listen: tuple[str, ...] = ()
     config_file: Path | None = None
     multicast_scouting: bool | None = None  # None: off whenever explicit endpoints are given
-    extra_json5: dict[str, str] = field(default_factory=dict)  # --set-zenoh key=json5 escape
-
-    def with_endpoints(
-        self, connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()
-    ) -> ZenohSettings:
-        return ZenohSettings(
-            self.mode,
-            connect or self.connect,
-            listen or self.listen,
-            self.config_file,
-            self.multicast_scouting,
-            dict(self.extra_json5),
-        )
+    extra_json5: dict[str, str] = field(default_factory=dict)  # raw key -> JSON5 value, last
 
 
 _MODES = ("peer", "client", "router")

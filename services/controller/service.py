@@ -161,7 +161,8 @@ class ControllerNode:
         assert self.imu is not None
         stamp = self.imu.header.stamp_s
         now = time.monotonic()
-        step = self.core.step(stamp, self.imu, self.pilot, self._pilot_age_s(stamp, now))
+        pilot_age_s = self._pilot_age_s(stamp, now)
+        step = self.core.step(stamp, self.imu, self.pilot, pilot_age_s)
         if (step.mode, step.armed, step.failsafe) != self._reported:
             self._reported = (step.mode, step.armed, step.failsafe)
             log.info(
@@ -182,7 +183,7 @@ class ControllerNode:
         self.last_status = ControllerStatus(
             header=Header(source="controller", seq=self.status_seq(), stamp_s=stamp),
             throttle_norm=tuple(step.throttle_norm),
-            pilot_age_s=self._pilot_age_s(stamp, now),
+            pilot_age_s=pilot_age_s,
             step_latency_s=latency,
             **step.status_fields(),
         )
