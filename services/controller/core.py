@@ -18,11 +18,26 @@ Per mode (DISARMED and FAILSAFE hold every motor neutral):
   STABILISING's bang-bang regulates omega_z - r_cmd; IDLE as ASSIST.
 - CONTINUOUS: the always-on conventional stabiliser of `continuous.py`.
 Heave drives the vertical thrusters in every flight mode and phase.
+
+IMU loss (the service's API): while no valid IMU sample arrives the service's watchdog calls
+`imu_lost` on its own clock estimate instead of `step`; the mode machine goes FAILSAFE
+(IMU_LOST), the motors are neutral and a status is still produced. Recovery follows the
+pilot-loss rule (an IMU sample again, then a fresh pilot command with the sticks centred resumes
+the previous flight mode; `failsafe_disarm_s` in FAILSAFE disarms). `reset_time_base` tells the
+controller that the next sample's stamp is on a new clock (a driver restart).
+
+Gaps are never integrated. The first step after `imu_lost`, after `reset_time_base`, or after an
+undeclared gap longer than `max_step_dt_s` uses dt = 0: the PIDs integrate nothing, and the
+attitude filter re-seeds from the sample's own attitude (or accelerometer tilt) instead of
+propagating a stale gyro over the gap. Resetting rather than clamping dt because nothing measured
+spans the gap: any dt > 0 would integrate a rate that was never observed. After `imu_lost` and
+`reset_time_base` the laws' state (integrators, stabiliser, windows, motor-lag model) restarts
+too: the motors were neutral (or the vehicle restarted), so the old state describes nothing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from schemas.common import FailsafeState, Mode, WindowPhase
@@ -77,6 +92,8 @@ class ControllerStep:
     demand_mz_n_m: float = 0.0
     delivered_mz_n_m: float = 0.0
     yaw_authority_n_m: float = 0.0
+    dt_s: float = field(default=0.0, compare=False)
+    """The interval this step integrated over, s (0 after a gap, a new time base or `imu_lost`)."""
 
     def status_fields(self) -> dict[str, Any]:
         """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""
@@ -132,6 +149,8 @@ class HybridController:
         self._params = params
         self._apply(params)
         self._last_t_s: float | None = None
+        self._gap = False
+        """The next step follows `imu_lost` or `reset_time_base`: integrate nothing, re-seed."""
         self._last_mz_cmd_n_m = 0.0
         self._sat_sign_x = 0.0
         self._sat_sign_y = 0.0
@@ -231,6 +250,96 @@ class HybridController:
         self._release_early = p.stabiliser_release_before_end_s > 0.0
         self._release_at_s = p.window_s - p.stabiliser_release_before_end_s
 
+    def reset_time_base(self) -> None:
+        """The next sample's stamp is on a new clock (e.g. the driver restarted from t = 0).
+
+        The next `step` integrates nothing (dt = 0), re-seeds the attitude filter and restarts
+        the laws' state and the windows; the mode machine keeps its mode, and its FAILSAFE timer
+        continues without counting the jump. Call it before stepping the first sample of the
+        new time base.
+        """
+        self._gap = True
+        self._last_t_s = None
+        self._modes.reset_time_base()
+
+    def imu_lost(
+        self, t_s: float, pilot: PilotCommand | None, pilot_age_s: float | None
+    ) -> ControllerStep:
+        """A step without an IMU sample: FAILSAFE (IMU_LOST), motors neutral, a status to publish.
+
+        The service's watchdog calls this, instead of `step`, while no valid IMU sample has
+        arrived for its timeout, at its own estimate `t_s` of the vehicle clock (e.g. the last
+        stamp plus the monotonic time since), with the latest pilot command and its age. An armed
+        vehicle goes FAILSAFE; a disarmed one cannot arm; after `failsafe_disarm_s` it disarms.
+        Measurements in the result are zero (nothing was measured). The next `step` (the IMU is
+        back) integrates nothing over the gap.
+        """
+        self._gap = True
+        ms = self._modes.update(t_s, pilot, pilot_age_s, imu_ok=False)
+        if ms.changed:
+            self._reset_laws()
+        self._last_mz_cmd_n_m = 0.0
+        return self._neutral_step(ms, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _reset_laws(self) -> None:
+        self._balance.reset()
+        self._continuous.reset()
+        self._stabiliser.reset()
+        self._events.reset()
+        self._windows.reset()
+        self._sat_sign_x = self._sat_sign_y = 0.0
+
+    def _neutral_step(
+        self, ms: Any, roll: float, pitch: float, q_rate: float, r_rate: float, dt: float
+    ) -> ControllerStep:
+        return ControllerStep(
+            armed=False,
+            throttle_norm=NEUTRAL_THROTTLE,
+            mode=ms.mode,
+            window_phase=WindowPhase.IDLE,
+            time_in_window_s=0.0,
+            window_count=self._windows.window_count,
+            command_surge_norm=0.0,
+            command_yaw_norm=0.0,
+            pitch_rad=pitch,
+            pitch_target_rad=0.0,
+            pitch_error_rad=pitch,
+            omega_z_rad_s=r_rate,
+            omega_y_rad_s=q_rate,
+            stabiliser_torque_n_m=0.0,
+            stabiliser_u_n_m=0.0,
+            balance_force_n=0.0,
+            saturated=False,
+            failsafe=ms.failsafe,
+            roll_rad=roll,
+            dt_s=dt,
+        )
+
+    def _advance_time(self, t_s: float) -> float:
+        """The interval to integrate over at sample time `t_s` (0 for any gap; see the module)."""
+        last = self._last_t_s
+        if self._gap:
+            # After imu_lost / reset_time_base: start afresh from this sample.
+            self._gap = False
+            self._last_t_s = t_s
+            self._attitude.reset()
+            self._lag.reset()
+            self._reset_laws()
+            return 0.0
+        if last is None:
+            self._last_t_s = t_s
+            return 0.0
+        if t_s <= last:
+            return 0.0  # a repeated (event) step or an out-of-order stamp: nothing to integrate
+        dt = t_s - last
+        self._last_t_s = t_s
+        # The motors held the previous command over the interval just ended (exact for any dt).
+        self._lag.update(self._last_mz_cmd_n_m, dt)
+        if dt > self._params.max_step_dt_s:
+            self._attitude.reset()  # re-seed from this sample rather than integrate the gap
+            return 0.0
+        return dt
+
     def step(
         self,
         t_s: float,
@@ -238,54 +347,22 @@ class HybridController:
         pilot: PilotCommand | None,
         pilot_age_s: float | None,
     ) -> ControllerStep:
-        """One control step at IMU sample time `t_s` with the latest pilot command and its age."""
-        last = self._last_t_s
-        if last is None or t_s <= last:
-            dt = 0.0
-            if last is None:
-                self._last_t_s = t_s
-        else:
-            dt = t_s - last
-            self._last_t_s = t_s
+        """One control step at IMU sample time `t_s` with the latest pilot command and its age.
 
-        # The motors held the previous command over the interval just ended.
-        self._lag.update(self._last_mz_cmd_n_m, dt)
+        `imu` must be a valid sample (the service validates); its arrival also ends an IMU loss.
+        """
+        dt = self._advance_time(t_s)
         roll, pitch = self._attitude.update(imu, dt)
         gyro = imu.gyro_rad_s
         p_rate, q_rate, r_rate = gyro[0], gyro[1], gyro[2]
 
         ms = self._modes.update(t_s, pilot, pilot_age_s)
         if ms.changed:
-            self._balance.reset()
-            self._continuous.reset()
-            self._stabiliser.reset()
-            self._events.reset()
-            self._windows.reset()
-            self._sat_sign_x = self._sat_sign_y = 0.0
+            self._reset_laws()
 
         if not ms.armed or pilot is None:
             self._last_mz_cmd_n_m = 0.0
-            return ControllerStep(
-                armed=False,
-                throttle_norm=NEUTRAL_THROTTLE,
-                mode=ms.mode,
-                window_phase=WindowPhase.IDLE,
-                time_in_window_s=0.0,
-                window_count=self._windows.window_count,
-                command_surge_norm=0.0,
-                command_yaw_norm=0.0,
-                pitch_rad=pitch,
-                pitch_target_rad=0.0,
-                pitch_error_rad=pitch,
-                omega_z_rad_s=r_rate,
-                omega_y_rad_s=q_rate,
-                stabiliser_torque_n_m=0.0,
-                stabiliser_u_n_m=0.0,
-                balance_force_n=0.0,
-                saturated=False,
-                failsafe=ms.failsafe,
-                roll_rad=roll,
-            )
+            return self._neutral_step(ms, roll, pitch, q_rate, r_rate, dt)
 
         surge, sway, heave, yaw = (
             pilot.surge_norm,
@@ -416,4 +493,5 @@ class HybridController:
             demand_mz_n_m=mz,
             delivered_mz_n_m=mix.mz_n_m,
             yaw_authority_n_m=mix.yaw_authority_n_m,
+            dt_s=dt,
         )

@@ -199,6 +199,14 @@ class ControllerParams(BaseModel):
         description="After this long in FAILSAFE the vehicle disarms, so a returning link "
         "needs a deliberate re-arm, s.",
     )
+    max_step_dt_s: float = Field(
+        0.25,
+        gt=0.0,
+        le=1.0,
+        description="A step more than this after the previous IMU sample is a gap: it integrates "
+        "nothing and the attitude filter re-seeds from the sample, s (25 samples at 100 Hz; "
+        "below the service's 0.3 s IMU watchdog).",
+    )
     neutral_tolerance_norm: float = Field(
         0.05,
         ge=0.0,

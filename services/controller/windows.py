@@ -59,8 +59,13 @@ class WindowScheduler:
         return self._count
 
     def reset(self) -> None:
-        """Abandon any window (mode change, disarm, failsafe); the window count is kept."""
+        """Abandon any window (mode change, disarm, failsafe, new time base); the count is kept.
+
+        The last sample time is forgotten too, so samples on a new time base (stamps starting
+        again from zero after a driver restart) are not clamped to the old clock's latest.
+        """
         self._opened_at_s = None
+        self._last_t_s = None
 
     def update(self, t_s: float, command_event: bool, command_active: bool) -> WindowState:
         """Advance to sample time `t_s` and return the phase this sample runs in."""
