@@ -64,6 +64,7 @@ class Mode(enum.StrEnum):
     MANUAL = "manual"
     ASSIST = "assist"
     ASSIST_RATE = "assist_rate"
+    ASSIST_TURN = "assist_turn"
     CONTINUOUS = "continuous"
     FAILSAFE = "failsafe"
 
