@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from services.controller.params import BalancingParams, ContinuousParams
+
 
 class AxisPid:
     """PID on (error, error rate) with integral clamp, output clamp and conditional integration.
@@ -103,6 +105,17 @@ class BalancingController:
         )
         self.roll = AxisPid(
             kp_n_per_rad, ki_n_per_rad_s, kd_n_s_per_rad, integrator_limit_n, output_limit_n
+        )
+
+    @classmethod
+    def from_params(cls, p: BalancingParams | ContinuousParams) -> BalancingController:
+        return cls(
+            p.kp_n_per_rad,
+            p.ki_n_per_rad_s,
+            p.kd_n_s_per_rad,
+            p.integrator_limit_n,
+            p.output_limit_n,
+            p.theta0_per_surge_rad,
         )
 
     def reset(self) -> None:

@@ -1,7 +1,7 @@
 """The mode state machine: arming, disarming, flight-mode requests, pilot- and IMU-lost failsafes.
 
 Rules (motors are neutral in DISARMED and FAILSAFE):
-- Start DISARMED with the initial flight mode selected (ASSIST by default). A mode request while
+- Start DISARMED with the initial flight mode selected (ASSIST_TURN by default). A mode request while
   disarmed only changes the selection.
 - Arm: a fresh pilot command whose arm button was just pressed (a rising edge, so a button held
   through a disarm or a failsafe cannot re-arm by itself), disarm not held, sticks neutral (a
@@ -17,7 +17,7 @@ Rules (motors are neutral in DISARMED and FAILSAFE):
   sticks neutral resumes the previous flight mode; a fresh command with a stick deflected keeps
   FAILSAFE (the pilot must centre first, so the vehicle never lurches into a stale deflection).
   After `failsafe_disarm_s` in FAILSAFE, whatever its cause, the vehicle disarms.
-- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, CONTINUOUS) switch at once while armed, and
+- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, ASSIST_TURN, CONTINUOUS) switch at once while armed, and
   while in FAILSAFE select the mode it resumes; FAILSAFE cannot be requested.
 
 The failsafe state reported: IMU_LOST whenever the IMU is lost (in any mode, so a disarmed
@@ -36,7 +36,11 @@ from dataclasses import dataclass
 from schemas.common import FailsafeState, Mode
 from schemas.pilot import PilotCommand
 
-FLIGHT_MODES = frozenset({Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS})
+FLIGHT_MODES = frozenset(
+    {Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS}
+)
+DEFAULT_FLIGHT_MODE = Mode.ASSIST_TURN
+"""The flight mode selected at start: the assisted law a person can turn with (laws/)."""
 
 
 @dataclass(slots=True)
@@ -81,7 +85,7 @@ class ModeMachine:
 
     def __init__(
         self,
-        initial_flight_mode: Mode = Mode.ASSIST,
+        initial_flight_mode: Mode = DEFAULT_FLIGHT_MODE,
         pilot_timeout_s: float = 0.5,
         failsafe_disarm_s: float = 5.0,
         neutral_tolerance_norm: float = 0.05,

@@ -15,14 +15,14 @@ from services.common.vehicle import VehicleParams
 from services.controller.mixer import Mixer
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
-from services.controller.rate_assist import balancing_yaw_torque_n_m, rate_command_rad_s
+from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_command_rad_s
 from services.driver.physics.model import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver
 from tests.controller.harness import LoopResult, Sticks, constant, run_closed_loop
 
 P = ControllerParams()
-R_MAX = P.assist_rate_max_yaw_rate_rad_s
+R_MAX = P.assist_rate.max_yaw_rate_rad_s
 MIXER = Mixer(VehicleParams())
 
 
@@ -51,14 +51,14 @@ def test_mode_is_a_requestable_flight_mode():
 def test_params_range_is_validated():
     assert 0.0 < R_MAX <= 1.0
     for bad in (0.0, -0.1, 1.5):
-        with pytest.raises(ValueError, match="assist_rate_max_yaw_rate_rad_s"):
-            apply_param_update(P, {"assist_rate_max_yaw_rate_rad_s": bad})
-    assert apply_param_update(P, {"assist_rate_max_yaw_rate_rad_s": 0.3}) is not P
+        with pytest.raises(ValueError, match=r"assist_rate\.max_yaw_rate_rad_s"):
+            apply_param_update(P, {"assist_rate.max_yaw_rate_rad_s": bad})
+    assert apply_param_update(P, {"assist_rate.max_yaw_rate_rad_s": 0.3}) is not P
 
 
 def test_balancing_torque_is_clamped_to_the_stick_torque():
     mz = MIXER.mz_max_n_m
-    kp = P.assist_rate_yaw_kp_n_m_s_per_rad
+    kp = P.assist_rate.yaw_kp_n_m_s_per_rad
     assert rate_command_rad_s(-0.5, 0.2) == pytest.approx(-0.1)
     # Far below the requested rate: the stick's own torque, never more.
     assert balancing_yaw_torque_n_m(0.0, R_MAX, 1.0, mz, kp) == pytest.approx(min(mz, kp * R_MAX))
@@ -144,6 +144,6 @@ def test_sticks_with_yaw_centred_behave_exactly_like_assist():
     a = run_closed_loop(f, 5.0, mode=Mode.ASSIST, state0=state0, noisy_imu=True)
     r = run_closed_loop(f, 5.0, mode=Mode.ASSIST_RATE, state0=state0, noisy_imu=True)
     assert [s.throttle_norm for s in r.steps] == [s.throttle_norm for s in a.steps]
-    band = P.stabiliser_deadband_rad_s + P.stabiliser_hysteresis_rad_s
+    band = P.stabiliser.deadband_rad_s + P.stabiliser.hysteresis_rad_s
     assert np.abs(r.omega_z_rad_s[r.window(0.6, 5.0)]).max() < band  # the spin is killed
     assert any(s.stabiliser_torque_n_m != 0.0 for s in r.steps)  # reported as in ASSIST

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from schemas.common import Mode, WindowPhase
-from services.controller.params import ControllerParams
+from services.controller.params import ControllerParams, apply_param_update
 from services.driver.physics.model import BlimpState
 from tests.controller.harness import LoopResult, constant, run_closed_loop, swing_amplitude_rad
 
@@ -39,7 +39,7 @@ def test_assist_holds_the_balanced_pitch_with_far_less_swing_than_manual(noisy):
     assert a_manual > math.radians(2.0)  # MANUAL rings (damping ratio ~0.02)
     assert a_assist < 0.1 * a_manual
     # ...around the balanced pitch the stick asked for.
-    target = SURGE * ControllerParams().theta0_per_surge_rad
+    target = SURGE * ControllerParams().balancing.theta0_per_surge_rad
     mean = float(np.mean(assist.pitch_rad[assist.window(5.0, 10.0)]))
     assert mean == pytest.approx(target, rel=0.1)
     # The assistance acted only inside windows: the held stick keeps them back to back.
@@ -49,7 +49,10 @@ def test_assist_holds_the_balanced_pitch_with_far_less_swing_than_manual(noisy):
 
 @pytest.mark.parametrize("pid_in_stab", [True, False])
 def test_pid_in_stabilising_phase_both_ways_damp(pid_in_stab):
-    r = forward_step(Mode.ASSIST, params=ControllerParams(pid_in_stabilising_phase=pid_in_stab))
+    params = apply_param_update(
+        ControllerParams(), {"window.pid_in_stabilising_phase": pid_in_stab}
+    )
+    r = forward_step(Mode.ASSIST, params=params)
     amp = swing_amplitude_rad(r, 3.0, 10.0)
     print(f"\npid_in_stabilising_phase={pid_in_stab}: swing {math.degrees(amp):.3f} deg")
     assert amp < math.radians(0.3)
@@ -72,7 +75,7 @@ def spin(mode: Mode, surge: float, omega0: float = 0.1, duration_s: float = 3.0)
 @pytest.mark.parametrize("surge", [0.0, 0.3])
 def test_initial_yaw_spin_is_brought_under_the_deadband(surge):
     p = ControllerParams()
-    band = p.stabiliser_deadband_rad_s + p.stabiliser_hysteresis_rad_s
+    band = p.stabiliser.deadband_rad_s + p.stabiliser.hysteresis_rad_s
     assist = spin(Mode.ASSIST, surge)
     manual = spin(Mode.MANUAL, surge)
     wz = assist.omega_z_rad_s

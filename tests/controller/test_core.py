@@ -15,6 +15,7 @@ from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from services.common.vehicle import VehicleParams
 from services.controller.core import STATUS_FIELDS, ControllerStep, HybridController
+from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
 
 V = VehicleParams()
@@ -34,6 +35,14 @@ def imu(t: float, gyro=(0.0, 0.0, 0.0), pitch_rad: float = 0.0) -> ImuSample:
 
 def pilot(t: float = 0.0, **kw) -> PilotCommand:
     return PilotCommand(header=Header(source="pilot", seq=0, stamp_s=t), **kw)
+
+
+def with_params(values: dict) -> ControllerParams:
+    return apply_param_update(ControllerParams(), values)
+
+
+def integral(c: HybridController) -> float:
+    return c.law(Mode.ASSIST).integrators()["pitch"]
 
 
 def armed(mode: Mode = Mode.ASSIST, params: ControllerParams | None = None) -> HybridController:
@@ -200,8 +209,8 @@ def test_pilot_lost_goes_neutral_and_reports_failsafe():
 
 
 def test_pid_in_stabilising_phase_option():
-    on = armed(params=ControllerParams(pid_in_stabilising_phase=True))
-    off = armed(params=ControllerParams(pid_in_stabilising_phase=False))
+    on = armed(params=with_params({"window.pid_in_stabilising_phase": True}))
+    off = armed(params=with_params({"window.pid_in_stabilising_phase": False}))
     for c, expect_force in ((on, True), (off, False)):
         for k in range(1, 100):  # settle the attitude filter on the tilted reading
             c.step(k * DT, imu(k * DT, pitch_rad=0.2), pilot(arm=True), 0.0)
@@ -216,7 +225,7 @@ def test_pid_in_stabilising_phase_option():
 def test_pitch_target_and_error_reported():
     c = armed()
     s = fly(c, 0.01, 1, surge_norm=0.5)[0]
-    assert s.pitch_target_rad == pytest.approx(0.5 * c.params.theta0_per_surge_rad)
+    assert s.pitch_target_rad == pytest.approx(0.5 * c.params.balancing.theta0_per_surge_rad)
     assert s.pitch_error_rad == pytest.approx(s.pitch_rad - s.pitch_target_rad)
 
 
@@ -228,24 +237,36 @@ def test_continuous_tracks_yaw_rate_all_the_time():
     assert s.delivered_mz_n_m < 0.0  # faster than the 0.5 rad/s setpoint: brake
 
 
-def test_set_params_takes_effect_and_resets_integrators():
+def test_set_params_takes_effect_with_the_reset_rules():
     c = armed()
     fly(c, 0.01, 99)
     for k in range(50):
         c.step(1 + k * DT, imu(1 + k * DT, pitch_rad=0.05), pilot(arm=True, surge_norm=0.3), 0.0)
-    new = apply_param_update(c.params, {"window_s": 0.4, "balancing_s": 0.3, "stabilising_s": 0.1})
+    count = fly(c, 1.5, 1, surge_norm=0.3)[0].window_count
+    integral = c.law(Mode.ASSIST).integrators()["pitch"]
+    assert integral != 0.0
+    # A window change: the running window is abandoned, the count kept, the PID left alone.
+    new = apply_param_update(
+        c.params, {"window.window_s": 0.4, "window.balancing_s": 0.3, "window.stabilising_s": 0.1}
+    )
     c.set_params(new)
     assert c.params is new
-    assert c._balance.pitch.integral == 0.0  # noqa: SLF001 (white-box: the reset)
+    assert c.law(Mode.ASSIST).integrators()["pitch"] == integral
     steps = fly(c, 2.0, 40, surge_norm=0.8)
     assert [s.window_phase for s in steps[:40]] == [B] * 30 + [S] * 10
+    assert steps[0].window_count == count + 1
+    # A balancing change rebuilds the laws built from it: their integrators start from zero.
+    c.set_params(apply_param_update(c.params, {"balancing.ki_n_per_rad_s": 0.2}))
+    assert c.law(Mode.ASSIST).integrators()["pitch"] == 0.0
+    assert c.law(Mode.ASSIST_TURN).integrators()["pitch"] == 0.0
 
 
 def test_is_command_event():
     c = armed()
     p0 = pilot(arm=True)
-    assert not c.is_command_event(p0, pilot(arm=True, surge_norm=0.04))
-    assert c.is_command_event(p0, pilot(arm=True, surge_norm=0.06))
+    thr = c.params.events.threshold_norm
+    assert not c.is_command_event(p0, pilot(arm=True, surge_norm=thr - 0.01))
+    assert c.is_command_event(p0, pilot(arm=True, surge_norm=thr + 0.01))
     assert c.is_command_event(p0, pilot(arm=False))
     assert c.is_command_event(p0, pilot(arm=True, mode_request=Mode.MANUAL))
 
@@ -262,9 +283,10 @@ def test_step_with_accelerometer_only_imu():
 
 
 def _pid_state(c: HybridController) -> tuple[float, ...]:
-    b, cb = c._balance, c._continuous.balancing
-    return (b.pitch.integral, b.roll.integral, cb.pitch.integral, cb.roll.integral,
-            c._continuous.yaw_rate.integral, c._lag.torque_n_m)
+    """Every law's integrators, through the laws' interface."""
+    return tuple(
+        value for mode in sorted(FLIGHT_MODES) for value in c.law(mode).integrators().values()
+    )
 
 
 def test_out_of_order_stamp_is_a_zero_dt_step():
@@ -309,12 +331,12 @@ def _tilted_assist(params: ControllerParams, pitch_rad: float) -> HybridControll
 
 def test_only_a_surge_event_resets_the_pitch_integrator():
     c = _tilted_assist(ControllerParams(), 0.1)  # a small error: the PID is not at its limit
-    ki = c.params.pitch_ki_n_per_rad_s
+    ki = c.params.balancing.ki_n_per_rad_s
     t = 1.0
     for _ in range(40):  # surge held: windows back to back, the pitch integrator builds up
         c.step(t, imu(t, pitch_rad=0.1), pilot(arm=True, surge_norm=0.5), 0.0)
         t += DT
-    assert abs(c._balance.pitch.integral) > 1e-3
+    assert abs(integral(c)) > 1e-3
     t += 0.09  # past the debounce: each event below is 0.1 s after the previous step
     events = (
         ({"surge_norm": 0.5, "yaw_norm": 0.5}, False),  # yaw: pitch target unchanged
@@ -323,31 +345,31 @@ def test_only_a_surge_event_resets_the_pitch_integrator():
         ({"surge_norm": 0.9, "yaw_norm": 0.5, "heave_norm": 0.4, "sway_norm": 0.3}, True),
     )
     for sticks, resets in events:
-        before = c._balance.pitch.integral
+        before = integral(c)
         s = c.step(t, imu(t, pitch_rad=0.1), pilot(arm=True, **sticks), 0.0)
         assert s.command_event
         step_worth = ki * s.pitch_error_rad * 0.1
         expect = step_worth if resets else before + step_worth
-        assert c._balance.pitch.integral == pytest.approx(expect, rel=1e-9), sticks
+        assert integral(c) == pytest.approx(expect, rel=1e-9), sticks
         t += 0.1
 
 
 def test_translation_saturation_freezes_only_the_axis_that_caused_it():
-    c = _tilted_assist(ControllerParams(planar_authority_fraction=1.0), -0.2)
+    c = _tilted_assist(with_params({"balancing.planar_authority_fraction": 1.0}), -0.2)
     t = 1.0
     s = None
     for _ in range(5):  # full surge with a little sway: the translation saturates along x
         s = c.step(t, imu(t, pitch_rad=-0.2), pilot(arm=True, surge_norm=1.0, sway_norm=0.1), 0.0)
         t += DT
     assert s is not None and s.saturated
-    assert c._sat_sign_x == 1.0 and c._sat_sign_y == 0.0
+    assert c.saturation_signs == (1.0, 0.0)
 
 
 def test_stabiliser_release_before_end_option():
     spin = (0.0, 0.0, 0.1)
     torques = {}
     for release in (0.0, 0.05):
-        c = armed(params=ControllerParams(stabiliser_release_before_end_s=release))
+        c = armed(params=with_params({"window.stabiliser_release_before_end_s": release}))
         steps = [c.step(0.01 + k * DT, imu(0.01 + k * DT, gyro=spin),
                         pilot(arm=True, surge_norm=0.3), 0.0) for k in range(60)]
         torques[release] = [(round(s.time_in_window_s, 3), s.stabiliser_torque_n_m) for s in steps
@@ -356,4 +378,4 @@ def test_stabiliser_release_before_end_option():
     assert all((tq < 0.0) == (tw < 0.15 - 1e-9) for tw, tq in torques[0.05])
     assert any(tq == 0.0 for _, tq in torques[0.05])
     with pytest.raises(ValueError):
-        ControllerParams(stabiliser_release_before_end_s=0.15)
+        with_params({"window.stabiliser_release_before_end_s": 0.15})

@@ -38,12 +38,17 @@ def test_arm_button_goes_to_the_selected_flight_mode():
 
 
 def test_arming_needs_neutral_sticks_and_a_fresh_press():
-    m = ModeMachine()
+    m = ModeMachine(Mode.ASSIST)
     assert m.update(0.0, cmd(arm=True, surge_norm=0.5), 0.0).mode is Mode.DISARMED
     # Centring the stick while still holding arm does not arm: the press was rejected.
     assert m.update(0.1, ARM, 0.0).mode is Mode.DISARMED
     m.update(0.2, NEUTRAL, 0.0)
     assert m.update(0.3, ARM, 0.0).mode is Mode.ASSIST
+
+
+def test_the_default_flight_mode_is_assist_turn():
+    m = ModeMachine()
+    assert m.update(0.0, ARM, 0.0).mode is Mode.ASSIST_TURN
 
 
 def test_arming_needs_a_fresh_command():
@@ -58,7 +63,9 @@ def test_mode_request_while_disarmed_selects_the_mode_armed_into():
     assert m.update(0.1, cmd(arm=True), 0.0).mode is Mode.MANUAL
 
 
-@pytest.mark.parametrize("target", [Mode.MANUAL, Mode.CONTINUOUS, Mode.ASSIST])
+@pytest.mark.parametrize(
+    "target", [Mode.MANUAL, Mode.CONTINUOUS, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN]
+)
 def test_mode_request_while_armed_switches(target):
     m = armed_machine(Mode.ASSIST if target is not Mode.ASSIST else Mode.MANUAL)
     s = m.update(0.1, cmd(mode_request=target), 0.0)

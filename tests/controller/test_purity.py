@@ -25,7 +25,7 @@ FORBIDDEN = {
 }
 BENCH_ALLOWED = {("time", "perf_counter"), ("time", "perf_counter_ns")}
 
-PURE = sorted(p for p in CONTROLLER.glob("*.py") if p.name not in SHELL)
+PURE = sorted(p for p in CONTROLLER.rglob("*.py") if p.name not in SHELL)
 
 
 def imports(tree: ast.AST) -> list[tuple[str, str | None]]:
@@ -39,17 +39,23 @@ def imports(tree: ast.AST) -> list[tuple[str, str | None]]:
 
 
 def test_there_are_pure_modules():
-    names = {p.name for p in PURE}
+    names = {str(p.relative_to(CONTROLLER)) for p in PURE}
     assert {
         "core.py",
+        "interaction.py",
         "windows.py",
         "events.py",
         "balancing.py",
         "stabiliser.py",
         "mixer.py",
         "modes.py",
-        "continuous.py",
         "params.py",
+        "laws/__init__.py",
+        "laws/manual.py",
+        "laws/assist.py",
+        "laws/assist_rate.py",
+        "laws/assist_turn.py",
+        "laws/continuous.py",
     } <= names
 
 
@@ -62,6 +68,6 @@ def test_pure_module_imports(path):
         assert root not in FORBIDDEN, f"{path.name} imports {root}"
     source = path.read_text()
     assert not re.search(r"\benviron\b|\bgetenv\b", source), f"{path.name} reads the environment"
-    if path.name != "__init__.py":
+    if path.name != "__init__.py" or path.parent.name == "laws":
         doc = ast.get_docstring(tree)
         assert doc and doc.strip(), f"{path.name} has no module docstring"

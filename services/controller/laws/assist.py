@@ -1,0 +1,125 @@
+"""ASSIST: the paper's hybrid controller with the preemptive mechanism, read in one place.
+
+A command event opens a window of T_w = 200 ms (services/controller/interaction.py decides events,
+phases and the per-phase policy; this law decides what each phase commands):
+- BALANCING (first 100 ms): the pilot's planar command at `planar_authority_fraction` of full
+  force plus the balancing PID's correction, delta_f = -Kp dtheta - Ki int(dtheta) - Kd
+  dtheta_dot, around the pitch theta0 the surge stick asks for (the same law on roll for sway);
+  the yaw stick's torque is mixed after the translation.
+- STABILISING (next 100 ms): the bang-bang tau_z = -u sign(omega_z), u = the yaw torque the
+  mixer has left after the translation, switching on omega_z plus the rate the lagging motors
+  will still add (stabiliser.py); the PID continues if `window.pid_in_stabilising_phase`.
+- IDLE (control handed back): the sticks straight, at MANUAL's full authority.
+A new surge (sway) movement resets the pitch (roll) integrator: its target moved. Yaw and heave
+events keep them. The heave stick drives the verticals in every phase.
+"""
+
+from __future__ import annotations
+
+from schemas.common import WindowPhase
+from services.controller.balancing import BalanceOutput, BalancingController
+from services.controller.laws import Demand, LawContext
+from services.controller.mixer import Mixer
+from services.controller.params import BalancingParams, StabiliserParams
+from services.controller.stabiliser import BangBangStabiliser
+
+
+class AssistLaw:
+    windowed = True
+    release_tail_s = 0.0
+    tail_fade_s = 0.0
+
+    def __init__(
+        self, balancing: BalancingParams, stabiliser: StabiliserParams, mixer: Mixer
+    ) -> None:
+        self._mixer = mixer
+        self._pid = BalancingController.from_params(balancing)
+        self._bang = BangBangStabiliser(stabiliser.deadband_rad_s, stabiliser.hysteresis_rad_s)
+        self._u_fraction = stabiliser.u_fraction
+        self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
+        self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
+
+    def reset(self) -> None:
+        self._pid.reset()
+        self._bang.reset()
+
+    def integrators(self) -> dict[str, float]:
+        return {"pitch": self._pid.pitch.integral, "roll": self._pid.roll.integral}
+
+    def rate_request_rad_s(self, yaw_norm: float) -> float:
+        """The turn rate the window regulates to: none in the paper (omega_z -> 0)."""
+        return 0.0
+
+    def balancing_yaw_n_m(self, ctx: LawContext, rate_request_rad_s: float) -> float:
+        """The yaw torque of the balancing phase: the stick's own (the paper)."""
+        return ctx.sticks[3] * self._mixer.mz_max_n_m
+
+    def demand(self, ctx: LawContext) -> Demand:
+        w, mixer = ctx.window, self._mixer
+        surge, sway, _, yaw = ctx.sticks
+        if w.phase is WindowPhase.IDLE:
+            self._bang.reset()
+            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+            fx, fy = surge * mixer.fx_max_n, sway * mixer.fy_max_n
+            return self._out(ctx, fx, fy, yaw * mixer.mz_max_n_m, bal, 0.0, 0.0, 0.0)
+        if w.event_axes[0]:
+            self._pid.pitch.reset()
+        if w.event_axes[1]:
+            self._pid.roll.reset()
+        if w.balancing_active:
+            bal = self._pid.update(
+                surge,
+                sway,
+                ctx.pitch_rad,
+                ctx.roll_rad,
+                ctx.pitch_rate_rad_s,
+                ctx.roll_rate_rad_s,
+                ctx.dt_s,
+                ctx.saturated_sign_x,
+                ctx.saturated_sign_y,
+            )
+        else:
+            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+        fx = surge * self._fx_n + bal.delta_fx_n
+        fy = sway * self._fy_n + bal.delta_fy_n
+        r_cmd = self.rate_request_rad_s(yaw)
+        stab = 0.0
+        if w.phase is WindowPhase.BALANCING:
+            self._bang.reset()
+            mz = self.balancing_yaw_n_m(ctx, r_cmd)
+            auto = mz - yaw * mixer.mz_max_n_m  # 0 in the paper's law
+        elif not w.stabilising_active:  # released early: the lagging motors finish the push
+            self._bang.reset()
+            mz = auto = 0.0
+        else:
+            u = self._u_fraction * mixer.yaw_authority_n_m(fx, fy)
+            stab = self._bang.update(ctx.yaw_rate_rad_s - r_cmd, ctx.pending_yaw_rate_rad_s, u)
+            mz = auto = stab
+        return self._out(ctx, fx, fy, mz, bal, stab, r_cmd, auto)
+
+    def _out(
+        self,
+        ctx: LawContext,
+        fx: float,
+        fy: float,
+        mz: float,
+        bal: BalanceOutput,
+        stab: float,
+        r_cmd: float,
+        auto_mz: float,
+    ) -> Demand:
+        return Demand(
+            fx_n=fx,
+            fy_n=fy,
+            fz_n=ctx.fz_n,
+            mz_n_m=mz,
+            pitch_target_rad=bal.pitch_target_rad,
+            pitch_error_rad=bal.pitch_error_rad,
+            balance_force_n=bal.delta_fx_n,
+            stabiliser_torque_n_m=stab,
+            stabiliser_active=self._bang.active and ctx.window.phase is WindowPhase.STABILISING,
+            automatic_mz_n_m=auto_mz,
+            automatic_fx_n=bal.delta_fx_n,
+            automatic_fy_n=bal.delta_fy_n,
+            rate_setpoint_rad_s=r_cmd,
+        )

@@ -1,0 +1,154 @@
+"""ASSIST_TURN (the default): a turn-rate stick map the pilot owns, feedback only in the window.
+
+The paper's idea (automatic action only inside the human's window) with a stick a person can turn
+with. The sticks act through one fixed map in every phase, which depends on the sticks alone:
+- yaw stick -> requested rate r_cmd = yaw * max_yaw_rate. A reference rate r_ref follows r_cmd
+  (time constant `rate_time_constant_s`, at most `yaw_accel_rad_s2`), and the map commands the
+  torque that turns the modelled blimp along it: Iz dr_ref/dt + D_z r_ref (D_z: the vehicle's
+  yaw drag, Dwz + Dvx r3^2). A held stick holds its rate by itself; a centred stick brakes the
+  turn by itself.
+- surge/sway -> `planar_authority_fraction` of full force (the same in every phase, so the
+  window's boundaries cannot be felt as a change of authority).
+Inside a window (opened by the pilot's events, repeated while a stick is held, and continued for
+`release_tail_s` after the sticks centre) feedback on the measured state is added, weighted by
+the window's `fade` (1, falling to 0 over the tail's last `tail_fade_s`):
+- BALANCING: the balancing PID around theta0 (as ASSIST), and k (r_ref - omega_z) on yaw.
+- STABILISING: the bang-bang on omega_z - r_ref (the yaw oscillation and the map's model error),
+  with u the yaw authority left after the translation, and the PID if pid_in_stabilising_phase.
+- IDLE: the map alone. Pure.
+"""
+
+from __future__ import annotations
+
+from schemas.common import WindowPhase
+from services.common.vehicle import VehicleParams
+from services.controller.balancing import BalancingController
+from services.controller.laws import Demand, LawContext
+from services.controller.mixer import Mixer
+from services.controller.params import BalancingParams, StabiliserParams, TurnParams
+from services.controller.stabiliser import BangBangStabiliser
+
+
+def yaw_drag_n_m_s(vehicle: VehicleParams) -> float:
+    """The yaw drag the map assumes, N m s/rad: Dwz plus the thruster ring's Dvx r3^2."""
+    return vehicle.rotational_drag_n_m_s[2] + vehicle.linear_drag_n_s_m[0] * vehicle.r3_m**2
+
+
+class AssistTurnLaw:
+    windowed = True
+
+    def __init__(
+        self,
+        turn: TurnParams,
+        balancing: BalancingParams,
+        stabiliser: StabiliserParams,
+        mixer: Mixer,
+        vehicle: VehicleParams,
+    ) -> None:
+        self.release_tail_s = turn.release_tail_s
+        self.tail_fade_s = turn.tail_fade_s
+        self._mixer = mixer
+        self._pid = BalancingController.from_params(balancing)
+        self._bang = BangBangStabiliser(stabiliser.deadband_rad_s, stabiliser.hysteresis_rad_s)
+        self._u_fraction = stabiliser.u_fraction
+        self._lag_s = stabiliser.motor_lag_anticipation_s
+        self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
+        self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
+        self._iz = vehicle.inertia_cg_kg_m2[2]
+        self._drag = turn.yaw_drag_fraction * yaw_drag_n_m_s(vehicle)
+        self._max_rate = turn.max_yaw_rate_rad_s
+        self._accel_max = turn.yaw_accel_rad_s2
+        self._tau = turn.rate_time_constant_s
+        self._kp = turn.yaw_kp_n_m_s_per_rad
+        self._r_ref = 0.0
+        self._accel = 0.0
+
+    def reset(self) -> None:
+        self._pid.reset()
+        self._bang.reset()
+        self._r_ref = self._accel = 0.0
+
+    def integrators(self) -> dict[str, float]:
+        return {
+            "pitch": self._pid.pitch.integral,
+            "roll": self._pid.roll.integral,
+            "rate_reference": self._r_ref,
+        }
+
+    def _stick_map_mz(self, yaw_norm: float, dt: float) -> float:
+        """Advance the rate reference and return the map's torque (sticks only, no state)."""
+        if dt > 0.0:
+            r_cmd = yaw_norm * self._max_rate
+            want = (r_cmd - self._r_ref) / max(self._tau, dt)
+            accel = max(-self._accel_max, min(self._accel_max, want))
+            self._r_ref += accel * dt
+            self._accel = accel
+        return self._iz * self._accel + self._drag * self._r_ref
+
+    def demand(self, ctx: LawContext) -> Demand:
+        w = ctx.window
+        surge, sway, _, yaw = ctx.sticks
+        mz_map = self._stick_map_mz(yaw, ctx.dt_s)
+        fx_map, fy_map = surge * self._fx_n, sway * self._fy_n
+        if w.phase is WindowPhase.IDLE:
+            self._bang.reset()
+            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+            return Demand(
+                fx_map,
+                fy_map,
+                ctx.fz_n,
+                mz_map,
+                bal.pitch_target_rad,
+                bal.pitch_error_rad,
+                rate_setpoint_rad_s=self._r_ref,
+            )
+        if w.event_axes[0]:
+            self._pid.pitch.reset()
+        if w.event_axes[1]:
+            self._pid.roll.reset()
+        if w.balancing_active:
+            bal = self._pid.update(
+                surge,
+                sway,
+                ctx.pitch_rad,
+                ctx.roll_rad,
+                ctx.pitch_rate_rad_s,
+                ctx.roll_rate_rad_s,
+                ctx.dt_s,
+                ctx.saturated_sign_x,
+                ctx.saturated_sign_y,
+            )
+        else:
+            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+        fade = w.fade
+        dfx, dfy = fade * bal.delta_fx_n, fade * bal.delta_fy_n
+        fx, fy = fx_map + dfx, fy_map + dfy
+        stab = 0.0
+        if w.phase is WindowPhase.BALANCING:
+            self._bang.reset()
+            feedback = self._kp * (self._r_ref - ctx.yaw_rate_rad_s)
+        elif w.stabilising_active:
+            u = self._u_fraction * self._mixer.yaw_authority_n_m(fx, fy)
+            # The rate the lagging motors will still add beyond what the map's torque sustains.
+            pending = (ctx.lagging_mz_n_m - mz_map) * self._lag_s / self._iz
+            stab = self._bang.update(ctx.yaw_rate_rad_s - self._r_ref, pending, u)
+            feedback = stab
+        else:
+            self._bang.reset()
+            feedback = 0.0
+        auto_mz = fade * feedback
+        return Demand(
+            fx_n=fx,
+            fy_n=fy,
+            fz_n=ctx.fz_n,
+            mz_n_m=mz_map + auto_mz,
+            pitch_target_rad=bal.pitch_target_rad,
+            pitch_error_rad=bal.pitch_error_rad,
+            balance_force_n=dfx,
+            stabiliser_torque_n_m=fade * stab,
+            stabiliser_active=self._bang.active and w.phase is WindowPhase.STABILISING,
+            automatic_mz_n_m=auto_mz,
+            automatic_fx_n=dfx,
+            automatic_fy_n=dfy,
+            rate_setpoint_rad_s=self._r_ref,
+        )
