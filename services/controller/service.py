@@ -28,7 +28,8 @@ from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMM
 from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.controller.core import HybridController
-from services.controller.params import ControllerParams, apply_param_update
+from services.controller.modes import DEFAULT_FLIGHT_MODE
+from services.controller.params import ControllerParams, apply_param_update, param_values
 
 log = logging.getLogger("controller")
 
@@ -37,7 +38,7 @@ class ControllerConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     vehicle_id: VehicleId = "blimp1"
-    initial_mode: Mode = Mode.ASSIST
+    initial_mode: Mode = DEFAULT_FLIGHT_MODE
     lockstep: bool = Field(False, description="Wait for the pilot's command for each sample.")
     lockstep_pilot_wait_s: float = Field(
         5.0,
@@ -220,7 +221,7 @@ class ControllerNode:
         return ParamReply(ok=True, values=self._param_values()).model_dump_json().encode()
 
     def _param_values(self) -> dict[str, Any]:
-        return self.core.params.model_dump(mode="json")
+        return param_values(self.core.params)
 
     def check_imu_watchdog(self, now_s: float) -> None:
         """No IMU sample for imu_timeout_s: command neutral motors (the driver may be hung, and a
