@@ -153,7 +153,7 @@ def controller(
     vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
-    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate or continuous.")] = None,
+    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate, assist_turn or continuous.")] = None,
     lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
 ) -> None:
@@ -164,9 +164,9 @@ def controller(
         from services.controller import service
 
         if flight_mode is not None and flight_mode not in (
-                "manual", "assist", "assist_rate", "continuous"):
-            raise CliError(
-                f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate or continuous")
+                "manual", "assist", "assist_rate", "assist_turn", "continuous"):
+            raise CliError(f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate, "
+                           "assist_turn or continuous")
         cfg = load_layered(service.ControllerConfig, config, {
             "vehicle_id": vehicle_id, "initial_mode": flight_mode,
             "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
@@ -339,7 +339,7 @@ def sim(
     duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
     vehicle_id: VehicleOpt = "blimp1",
     pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic.")] = "script:default",
-    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual, assist_rate or continuous.")] = "assist",
+    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist_turn (the default), assist, manual, assist_rate or continuous.")] = "assist_turn",
     lockstep: Annotated[bool, typer.Option(help="Deterministic lockstep sim, as fast as the processes allow.")] = False,
     seed: Annotated[int, typer.Option(help="Noise seed of the sim.")] = 0,
     connect: ConnectOpt = None,
@@ -359,8 +359,9 @@ def sim(
         from services.sim import SimConfig, resolve_pilot, run_sim
 
         _check_vehicle_id(vehicle_id)
-        if flight_mode not in ("assist", "manual", "assist_rate", "continuous"):
-            raise CliError(f"--mode {flight_mode!r}: use assist, manual, assist_rate or continuous")
+        if flight_mode not in ("assist", "manual", "assist_rate", "assist_turn", "continuous"):
+            raise CliError(f"--mode {flight_mode!r}: use assist_turn, assist, manual, assist_rate "
+                           "or continuous")
         if duration is not None and duration <= 0:
             raise CliError("--duration must be positive")
         pilot_spec = resolve_pilot(pilot_, DEPLOY / "maneuvers")

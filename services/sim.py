@@ -46,7 +46,7 @@ class SimConfig:
     vehicle_id: str = "blimp1"
     duration_s: float | None = None
     pilot: str = "script:default"
-    mode: str = "assist"
+    mode: str = "assist_turn"
     lockstep: bool = False
     seed: int = 0
     extra_connect: tuple[str, ...] = ()

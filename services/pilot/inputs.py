@@ -7,7 +7,9 @@ from typing import Protocol, runtime_checkable
 
 from schemas.common import Mode
 
-PILOT_MODES: tuple[Mode, ...] = (Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS)
+PILOT_MODES: tuple[Mode, ...] = (
+    Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS
+)
 """The modes a pilot may request (DISARMED and FAILSAFE are the controller's to enter)."""
 
 

@@ -6,6 +6,7 @@ B = circle, X = square, Y = triangle, Back = share/select)::
     left stick   up/down = surge forward/back     left/right = yaw left/right
     right stick  up/down = heave up/down          left/right = sway left/right
     A = arm   B = disarm   X = MANUAL   Y = ASSIST   Back = CONTINUOUS   Start = ASSIST_RATE
+    RB (right shoulder) = ASSIST_TURN
 
 Forward and turn share the left thumb, as in driving games, because the ring task is mostly
 "go forward and turn"; heave and sway are secondary and the paper's model decouples heave. The
@@ -65,6 +66,7 @@ class JoystickLayout(BaseModel):
     mode_assist: ButtonName = "y"
     mode_continuous: ButtonName = "back"
     mode_assist_rate: ButtonName = "start"
+    mode_assist_turn: ButtonName = "rightshoulder"
 
 
 class RawAxisBinding(BaseModel):
@@ -91,6 +93,7 @@ class RawLayout(BaseModel):
     mode_assist: int = Field(3, ge=0)
     mode_continuous: int = Field(4, ge=0)
     mode_assist_rate: int = Field(5, ge=0)
+    mode_assist_turn: int = Field(6, ge=0)
 
 
 class JoystickConfig(BaseModel):
@@ -167,6 +170,7 @@ class _Device:
                 (lay.mode_assist, Mode.ASSIST),
                 (lay.mode_continuous, Mode.CONTINUOUS),
                 (lay.mode_assist_rate, Mode.ASSIST_RATE),
+                (lay.mode_assist_turn, Mode.ASSIST_TURN),
             )
             return RawSticks(
                 surge_norm=axis(lay.surge),
@@ -190,6 +194,7 @@ class _Device:
             (raw.mode_assist, Mode.ASSIST),
             (raw.mode_continuous, Mode.CONTINUOUS),
             (raw.mode_assist_rate, Mode.ASSIST_RATE),
+            (raw.mode_assist_turn, Mode.ASSIST_TURN),
         )
         return RawSticks(
             surge_norm=raw_axis(raw.surge),

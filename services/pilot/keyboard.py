@@ -11,7 +11,7 @@ to neutral. Keys (see `KEY_HELP`)::
     r / f   heave up / down
     Shift   full deflection instead of `level_norm`
     space   all sticks neutral at once
-    1 2 3 4 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE
+    1 2 3 4 5 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE / ASSIST_TURN
     Enter   arm          Backspace or x   disarm (also centres the sticks)
     Ctrl-D  end the session (the source returns None); Ctrl-C still raises KeyboardInterrupt
 """
@@ -35,7 +35,8 @@ from services.pilot.inputs import RawSticks
 
 KEY_HELP = (
     "w/s surge  a/d yaw  q/e sway  r/f heave  (Shift = full)  space neutral  "
-    "1/2/3/4 manual/assist/continuous/assist_rate  Enter arm  Backspace/x disarm  Ctrl-D quit"
+    "1-5 manual/assist/continuous/assist_rate/assist_turn  Enter arm  Backspace/x disarm  "
+    "Ctrl-D quit"
 )
 
 _AXIS_KEYS: dict[str, tuple[str, float]] = {
@@ -52,7 +53,13 @@ _AXIS_KEYS: dict[str, tuple[str, float]] = {
     "r": ("heave", 1.0),
     "f": ("heave", -1.0),
 }
-_MODE_KEYS = {"1": Mode.MANUAL, "2": Mode.ASSIST, "3": Mode.CONTINUOUS, "4": Mode.ASSIST_RATE}
+_MODE_KEYS = {
+    "1": Mode.MANUAL,
+    "2": Mode.ASSIST,
+    "3": Mode.CONTINUOUS,
+    "4": Mode.ASSIST_RATE,
+    "5": Mode.ASSIST_TURN,
+}
 _AXES = ("surge", "sway", "heave", "yaw")
 
 

@@ -83,17 +83,18 @@ def test_param_get_and_set_over_zenoh():
             time.sleep(0.5)
         assert got.returncode == 0, got.stderr
         values = json.loads(got.stdout)
-        assert values["balancing_s"] == pytest.approx(0.1)
+        assert values["window.balancing_s"] == pytest.approx(0.1)
         ok = run_blimp(
-            "param", "set", "balancing_s=0.12", "stabilising_s=0.08", *connect, timeout_s=30
+            "param", "set", "window.balancing_s=0.12", "window.stabilising_s=0.08", *connect,
+            timeout_s=30,
         )
         assert ok.returncode == 0, ok.stderr
-        assert json.loads(ok.stdout)["balancing_s"] == pytest.approx(0.12)
-        refused = run_blimp("param", "set", "balancing_s=-1", *connect, timeout_s=30)
+        assert json.loads(ok.stdout)["window.balancing_s"] == pytest.approx(0.12)
+        refused = run_blimp("param", "set", "window.balancing_s=-1", *connect, timeout_s=30)
         line = _one_line_error(refused)
         assert "refused" in line and "balancing_s" in line
         unknown = run_blimp("param", "set", "no_such_gain=1", *connect, timeout_s=30)
         assert "no_such_gain" in _one_line_error(unknown)
         after = json.loads(run_blimp("param", "get", *connect, timeout_s=30).stdout)
-        assert after["balancing_s"] == pytest.approx(0.12)  # the refused sets changed nothing
+        assert after["window.balancing_s"] == pytest.approx(0.12)  # refused sets changed nothing
     assert sys is not None

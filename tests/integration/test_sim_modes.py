@@ -1,4 +1,4 @@
-"""`blimp sim --mode assist|assist_rate|manual|continuous` flies each mode end to end over Zenoh."""
+"""`blimp sim --mode assist|assist_rate|assist_turn|manual|continuous` flies each mode over Zenoh."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("mode", ["assist", "assist_rate", "manual", "continuous"])
+@pytest.mark.parametrize("mode", ["assist", "assist_rate", "assist_turn", "manual", "continuous"])
 def test_each_mode_flies(mode):
     rec = record_sim("modes", "--lockstep", "--duration", "9", "--mode", mode, "--no-telemetry")
     statuses, truths = rec.get("controller_status"), rec.get("sim_truth")
@@ -19,7 +19,7 @@ def test_each_mode_flies(mode):
     assert armed and {s.mode.value for s in armed} == {mode}
     assert truths[-1].position_m[0] > 0.5, "the scripted surge moved the blimp forward"
     phases = {s.window_phase for s in armed}
-    if mode in ("assist", "assist_rate"):
+    if mode in ("assist", "assist_rate", "assist_turn"):
         assert {WindowPhase.BALANCING, WindowPhase.STABILISING} <= phases
     else:
         assert phases == {WindowPhase.IDLE}
