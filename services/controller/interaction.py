@@ -133,8 +133,7 @@ class InteractionWindow:
             self._centred_at_s = t_s
         self._was_active = active
         in_tail = (
-            self._centred_at_s is not None
-            and t_s - self._centred_at_s + _TIME_EPS_S < self._tail_s
+            self._centred_at_s is not None and t_s - self._centred_at_s + _TIME_EPS_S < self._tail_s
         )
         repeat = (active and self._window.hand_back == "repeat") or in_tail
         s = self._scheduler.update(t_s, event, repeat)

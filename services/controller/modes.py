@@ -1,8 +1,8 @@
 """The mode state machine: arming, disarming, flight-mode requests, pilot- and IMU-lost failsafes.
 
 Rules (motors are neutral in DISARMED and FAILSAFE):
-- Start DISARMED with the initial flight mode selected (ASSIST_TURN by default). A mode request while
-  disarmed only changes the selection.
+- Start DISARMED with the initial flight mode selected (ASSIST_TURN by default). A mode request
+  while disarmed only changes the selection.
 - Arm: a fresh pilot command whose arm button was just pressed (a rising edge, so a button held
   through a disarm or a failsafe cannot re-arm by itself), disarm not held, sticks neutral (a
   throttle-cut check), and the IMU present -> the selected flight mode. A press while the IMU is
@@ -17,8 +17,8 @@ Rules (motors are neutral in DISARMED and FAILSAFE):
   sticks neutral resumes the previous flight mode; a fresh command with a stick deflected keeps
   FAILSAFE (the pilot must centre first, so the vehicle never lurches into a stale deflection).
   After `failsafe_disarm_s` in FAILSAFE, whatever its cause, the vehicle disarms.
-- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, ASSIST_TURN, CONTINUOUS) switch at once while armed, and
-  while in FAILSAFE select the mode it resumes; FAILSAFE cannot be requested.
+- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, ASSIST_TURN, CONTINUOUS) switch at once
+  while armed, and while in FAILSAFE select the mode it resumes; FAILSAFE cannot be requested.
 
 The failsafe state reported: IMU_LOST whenever the IMU is lost (in any mode, so a disarmed
 vehicle says why it cannot arm); otherwise, in FAILSAFE, PILOT_LOST while the pilot's commands

@@ -136,7 +136,10 @@ class BalancingParams(_Section):
         0.6, ge=0.0, le=10.0, description="Kp: horizontal force per rad of pitch error, N/rad."
     )
     ki_n_per_rad_s: float = Field(
-        0.3, ge=0.0, le=10.0, description="Ki: force per rad*s of integrated pitch error, N/(rad s)."
+        0.3,
+        ge=0.0,
+        le=10.0,
+        description="Ki: force per rad*s of integrated pitch error, N/(rad s).",
     )
     kd_n_s_per_rad: float = Field(
         0.45,
@@ -232,7 +235,9 @@ class ContinuousParams(_Section):
     yaw_rate_kp_n_m_s_per_rad: float = Field(
         0.02, ge=0.0, le=1.0, description="Yaw-rate Kp, N m s/rad."
     )
-    yaw_rate_ki_n_m_per_rad: float = Field(0.01, ge=0.0, le=1.0, description="Yaw-rate Ki, N m/rad.")
+    yaw_rate_ki_n_m_per_rad: float = Field(
+        0.01, ge=0.0, le=1.0, description="Yaw-rate Ki, N m/rad."
+    )
     max_yaw_rate_rad_s: float = Field(
         0.5,
         gt=0.0,
@@ -276,7 +281,7 @@ class TurnParams(_Section):
         0.06,
         ge=0.0,
         le=1.0,
-        description="Balancing-phase yaw torque per rad/s of (reference rate - omega_z), N m s/rad.",
+        description="Balancing-phase yaw torque per rad/s of (reference - omega_z), N m s/rad.",
     )
     release_tail_s: float = Field(
         1.5,

@@ -12,10 +12,10 @@ import pytest
 
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
+from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_command_rad_s
 from services.controller.mixer import Mixer
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
-from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_command_rad_s
 from services.driver.physics.model import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver

@@ -295,9 +295,12 @@ def test_out_of_order_stamp_is_a_zero_dt_step():
     tilted = imu(0.31, gyro=(0.0, 0.05, 0.02), pitch_rad=0.1)
     a = c.step(0.31, tilted, pilot(arm=True, surge_norm=0.6), 0.0)
     state = _pid_state(c)
-    late = ImuSample(header=Header(source="driver", seq=0, stamp_s=0.25),
-                     gyro_rad_s=tilted.gyro_rad_s, accel_m_s2=tilted.accel_m_s2,
-                     attitude=tilted.attitude)
+    late = ImuSample(
+        header=Header(source="driver", seq=0, stamp_s=0.25),
+        gyro_rad_s=tilted.gyro_rad_s,
+        accel_m_s2=tilted.accel_m_s2,
+        attitude=tilted.attitude,
+    )
     b = c.step(0.25, late, pilot(arm=True, surge_norm=0.6), 0.0)
     assert b.throttle_norm == a.throttle_norm
     assert b.time_in_window_s == a.time_in_window_s and b.window_phase is a.window_phase
@@ -309,8 +312,12 @@ def test_repeating_a_step_at_the_same_stamp_changes_nothing(mode):
     c = armed(mode)
     for k in range(1, 60):  # tilted, turning, surging: every integrator is busy
         t = k * DT
-        c.step(t, imu(t, gyro=(0.01, 0.05, 0.08), pitch_rad=0.15),
-               pilot(arm=True, surge_norm=0.7, yaw_norm=0.2 if k < 30 else 0.4), 0.0)
+        c.step(
+            t,
+            imu(t, gyro=(0.01, 0.05, 0.08), pitch_rad=0.15),
+            pilot(arm=True, surge_norm=0.7, yaw_norm=0.2 if k < 30 else 0.4),
+            0.0,
+        )
     t = 0.6
     sample = imu(t, gyro=(0.01, 0.05, 0.08), pitch_rad=0.15)
     cmd = pilot(arm=True, surge_norm=0.7, yaw_norm=0.4)
@@ -370,10 +377,17 @@ def test_stabiliser_release_before_end_option():
     torques = {}
     for release in (0.0, 0.05):
         c = armed(params=with_params({"window.stabiliser_release_before_end_s": release}))
-        steps = [c.step(0.01 + k * DT, imu(0.01 + k * DT, gyro=spin),
-                        pilot(arm=True, surge_norm=0.3), 0.0) for k in range(60)]
-        torques[release] = [(round(s.time_in_window_s, 3), s.stabiliser_torque_n_m) for s in steps
-                            if s.window_phase is S]
+        steps = [
+            c.step(
+                0.01 + k * DT, imu(0.01 + k * DT, gyro=spin), pilot(arm=True, surge_norm=0.3), 0.0
+            )
+            for k in range(60)
+        ]
+        torques[release] = [
+            (round(s.time_in_window_s, 3), s.stabiliser_torque_n_m)
+            for s in steps
+            if s.window_phase is S
+        ]
     assert all(tq < 0.0 for _, tq in torques[0.0])  # the paper: pushes to the phase's end
     assert all((tq < 0.0) == (tw < 0.15 - 1e-9) for tw, tq in torques[0.05])
     assert any(tq == 0.0 for _, tq in torques[0.05])

@@ -112,3 +112,53 @@ def test_timing_change_applies_to_the_running_window():
     assert ws.update(0.35, False, False).phase is S
     with pytest.raises(ValueError):
         ws.set_timing(0.2, 0.3)
+
+
+# --- InteractionWindow: hand-back readings, the release tail, the per-phase policy -------------
+
+from services.controller.interaction import InteractionWindow  # noqa: E402
+from services.controller.params import ControllerParams, apply_param_update  # noqa: E402
+
+
+def _phases(w: InteractionWindow, sticks_at, t0: float, n: int) -> list[WindowPhase]:
+    return [w.update(t0 + 0.01 * k, sticks_at(t0 + 0.01 * k)).phase for k in range(n)]
+
+
+def test_repeat_runs_windows_back_to_back_while_a_stick_is_held():
+    p = ControllerParams()
+    w = InteractionWindow(p.window, p.events)
+    phases = _phases(w, lambda t: (0.5, 0.0, 0.0, 0.0), 0.0, 100)
+    assert WindowPhase.IDLE not in phases
+
+
+def test_literal_hands_back_after_each_window_even_while_held():
+    p = apply_param_update(ControllerParams(), {"window.hand_back": "literal"})
+    w = InteractionWindow(p.window, p.events)
+    phases = _phases(w, lambda t: (0.5, 0.0, 0.0, 0.0), 0.0, 100)
+    assert phases[:20] == [B] * 10 + [S] * 10 and set(phases[20:]) == {ID}
+    # The next event (a new movement) opens the next window.
+    assert w.update(1.0, (0.9, 0.0, 0.0, 0.0)).phase is B
+
+
+def test_tail_continues_after_centring_and_fades():
+    p = ControllerParams()
+    w = InteractionWindow(p.window, p.events, tail_s=1.0, tail_fade_s=0.5)
+    _phases(w, lambda t: (0.5, 0.0, 0.0, 0.0), 0.0, 50)
+    states = [w.update(0.5 + 0.01 * k, (0.0, 0.0, 0.0, 0.0)) for k in range(160)]
+    assert states[0].event and states[0].in_tail
+    assert all(s.phase is not ID for s in states[:100])
+    assert [s.fade for s in states[:50]] == [1.0] * 50
+    assert states[75].fade == pytest.approx(0.5, abs=0.03) and states[99].fade < 0.03
+    assert all(s.phase is ID and s.fade == 0.0 for s in states[125:])
+
+
+def test_phase_policy_pid_and_stabiliser_flags():
+    p = apply_param_update(
+        ControllerParams(),
+        {"window.pid_in_stabilising_phase": False, "window.stabiliser_release_before_end_s": 0.05},
+    )
+    w = InteractionWindow(p.window, p.events)
+    states = [w.update(0.01 * k, (0.5, 0.0, 0.0, 0.0)) for k in range(20)]
+    assert all(s.balancing_active and not s.stabilising_active for s in states[:10])
+    assert all(not s.balancing_active for s in states[10:])
+    assert [s.stabilising_active for s in states[10:]] == [True] * 5 + [False] * 5
