@@ -16,7 +16,8 @@ Format (one keyframe per line; `#` starts a comment, blank lines are ignored)::
   makes the sticks instead move linearly from the previous line's values, reaching this line's
   values at this line's time. Buttons never ramp.
 - Tokens: `arm`, `disarm` (buttons held until the next line; not both on one line),
-  `mode=manual|assist|assist_rate|assist_turn|continuous` (a mode request held until the next line), `ramp`.
+  `mode=manual|assist|assist_rate|assist_turn|continuous` (a mode request held until the next
+  line), `ramp`.
 - The last line is `t_s end`: the script ends there (the sticks hold the previous line until
   then). Before the first line the sticks are neutral.
 

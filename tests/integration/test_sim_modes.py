@@ -1,4 +1,4 @@
-"""`blimp sim --mode assist|assist_rate|assist_turn|manual|continuous` flies each mode over Zenoh."""
+"""`blimp sim --mode MODE` flies each flight mode end to end over Zenoh."""
 
 from __future__ import annotations
 
