@@ -48,6 +48,7 @@ from services.driver.plant import PlantConfig, SimPlant
 from services.pilot.inputs import RawSticks
 from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command
+from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from services.pilot.synthetic import DEFAULT_PARTICIPANTS, TargetRing
 from services.pilot.synthetic_source import make_synthetic_source
 
@@ -108,9 +109,10 @@ class CrossingConfig(BaseModel):
         return TargetRing(centre_ned_m=self.ring_centre_ned_m, radius_m=self.ring_radius_m,
                           normal_ned=self.ring_normal_ned)
 
-    def pilot_config(self, participant: int, seed: int, *, lockstep: bool = True) -> PilotConfig:
-        return PilotConfig(input=f"synthetic:{participant}", lockstep=lockstep, ring=self.ring(),
-                           synthetic_seed=pilot_seed(participant, seed))
+    def pilot_config(self, participant: int, seed: int, *, lockstep: bool = True,
+                     pilot_kind: str = DEFAULT_PILOT_KIND) -> PilotConfig:
+        return PilotConfig(input=synthetic_input(participant, pilot_kind), lockstep=lockstep,
+                           ring=self.ring(), synthetic_seed=pilot_seed(participant, seed))
 
     def plant_config(self, seed: int) -> PlantConfig:
         return PlantConfig(imu_rate_hz=self.imu_rate_hz, physics_rate_hz=self.physics_rate_hz,
@@ -119,6 +121,15 @@ class CrossingConfig(BaseModel):
 
     def controller_params_obj(self) -> ControllerParams:
         return apply_param_update(ControllerParams(), self.controller_params)
+
+
+def synthetic_input(participant: int, pilot_kind: str = DEFAULT_PILOT_KIND) -> str:
+    """The pilot service's `--input` for a participant of a kind (the discrete kind unnamed, as
+    before)."""
+    if pilot_kind not in PILOT_KINDS:
+        raise ValueError(f"pilot kind {pilot_kind!r}: use {', '.join(PILOT_KINDS)}")
+    suffix = "" if pilot_kind == DEFAULT_PILOT_KIND else f":{pilot_kind}"
+    return f"synthetic:{participant}{suffix}"
 
 
 def pilot_seed(participant: int, seed: int) -> int:
@@ -240,12 +251,12 @@ class _Status:
 
 
 def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode,
-                          seed: int) -> FlightLog:
+                          seed: int, pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
     """One flight with every service's pure core called in lockstep order in this process."""
     vehicle = VehicleParams()
     plant = SimPlant(vehicle, config.plant_config(seed))
-    pilot_cfg = config.pilot_config(participant, seed)
-    source = make_synthetic_source(str(participant), pilot_cfg)
+    pilot_cfg = config.pilot_config(participant, seed, pilot_kind=pilot_kind)
+    source = make_synthetic_source(pilot_cfg.input.partition(":")[2], pilot_cfg)
     mapper = StickMapper(pilot_cfg.mapping)
     controller = HybridController(vehicle, config.controller_params_obj(), initial_mode=mode)
     ring = config.ring()

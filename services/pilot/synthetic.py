@@ -28,6 +28,17 @@ Steering, per decision, with the ring's centre c, radius R and passage direction
 - heave: height error to the ring centre, damped by climb rate;
 - noise on the sticks, quantisation to `command_step_norm` (people do not hold stick positions
   more finely), and neutral sticks after the ring is passed.
+
+Options (the defaults are the discrete pilot, unchanged): `perception` adds a watcher's noise
+to the perceived turn rate and velocity (services/pilot/perception.py); `analog=True` returns
+the clean intention (no stick noise, no quantisation) for a hand model to execute
+(services/pilot/kinds.py puts services/pilot/neuromuscular.py after it).
+
+Intention events (`intention_events_t_s`): the decision times at which the pilot's decided
+sticks moved at least `INTENTION_CHANGE_NORM` on some axis from those of its last event, plus
+the arm press at the start and the release after the pass. The pilot knows when it meant
+something new: this is the experiment's ground truth of intention, independent of any
+controller's definition of a command event.
 """
 
 from __future__ import annotations
@@ -43,11 +54,15 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from schemas.common import Mode, Vec3
 from schemas.truth import VehicleTruth
 from services.pilot.inputs import RawSticks
+from services.pilot.perception import PerceptionNoise, perceive
 
 DELAY_FLOOR_S = 0.1
 """No participant reacts faster than this, whatever the jitter draws."""
 TURN_PERCEPTION_RAD_S = 0.05
 """Slowest rotation a person reliably notices (the perception threshold of controller.md)."""
+INTENTION_CHANGE_NORM = 0.1
+"""A decision is a new intention when some axis moved this far from the last intention's (the
+discrete pilot's stick resolution, so every stick change of the discrete pilot is one)."""
 
 Vector = tuple[float, float, float]
 T = TypeVar("T")
@@ -259,13 +274,20 @@ class SyntheticPilot:
         mode: Mode | None = None,
         arm: bool = True,
         start_buttons_s: float = 1.0,
+        perception: PerceptionNoise | None = None,
+        analog: bool = False,
     ) -> None:
         self.traits = traits
         self.ring = ring
         self.mode = mode
         self.arm = arm
         self.start_buttons_s = start_buttons_s if (arm or mode is not None) else 0.0
-        self._rng = random.Random(traits.seed if seed is None else seed)
+        own_seed = traits.seed if seed is None else seed
+        self._rng = random.Random(own_seed)
+        self.perception = perception
+        self.analog = analog
+        # a stream of its own, so perception noise leaves the other draws of a seed unchanged
+        self._perception_rng = random.Random(f"perception:{own_seed}")
         self._observed: DelayLine[PerceivedState] = DelayLine(
             horizon_s=traits.delay_bounds_s[1] + 0.5
         )
@@ -279,6 +301,9 @@ class SyntheticPilot:
         self.passed_t_s: float | None = None
         """Decision time at which the pilot saw itself pass through the ring, if it has."""
         self.decision_times_s: list[float] = []
+        self.intention_events_t_s: list[float] = []
+        """Decision times of new intentions (see the module docstring), the arm press first."""
+        self._intention: RawSticks | None = None
 
     @property
     def passed(self) -> bool:
@@ -294,11 +319,19 @@ class SyntheticPilot:
         self.observe(t_s, observed_state)
         return self.decide(t_s)
 
+    def holding_sticks(self, t_s: float) -> bool:
+        """True while the pilot's hand is on the sticks: after the start buttons, before the
+        pass (then it lets go)."""
+        return (self._start_t_s is not None and t_s >= self._start_t_s + self.start_buttons_s
+                and self.passed_t_s is None)
+
     def decide(self, t_s: float) -> RawSticks:
         """The sticks at `t_s`; changes only at decision events."""
         if self._start_t_s is None:
             self._start_t_s = t_s
             self._next_decision_t_s = t_s + self.start_buttons_s
+            if self.arm or self.mode is not None:
+                self.intention_events_t_s.append(t_s)  # the button press
         if t_s < self._start_t_s + self.start_buttons_s:
             return RawSticks(arm=self.arm, mode_request=self.mode)
         if t_s >= self._next_decision_t_s:
@@ -307,8 +340,19 @@ class SyntheticPilot:
             self._next_decision_t_s = t_s + delay_s
             perceived = self._observed.at(t_s - delay_s)
             if perceived is not None:
+                was_passed = self.passed_t_s is not None
                 self._sticks = self._decide(t_s, perceived)
+                self._note_intention(t_s, released=self.passed_t_s is not None and not was_passed)
         return self._sticks
+
+    def _note_intention(self, t_s: float, released: bool) -> None:
+        s, last = self._sticks, self._intention or RawSticks()
+        moved = max(abs(a - b) for a, b in zip(
+            (s.surge_norm, s.sway_norm, s.heave_norm, s.yaw_norm),
+            (last.surge_norm, last.sway_norm, last.heave_norm, last.yaw_norm), strict=True))
+        if moved >= INTENTION_CHANGE_NORM - 1e-9 or released:
+            self.intention_events_t_s.append(t_s)
+            self._intention = s
 
     def _draw_delay_s(self) -> float:
         lo, hi = self.traits.delay_bounds_s
@@ -326,6 +370,8 @@ class SyntheticPilot:
             self.passed_t_s = t_s
         if self.passed_t_s is not None:
             return RawSticks()
+        if self.perception is not None:
+            state = perceive(state, self.perception, self._perception_rng)
         tr, ring = self.traits, self.ring
         p, n, c = state.position_ned_m, ring.normal_ned, ring.centre_ned_m
 
@@ -401,7 +447,10 @@ class SyntheticPilot:
         )
 
     def _shape(self, value_norm: float) -> float:
-        """Add stick noise, clamp, and quantise to the participant's stick resolution."""
+        """Add stick noise, clamp, and quantise to the participant's stick resolution (analog:
+        the clean intention, clamped; the hand adds its own errors)."""
+        if self.analog:
+            return _clamp(value_norm) + 0.0
         step = self.traits.command_step_norm
         noisy = _clamp(value_norm + self._rng.gauss(0.0, self.traits.command_noise_norm))
         return _clamp(round(noisy / step) * step) + 0.0

@@ -1,6 +1,7 @@
-"""`--input synthetic[:N]`: one of the default synthetic participants as the pilot service's source.
+"""`--input synthetic[:N[:KIND]]`: a default synthetic participant as the pilot service's source.
 
-N is the participant, 1..len(DEFAULT_PARTICIPANTS) (default 1). The ring comes from
+N is the participant, 1..len(DEFAULT_PARTICIPANTS) (default 1); KIND one of
+`services.pilot.kinds.PILOT_KINDS` (default `discrete`, the original pilot). The ring comes from
 `PilotConfig.ring` and the pilot's random stream from `PilotConfig.synthetic_seed` (the
 participant's own seed when None). The pilot arms and never requests a mode: the controller's
 initial mode decides the flight mode, so the same pilot flies every mode.
@@ -11,12 +12,21 @@ from __future__ import annotations
 from typing import Any
 
 from services.common.config import ConfigError
+from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS, make_pilot
 from services.pilot.synthetic import (
     DEFAULT_PARTICIPANTS,
     ParticipantTraits,
-    SyntheticPilot,
     SyntheticSource,
 )
+
+
+def parse_synthetic_arg(arg: str) -> tuple[ParticipantTraits, str]:
+    """(participant, pilot kind) of `N[:KIND]`; a bad one is a one-line ConfigError."""
+    number, _, kind = arg.partition(":")
+    kind = kind.strip() or DEFAULT_PILOT_KIND
+    if kind not in PILOT_KINDS:
+        raise ConfigError(f"synthetic:{arg}: pilot kind must be one of {', '.join(PILOT_KINDS)}")
+    return participant_traits(number), kind
 
 
 def participant_traits(arg: str) -> ParticipantTraits:
@@ -35,6 +45,6 @@ def participant_traits(arg: str) -> ParticipantTraits:
 
 def make_synthetic_source(arg: str, config: Any) -> SyntheticSource:
     """The synthetic pilot for `--input synthetic[:N]` with the config's ring and seed."""
-    traits = participant_traits(arg)
-    pilot = SyntheticPilot(traits, config.ring, seed=config.synthetic_seed, mode=None, arm=True)
+    traits, kind = parse_synthetic_arg(arg)
+    pilot = make_pilot(kind, traits, config.ring, seed=config.synthetic_seed, mode=None, arm=True)
     return SyntheticSource(pilot, end_after_pass_s=config.synthetic_end_after_pass_s)
