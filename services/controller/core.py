@@ -280,7 +280,7 @@ class HybridController:
         law = self._laws[ms.mode]
         window = IDLE_STATE
         if law.windowed:
-            self._window.set_tail(law.release_tail_s, law.tail_fade_s)
+            self._window.set_law_policy(law.release_tail_s, law.tail_fade_s, law.protect_window)
             window = self._window.update(t_s, sticks, forced=ms.changed)
         lagging = self._lag.torque_n_m
         ctx = LawContext(

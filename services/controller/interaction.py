@@ -79,10 +79,7 @@ class InteractionWindow:
         self._events = CommandEventDetector()
         self._window = window
         self.configure(window, events or EventParams())
-        self._tail_s = tail_s
-        self._tail_fade_s = min(tail_fade_s, tail_s)
-        self._centred_at_s: float | None = None
-        self._was_active = False
+        self.set_law_policy(tail_s, tail_fade_s)
 
     @property
     def window_count(self) -> int:
@@ -104,13 +101,20 @@ class InteractionWindow:
         self._scheduler.set_timing(window.window_s, window.balancing_s)
         self._scheduler.reset()
         self._window = window
+        self._scheduler.protect_s = window.protected_s
         self._centred_at_s = None
         self._was_active = False
 
-    def set_tail(self, tail_s: float, tail_fade_s: float) -> None:
-        """The release tail of the law now flying (0: none, as the paper)."""
+    def set_law_policy(
+        self, tail_s: float = 0.0, tail_fade_s: float = 0.0, protect_window: bool = False
+    ) -> None:
+        """What the law now flying asks of the window: a release tail (0: none, the paper) and
+        whether events may cut its windows short (`protect_window`: never; else the first
+        `window.protected_s` of each window is protected)."""
         self._tail_s = tail_s
         self._tail_fade_s = min(tail_fade_s, tail_s)
+        w = self._window
+        self._scheduler.protect_s = w.window_s if protect_window else w.protected_s
 
     def would_fire(self, sticks: Sticks) -> bool:
         """Whether `sticks` now would be a stick event (no state change)."""

@@ -57,6 +57,16 @@ class WindowParams(_Section):
         "'literal' (the paper's words) runs one window per command event, then the sticks alone "
         "until the next event, even while a stick is held.",
     )
+    protected_s: float = Field(
+        0.1,
+        ge=0.0,
+        le=2.0,
+        description="An event in the first protected_s of a window does not restart it: inside "
+        "the balancing phase that phase executes the new command (the laws read the sticks at "
+        "every step, so nothing of it waits); after it, the next window opens when the "
+        "protection ends. 0: the paper's literal preemption; 0.1 (default): no balancing "
+        "phase is cut short. ASSIST_TURN protects its whole window (turn.protect_window).",
+    )
     pid_in_stabilising_phase: bool = Field(
         True,
         description="Keep the pitch PID running through the stabilising phase (it damps the "
@@ -282,6 +292,12 @@ class TurnParams(_Section):
         ge=0.0,
         le=1.0,
         description="Balancing-phase yaw torque per rad/s of (reference - omega_z), N m s/rad.",
+    )
+    protect_window: bool = Field(
+        True,
+        description="No event cuts an ASSIST_TURN window short: a new command takes effect at "
+        "once through the stick map (every phase), and its window opens when the running one "
+        "ends, so every window keeps its stabilising phase. False: window.protected_s.",
     )
     release_tail_s: float = Field(
         1.5,

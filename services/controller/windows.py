@@ -1,7 +1,10 @@
 """The preemptive window scheduler: BALANCING for T_b, STABILISING for T_s, then back to the human.
 
 Time is the IMU sample time, passed in. A command event opens a window at the event's sample and
-abandons any running window (preemption). While a command is held (any stick axis away from
+abandons any running window (preemption), unless the running window is younger than `protect_s`:
+then an event inside its balancing phase is executed by that phase (the window runs on), and one
+after it is deferred: the next window opens when the protection ends. `protect_s` = 0 is the
+paper's literal preemption. While a command is held (any stick axis away from
 neutral) windows follow back to back on the exact T_w grid of the window that opened them, so
 forward flight keeps its balancing and yaw never accumulates; with the sticks at neutral the
 scheduler goes IDLE when the last window ends. A held non-neutral stick found in IDLE (one that
@@ -37,9 +40,20 @@ class WindowState:
 class WindowScheduler:
     """State machine of the interaction windows, stepped with explicit sample times."""
 
-    __slots__ = ("_balancing_s", "_window_s", "_opened_at_s", "_count", "_last_t_s")
+    __slots__ = (
+        "protect_s",
+        "_balancing_s",
+        "_window_s",
+        "_opened_at_s",
+        "_count",
+        "_last_t_s",
+        "_pending",
+    )
 
-    def __init__(self, window_s: float = 0.2, balancing_s: float = 0.1) -> None:
+    def __init__(self, window_s: float = 0.2, balancing_s: float = 0.1, protect_s: float = 0.0):
+        self.protect_s = protect_s
+        """A window younger than this is not preempted (see the module)."""
+        self._pending = False
         self._balancing_s = 0.0
         self._window_s = 0.0
         self.set_timing(window_s, balancing_s)
@@ -66,6 +80,7 @@ class WindowScheduler:
         """
         self._opened_at_s = None
         self._last_t_s = None
+        self._pending = False
 
     def update(self, t_s: float, command_event: bool, command_active: bool) -> WindowState:
         """Advance to sample time `t_s` and return the phase this sample runs in."""
@@ -73,6 +88,17 @@ class WindowScheduler:
             t_s = self._last_t_s  # a sample from the past must not rewind the windows
         self._last_t_s = t_s
         opened_now = False
+        if self._opened_at_s is not None:
+            elapsed = t_s - self._opened_at_s
+            protected = elapsed + _TIME_EPS_S < self.protect_s
+            if command_event and protected:
+                # Inside the balancing phase the running window executes it; later, deferred.
+                self._pending = self._pending or elapsed + _TIME_EPS_S >= self._balancing_s
+                command_event = False
+            elif self._pending and not protected:
+                command_event = True
+            if command_event:
+                self._pending = False
         if command_event:
             self._open(t_s)
             opened_now = True

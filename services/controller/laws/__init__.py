@@ -78,6 +78,8 @@ class FlightLaw(Protocol):
     """Runs inside the interaction window (the core steps the window for it)."""
     release_tail_s: float
     tail_fade_s: float
+    protect_window: bool
+    """No event cuts this law's windows short (its stick map runs in every phase)."""
 
     def reset(self) -> None: ...
 

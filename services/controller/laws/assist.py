@@ -28,6 +28,7 @@ class AssistLaw:
     windowed = True
     release_tail_s = 0.0
     tail_fade_s = 0.0
+    protect_window = False
 
     def __init__(
         self, balancing: BalancingParams, stabiliser: StabiliserParams, mixer: Mixer

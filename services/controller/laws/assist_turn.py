@@ -47,6 +47,7 @@ class AssistTurnLaw:
     ) -> None:
         self.release_tail_s = turn.release_tail_s
         self.tail_fade_s = turn.tail_fade_s
+        self.protect_window = turn.protect_window
         self._mixer = mixer
         self._pid = BalancingController.from_params(balancing)
         self._bang = BangBangStabiliser(stabiliser.deadband_rad_s, stabiliser.hysteresis_rad_s)

@@ -19,6 +19,7 @@ class ContinuousLaw:
     windowed = False
     release_tail_s = 0.0
     tail_fade_s = 0.0
+    protect_window = False
 
     def __init__(self, p: ContinuousParams, mixer: Mixer) -> None:
         self._mixer = mixer

@@ -11,6 +11,7 @@ class ManualLaw:
     windowed = False
     release_tail_s = 0.0
     tail_fade_s = 0.0
+    protect_window = False
 
     def __init__(self, balancing: BalancingParams, mixer: Mixer) -> None:
         self._fx_n, self._fy_n, self._mz_n_m = mixer.fx_max_n, mixer.fy_max_n, mixer.mz_max_n_m
