@@ -300,14 +300,15 @@ class TurnParams(_Section):
         "ends, so every window keeps its stabilising phase. False: window.protected_s.",
     )
     release_tail_s: float = Field(
-        1.5,
+        2.5,
         ge=0.0,
         le=5.0,
         description="After the sticks centre, windows continue this long, s: stopping 0.4 "
-        "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs about a period.",
+        "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs action over more than "
+        "a period (1.5 s left 0.28 deg of swing 3 s after a release, 2.5 s 0.19; 10 seeds).",
     )
     tail_fade_s: float = Field(
-        1.0,
+        1.5,
         ge=0.0,
         le=5.0,
         description="The last part of the tail over which the automatic action fades to zero, "

@@ -19,6 +19,7 @@ Numbers are medians over seeds (max in brackets where a bound matters).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from dataclasses import dataclass
 
@@ -52,6 +53,7 @@ VARIANTS = (
     Variant("MANUAL", Mode.MANUAL),
     Variant("ASSIST", Mode.ASSIST),
     Variant("ASSIST literal", Mode.ASSIST, LITERAL),
+    Variant("ASSIST paper preempt", Mode.ASSIST, (("window.protected_s", 0.0),)),
     Variant("ASSIST_RATE", Mode.ASSIST_RATE),
     Variant("ASSIST_TURN", Mode.ASSIST_TURN),
     Variant("ASSIST_TURN literal", Mode.ASSIST_TURN, LITERAL),
@@ -77,7 +79,8 @@ def turn_and_release(v: Variant, seeds: int) -> dict[str, object]:
             if yaw == 1.0:
                 t0 = 4.5 + 3.0
                 swings.append(math.degrees(swing_amplitude_rad(r, t0, t0 + SWING_PERIOD_S)))
-                spins.append(float(np.abs(r.omega_z_rad_s[r.window(t0, t0 + SWING_PERIOD_S)]).max()))
+                after = r.omega_z_rad_s[r.window(t0, t0 + SWING_PERIOD_S)]
+                spins.append(float(np.abs(after).max()))
         out[f"turn {yaw}"] = f"{np.median(heads):5.0f} deg {np.median(rates):.3f} rad/s"
         if yaw == 1.0:
             out["release swing deg"] = f"{np.median(swings):.3f} [{max(swings):.3f}]"
@@ -135,11 +138,14 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--no-pilots", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated variant labels")
+    ap.add_argument("--set", action="append", default=[], help="NAME=JSON for every variant")
     args = ap.parse_args()
     only = {s.strip() for s in args.only.split(",") if s.strip()}
+    extra = tuple((k, json.loads(v)) for k, _, v in (a.partition("=") for a in args.set))
     for v in VARIANTS:
         if only and v.label not in only:
             continue
+        v = Variant(v.label, v.mode, v.values + extra)
         row = turn_and_release(v, args.seeds)
         if not args.no_pilots:
             row.update(analog_windows(v, args.seeds))
