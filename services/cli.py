@@ -393,6 +393,26 @@ def sim(
     guarded(main)
 
 
+@app.command("mavlink")
+def mavlink_bridge(
+    vehicles: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle id, or ID=SYSID for its MAVLink system id (repeatable); default blimp1=1.")] = None,
+    url: Annotated[str | None, typer.Option("--mavlink", help="MAVLink endpoint: udpout:HOST:PORT (default udpout:127.0.0.1:14550), udpin:, tcp:HOST:PORT or tcpin:HOST:PORT.")] = None,
+    identity: Annotated[str | None, typer.Option(help="blimp (ArduPilot airship, Blimp mode numbers) or copter (for QGroundControl's joystick).")] = None,
+    attitude_source: Annotated[str | None, typer.Option(help="imu or truth (the sim's ground truth).")] = None,
+    mode: ModeOpt = None, connect: ConnectOpt = None, listen: ListenOpt = None,
+    zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None, set_: SetOpt = None,
+) -> None:
+    """MAVLink bridge: QGroundControl, Mission Planner or MAVProxy see and fly the blimp."""
+
+    def main() -> int:
+        from services.mavlink.cli import run_bridge
+
+        return run_bridge(vehicles, url, identity, attitude_source,
+                          zenoh_settings(mode, connect, listen, zenoh_config), config, set_)
+
+    guarded(main)
+
+
 # --- experiments -----------------------------------------------------------------------------
 def _int_list(text: str, option: str) -> tuple[int, ...]:
     try:

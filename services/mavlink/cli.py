@@ -1,0 +1,99 @@
+"""`blimp mavlink`: parse the command's options, open one bus per vehicle, run the bridge."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+_VEHICLE = re.compile(r"^([a-z0-9][a-z0-9_-]{0,31})(?:=(\d{1,3}))?$")
+
+
+class BridgeArgumentError(ValueError):
+    """A bad `blimp mavlink` argument; the message is one line."""
+
+
+def parse_vehicles(items: list[str] | None) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    ids: list[str] = []
+    sysids: list[int] = []
+    for item in items or ["blimp1"]:
+        m = _VEHICLE.match(item)
+        if not m:
+            raise BridgeArgumentError(f"--vehicle {item!r}: use ID or ID=SYSID (1-254)")
+        ids.append(m.group(1))
+        if m.group(2) is not None:
+            sysids.append(int(m.group(2)))
+    if sysids and len(sysids) != len(ids):
+        raise BridgeArgumentError("--vehicle: give a system id for every vehicle or for none")
+    return tuple(ids), tuple(sysids)
+
+
+def check_url(url: str) -> None:
+    kind, _, rest = url.partition(":")
+    host, _, port = rest.rpartition(":")
+    if kind not in ("udpout", "udpin", "udp", "tcp", "tcpin") or not host or not port.isdigit() \
+            or not 0 < int(port) < 65536:
+        raise BridgeArgumentError(
+            f"--mavlink {url!r}: use udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or "
+            "tcpin:HOST:PORT")
+
+
+def build_config(vehicles: list[str] | None, url: str | None, identity: str | None,
+                 attitude_source: str | None, config_file: Path | None,
+                 sets: list[str] | None) -> Any:
+    from services.common.config import load_layered, parse_set
+    from services.mavlink.service import MavlinkConfig
+
+    ids, sysids = parse_vehicles(vehicles)
+    if url is not None:
+        check_url(url)
+    if identity is not None and identity not in ("blimp", "copter"):
+        raise BridgeArgumentError(f"--identity {identity!r}: use blimp or copter")
+    if attitude_source is not None and attitude_source not in ("imu", "truth"):
+        raise BridgeArgumentError(f"--attitude-source {attitude_source!r}: use imu or truth")
+    overrides = parse_set(sets)
+    if attitude_source is not None:
+        overrides.setdefault("link", {})["attitude_source"] = attitude_source
+    cfg = load_layered(MavlinkConfig, config_file, {
+        "vehicles": ids if vehicles else None, "system_ids": sysids or None, "url": url,
+        "identity": identity}, overrides)
+    try:
+        cfg.ids()
+    except ValueError as exc:
+        raise BridgeArgumentError(f"--vehicle: {exc}") from None
+    check_url(cfg.url)
+    return cfg
+
+
+def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None,
+               attitude_source: str | None, settings: Any, config_file: Path | None,
+               sets: list[str] | None) -> int:
+    import contextlib
+
+    from services.cli import CliError, _setup_logging
+    from services.common.bus import ZenohBus
+    from services.common.runtime import ServiceRuntime
+    from services.common.zenoh_config import build_config as zenoh_config
+    from services.mavlink import service
+
+    try:
+        cfg = build_config(vehicles, url, identity, attitude_source, config_file, sets)
+    except (BridgeArgumentError, ValidationError) as exc:
+        raise CliError(str(exc).splitlines()[0]) from None
+    _setup_logging()
+    with contextlib.ExitStack() as stack:
+        buses: dict[str, Any] = {}
+        runtimes = []
+        for i, vehicle_id in enumerate(cfg.vehicles):
+            # Only the first session listens (a port binds once); the others connect.
+            s = settings if i == 0 else dataclasses.replace(settings, listen=())
+            bus = stack.enter_context(ZenohBus(zenoh_config(s), vehicle_id))
+            buses[vehicle_id] = bus
+            runtimes.append(ServiceRuntime(bus, "mavlink"))
+        runtimes[0].install_signal_handlers()
+        for rt in runtimes[1:]:
+            rt.stop = runtimes[0].stop
+        return service.run(cfg, buses, runtimes)
