@@ -105,6 +105,7 @@ class VehicleLink:
         self.manual_sender: tuple[int, int] | None = None
         self.buttons: dict[str, object] = {}
         self.button_until_s = -1e9
+        self.button_release_s = -1e9
         self.pending: list[PendingAck] = []
         self.seq = 0
         self.last_publish_s = -1e9
@@ -223,8 +224,11 @@ class VehicleLink:
         return None
 
     def _press(self, now_s: float, **buttons: object) -> None:
+        # Held for one pulse, then released for one more: the controller arms on the rising
+        # edge, so it must also see the release or the next press would not be an edge.
         self.buttons = buttons
-        self.button_until_s = now_s + self.config.button_pulse_s
+        self.button_release_s = now_s + self.config.button_pulse_s
+        self.button_until_s = now_s + 2 * self.config.button_pulse_s
 
     def _mapped_now_neutral(self) -> bool:
         shaped = self.mapper.mapping
@@ -303,7 +307,7 @@ class VehicleLink:
         if now_s - self.last_publish_s < 1.0 / self.config.rate_hz - 1e-4:
             return None
         raw = self.sticks if flying else RawSticks()
-        if not pressing:
+        if now_s >= self.button_release_s:
             self.buttons = {}
         mapped = self.mapper.apply(now_s, RawSticks(
             surge_norm=raw.surge_norm, sway_norm=raw.sway_norm, heave_norm=raw.heave_norm,

@@ -1,0 +1,233 @@
+"""Pure units of the MAVLink bridge: names, modes, sticks, the per-vehicle link on a fake clock."""
+
+from __future__ import annotations
+
+import ast
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from schemas.common import FailsafeState, Header, Mode, WindowPhase
+from schemas.controller import ControllerStatus
+from services.controller.params import ControllerParams, apply_param_update
+from services.mavlink import messages
+from services.mavlink.link import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, VehicleLink
+from services.mavlink.modes import BLIMP, COPTER, FLIGHT_MODES, IDENTITIES, identity
+from services.mavlink.params import (
+    MAV_PARAM_TYPE_UINT8,
+    PARAM_ID_MAX_CHARS,
+    SHORT_NAMES,
+    SPECS,
+    ParamTable,
+    set_request,
+)
+from services.mavlink.sticks import INT16_MAX, ManualControl, ManualControlError, to_raw_sticks
+
+PURE = ("modes.py", "params.py", "sticks.py", "messages.py", "link.py")
+
+
+def test_pure_modules_import_no_zenoh_rerun_or_clock():
+    root = Path(__file__).resolve().parents[2] / "services" / "mavlink"
+    for name in PURE:
+        tree = ast.parse((root / name).read_text())
+        imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
+                    for a in n.names}
+        imported |= {n.module.split(".")[0] for n in ast.walk(tree)
+                     if isinstance(n, ast.ImportFrom) and n.module}
+        assert not imported & {"zenoh", "rerun", "time", "datetime", "socket"}, (name, imported)
+
+
+# --- parameters -------------------------------------------------------------------------------
+def test_every_controller_parameter_has_one_short_name_of_at_most_16_chars():
+    names = [n for _, n in SHORT_NAMES]
+    shorts = [s for s, _ in SHORT_NAMES]
+    assert sorted(names) == sorted(ControllerParams.model_fields), "add the new parameter here"
+    assert len(set(shorts)) == len(shorts)
+    assert all(len(s) <= PARAM_ID_MAX_CHARS and s == s.upper() for s in shorts)
+    assert ParamTable.for_values(ControllerParams().model_dump()).unmapped == ()
+
+
+def test_ranges_come_from_the_controller_and_agree_with_its_validation():
+    defaults = ControllerParams()
+    for spec in SPECS:
+        if spec.param_type == MAV_PARAM_TYPE_UINT8:
+            assert spec.check(0.5) is not None and spec.check(1.0) is None
+            continue
+        for value in (spec.lower, spec.upper):
+            if value is None:
+                continue
+            local_ok = spec.check(value) is None
+            try:
+                apply_param_update(defaults, set_request(spec, value, defaults.model_dump()))
+                controller_ok = True
+            except ValueError:
+                controller_ok = False
+            if not local_ok:  # whatever the bridge refuses, the controller refuses too
+                assert not controller_ok, (spec.short_name, value)
+        assert spec.check(math.nan) is not None
+        assert spec.check((spec.upper or 0.0) + 1.0) is not None
+
+
+def test_float32_values_come_back_as_the_decimal_typed():
+    spec = next(s for s in SPECS if s.short_name == "WIN_BAL_T")
+    as_float32 = 0.11999999731779099
+    values = set_request(spec, as_float32, ControllerParams().model_dump())
+    assert values == {"balancing_s": 0.12, "stabilising_s": 0.08}
+    apply_param_update(ControllerParams(), values)  # accepted by the controller's sum rule
+
+
+def test_a_window_set_keeps_the_balancing_phase():
+    spec = next(s for s in SPECS if s.short_name == "WIN_T")
+    values = set_request(spec, 0.3, ControllerParams().model_dump())
+    assert values == {"window_s": 0.3, "stabilising_s": 0.2}
+
+
+def test_param_lookup_by_index_and_by_name():
+    table = ParamTable.for_values(ControllerParams().model_dump())
+    assert table.lookup("", 0)[1].short_name == "WIN_T"
+    assert table.lookup("PIT_KD", -1)[1].name == "pitch_kd_n_s_per_rad"
+    assert table.lookup("NOPE", -1) is None and table.lookup("", table.count) is None
+
+
+# --- modes ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("ident", list(IDENTITIES.values()), ids=list(IDENTITIES))
+def test_flight_modes_round_trip_and_failsafe_cannot_be_requested(ident):
+    for mode in FLIGHT_MODES:
+        assert ident.requested_mode(ident.custom_mode(mode, Mode.ASSIST)) is mode
+    assert ident.requested_mode(ident.mode_numbers[Mode.FAILSAFE]) is None
+    assert ident.custom_mode(Mode.DISARMED, Mode.MANUAL) == ident.mode_numbers[Mode.MANUAL]
+
+
+def test_mode_names_are_what_pymavlink_and_so_mavproxy_show():
+    for ident in (BLIMP, COPTER):
+        theirs = mavutil.mode_mapping_bynumber(ident.vehicle_type)
+        for number, name in ident.mode_names.items():
+            assert theirs[number] == name
+    assert 100 not in mavutil.mode_mapping_bynumber(BLIMP.vehicle_type)  # ASSIST: a number
+    assert BLIMP.gcs_name(Mode.MANUAL, Mode.ASSIST) == "MANUAL"
+    assert BLIMP.gcs_name(Mode.ASSIST, Mode.ASSIST) == "Mode(100)"
+    with pytest.raises(ValueError, match="identity"):
+        identity("px4")
+
+
+# --- sticks -----------------------------------------------------------------------------------
+def test_manual_control_axes():
+    raw = to_raw_sticks(ManualControl(1, 1000, -500, 250, 1000))
+    assert (raw.surge_norm, raw.sway_norm, raw.heave_norm, raw.yaw_norm) == (1.0, -0.5, 0.25, 1.0)
+    unused = to_raw_sticks(ManualControl(1, INT16_MAX, INT16_MAX, INT16_MAX, INT16_MAX))
+    assert unused.is_neutral()
+    assert to_raw_sticks(ManualControl(1, 0, 0, 500, 0), z_centre_500=True).heave_norm == 0.0
+    assert to_raw_sticks(ManualControl(1, 0, 0, 1000, 0), z_centre_500=True).heave_norm == 1.0
+
+
+@pytest.mark.parametrize("bad", [ManualControl(1, 1001, 0, 0, 0), ManualControl(1, 0, -32768, 0, 0),
+                                 ManualControl(1, 0, 0, -1, 0)])
+def test_out_of_range_manual_control_is_refused_not_clamped(bad):
+    with pytest.raises(ManualControlError):
+        to_raw_sticks(bad, z_centre_500=bad.z == -1)
+
+
+# --- the link on a fake clock -----------------------------------------------------------------
+def status(t: float, mode: Mode = Mode.DISARMED, armed: bool = False,
+           failsafe: FailsafeState = FailsafeState.OK,
+           phase: WindowPhase = WindowPhase.IDLE) -> ControllerStatus:
+    return ControllerStatus(
+        header=Header(source="controller", seq=int(t * 100), stamp_s=t), mode=mode, armed=armed,
+        window_phase=phase, time_in_window_s=0.0, window_count=0, pitch_rad=0.0,
+        pitch_target_rad=0.0, pitch_error_rad=0.0, omega_z_rad_s=0.0, omega_y_rad_s=0.0,
+        stabiliser_torque_n_m=0.0, stabiliser_u_n_m=0.0, balance_force_n=0.0,
+        throttle_norm=(0.0,) * 6, saturated=False, failsafe=failsafe)
+
+
+def run_link(link: VehicleLink, t0: float, t1: float, dt: float = 0.01) -> list:
+    out = []
+    t = t0
+    while t < t1 - 1e-9:
+        out.append((t, link.periodic(t)))
+        t += dt
+    return out
+
+
+def test_manual_control_is_mapped_published_at_50_hz_then_falls_silent():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0), 0.0)
+    assert link.on_manual_control(ManualControl(3, 30, 600, 0, -1000), (255, 190), 0.0) is None
+    ticks = run_link(link, 0.0, 1.0)
+    published = [(t, c) for t, o in ticks for c in o.pilot]
+    # 50 Hz while fresh (hold 0.3 s), then nothing: the controller's failsafe decides.
+    assert 14 <= len(published) <= 17 and all(t <= 0.3 + 1e-9 for t, _ in published)
+    last = published[-1][1]
+    assert last.surge_norm == 0.0  # 3 % of stick: inside the pilot service's 5 % deadband
+    assert last.sway_norm == pytest.approx((0.6 - 0.05) / 0.95)
+    assert last.yaw_norm == -1.0 and last.header.source == "mavlink"
+
+
+def test_a_second_ground_station_does_not_fly_while_the_first_does():
+    link = VehicleLink("v", 3, BLIMP)
+    assert link.on_manual_control(ManualControl(3, 500, 0, 0, 0), (255, 190), 0.0) is None
+    assert "is flying" in link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 0.1)
+    assert link.sticks.surge_norm == 0.5
+    assert link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 1.0) is None
+    assert "not 3" in link.on_manual_control(ManualControl(4, 0, 0, 0, 0), (254, 1), 1.0)
+
+
+def acks(out) -> list[tuple[int, int]]:
+    return [(m.command, m.result) for m in out.mavlink if m.get_type() == "COMMAND_ACK"]
+
+
+def test_arming_is_a_button_press_confirmed_by_the_controller():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0), 0.0)
+    assert acks(link.on_arm(True, (255, 190), 0.0)) == []  # pending
+    pressed = [c for _, o in run_link(link, 0.0, 0.2) for c in o.pilot]
+    assert pressed and pressed[0].arm and not pressed[-1].arm and pressed[0].surge_norm == 0.0
+    out = link.on_status(status(0.2, Mode.ASSIST, True), 0.2)
+    assert acks(out) == [(400, MAV_RESULT_ACCEPTED)]
+    texts = [m.text for m in out.mavlink if m.get_type() == "STATUSTEXT"]
+    assert texts == ["mode ASSIST (Mode(100)), armed"]
+
+
+def test_arming_with_a_deflected_stick_is_denied_and_an_unconfirmed_arm_fails():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0), 0.0)
+    link.on_manual_control(ManualControl(3, 0, 0, 0, 400), (255, 190), 0.0)
+    assert acks(link.on_arm(True, (255, 190), 0.01)) == [(400, MAV_RESULT_DENIED)]
+    link.on_manual_control(ManualControl(3, 0, 0, 0, 0), (255, 190), 0.02)
+    link.on_arm(True, (255, 190), 0.02)
+    link.on_status(status(0.1), 0.1)  # still disarmed (another pilot holds the vehicle, say)
+    late = [a for _, o in run_link(link, 0.1, 2.0) for a in acks(o)]
+    assert late == [(400, MAV_RESULT_FAILED)]
+
+
+def test_mode_requests_unknown_numbers_and_a_stale_vehicle():
+    link = VehicleLink("v", 3, BLIMP)
+    assert acks(link.on_mode(1, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_FAILED)]
+    link.on_status(status(0.0), 0.0)
+    assert acks(link.on_mode(0, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_DENIED)]  # LAND
+    assert acks(link.on_mode(1, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_ACCEPTED)]
+    assert link.selected is Mode.MANUAL
+    out = link.periodic(0.05)
+    beat = out.mavlink[0]
+    assert (beat.custom_mode, beat.base_mode & 128, beat.type, beat.autopilot) == (1, 0, 7, 3)
+    assert out.pilot[0].mode_request is Mode.MANUAL
+
+
+def test_heartbeat_system_status_and_sensor_health_follow_the_failsafe():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(1.0, Mode.FAILSAFE, False, FailsafeState.PILOT_LOST), 1.0)
+    out = link.periodic(1.0).mavlink
+    beat, sys = out[0], out[1]
+    assert beat.custom_mode == 0 and beat.system_status == messages.mavlink.MAV_STATE_CRITICAL
+    assert not sys.onboard_control_sensors_health & messages.SENSOR_PILOT
+    assert not sys.onboard_control_sensors_health & messages.SENSOR_IMU  # no IMU seen
+    assert link.periodic(4.5).mavlink == []  # vehicle unseen for 3.5 s: silence
+
+
+def test_window_phase_changes_are_named_values():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0, Mode.ASSIST, True), 0.0)
+    out = link.on_status(status(0.01, Mode.ASSIST, True, phase=WindowPhase.BALANCING), 0.01)
+    named = [m for m in out.mavlink if m.get_type() == "NAMED_VALUE_INT"]
+    assert [(m.name, m.value, m.time_boot_ms) for m in named] == [("WIN_PHASE", 1, 10)]
