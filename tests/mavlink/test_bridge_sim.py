@@ -1,0 +1,172 @@
+"""pymavlink as the ground station against a real sim over loopback UDP (`blimp mavlink`)."""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+import pytest
+
+from schemas.common import FailsafeState, Mode
+from services.controller.attitude import euler_from_quaternion
+from tests.mavlink.conftest import Session, Sticks, wait_status
+from tests.mavlink.gcs import mavlink
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(120)]
+ARM, SET_MODE = 400, 176
+
+
+def disarmed(session: Session) -> None:
+    """Start each test disarmed (a failsafe may still be running from the previous one)."""
+    statuses = session.rec.get("controller_status")
+    if statuses and not statuses[-1].armed:
+        return
+    with Sticks(session.gcs, session.sysid):
+        t = session.gcs.command(session.sysid, ARM, 0)
+        session.gcs.ack(ARM, t)
+    wait_status(session, lambda s: not s.armed)
+
+
+def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session: Session):
+    t0 = time.monotonic()
+    time.sleep(3.5)
+    beats = [(t, m) for t, m in session.gcs.timed("HEARTBEAT", t0) if m.get_srcSystem() == 7]
+    assert len(beats) >= 3
+    gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:], strict=False)]
+    assert 0.8 <= statistics.median(gaps) <= 1.2, gaps  # 1 Hz
+    beat = beats[-1][1]
+    assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_AIRSHIP,
+                                           mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert beat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert len(session.gcs.get("SYS_STATUS", t0)) >= 3
+    attitudes = session.gcs.get("ATTITUDE", t0)
+    stamps = [a.time_boot_ms for a in attitudes]
+    # 10 Hz on the vehicle clock (the IMU stamps the bridge forwards)
+    assert 80 <= statistics.median([b - a for a, b in zip(stamps, stamps[1:], strict=False)]) <= 120
+    imus = {round(m.header.stamp_s * 1000): m for m in session.rec.get("imu")}
+    matched = 0
+    for a in attitudes:
+        imu = imus.get(a.time_boot_ms)
+        if imu is None:
+            continue
+        roll, pitch, yaw = euler_from_quaternion(imu.attitude)
+        assert (a.roll, a.pitch, a.yaw) == pytest.approx((roll, pitch, yaw), abs=1e-5)
+        assert a.yawspeed == pytest.approx(imu.gyro_rad_s[2], abs=1e-5)
+        matched += 1
+    assert matched >= len(attitudes) - 2, (matched, len(attitudes))
+
+
+def test_arming_mode_changes_and_disarming_are_acknowledged(session: Session):
+    gcs, sysid = session.gcs, session.sysid
+    disarmed(session)
+    with Sticks(gcs, sysid):
+        t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2)
+        assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED  # selection, disarmed
+        t = gcs.command(sysid, ARM, 1)
+        assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        assert session.rec.get("controller_status")[-1].mode is Mode.CONTINUOUS
+        gcs.wait_for("HEARTBEAT", lambda m: m.base_mode & 128 and m.custom_mode == 2, since=t)
+        gcs.wait_for("STATUSTEXT", lambda m: "CONTINUOUS" in m.text, since=t)
+        t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)
+        assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED
+        assert session.rec.get("controller_status")[-1].mode is Mode.MANUAL
+        t = time.monotonic()
+        gcs.conn.mav.set_mode_send(sysid, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 100)
+        assert gcs.ack(11, t).result == mavlink.MAV_RESULT_ACCEPTED  # SET_MODE message
+        assert session.rec.get("controller_status")[-1].mode is Mode.ASSIST
+        t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0)
+        assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_DENIED  # LAND = FAILSAFE
+        t = gcs.command(sysid, 9999)
+        assert gcs.ack(9999, t).result == mavlink.MAV_RESULT_UNSUPPORTED
+        t = gcs.command(sysid, ARM, 0)
+        assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        assert not session.rec.get("controller_status")[-1].armed
+
+
+def test_parameters_list_read_set_and_a_refusal(session: Session):
+    gcs, sysid = session.gcs, session.sysid
+    t = time.monotonic()
+    gcs.conn.mav.param_request_list_send(sysid, 1)
+    first = gcs.wait_for("PARAM_VALUE", since=t)
+    deadline = time.monotonic() + 5
+    while len(gcs.get("PARAM_VALUE", t)) < first.param_count and time.monotonic() < deadline:
+        time.sleep(0.05)
+    values = gcs.get("PARAM_VALUE", t)
+    assert sorted(v.param_index for v in values) == list(range(first.param_count))
+    by_name = {v.param_id: v for v in values}
+    assert by_name["PIT_KD"].param_value == pytest.approx(0.45)
+    assert by_name["PIT_IN_STAB"].param_type == mavlink.MAV_PARAM_TYPE_UINT8
+    t = time.monotonic()
+    gcs.conn.mav.param_request_read_send(sysid, 1, b"STB_RELEASE_T", -1)
+    read = gcs.wait_for("PARAM_VALUE", since=t)
+    assert (read.param_id, read.param_index) == ("STB_RELEASE_T", by_name["STB_RELEASE_T"].param_index)
+    # a set, acknowledged with the new value, and seen by the controller's own queryable
+    t = gcs.param_set(sysid, "WIN_BAL_T", 0.12)
+    got = gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "WIN_STAB_T", since=t)
+    assert got.param_value == pytest.approx(0.08)
+    assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "WIN_BAL_T",
+                        since=t).param_value == pytest.approx(0.12)
+    # a refusal: out of range, the old value comes back with a PARAM_ERROR and a reason
+    t = gcs.param_set(sysid, "PIT_KP", 50.0)
+    error = gcs.wait_for("PARAM_ERROR", since=t)
+    assert error.param_id == "PIT_KP" and error.error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "PIT_KP",
+                        since=t).param_value == pytest.approx(0.6)
+    assert "out of range" in gcs.wait_for("STATUSTEXT", lambda m: "PIT_KP" in m.text,
+                                          since=t).text
+    # a refusal by the controller's cross-field rule (release > stabilising phase)
+    t = gcs.param_set(sysid, "STB_RELEASE_T", 0.09)
+    gcs.wait_for("PARAM_ERROR", lambda m: m.param_id == "STB_RELEASE_T", since=t)
+    t = gcs.param_set(sysid, "NO_SUCH_PARAM", 1.0)
+    assert gcs.wait_for("PARAM_ERROR", since=t).error == mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST
+    t = gcs.param_set(sysid, "WIN_BAL_T", 0.1)  # back to the paper's
+    gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "WIN_STAB_T", since=t)
+    # capabilities and the (empty) mission
+    t = gcs.command(sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, 148)
+    assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE, t).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait_for("AUTOPILOT_VERSION", since=t)
+    t = time.monotonic()
+    gcs.conn.mav.mission_request_list_send(sysid, 1)
+    assert gcs.wait_for("MISSION_COUNT", since=t).count == 0
+
+
+def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(session: Session):
+    gcs, sysid = session.gcs, session.sysid
+    disarmed(session)
+    with Sticks(gcs, sysid) as sticks:
+        t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)
+        gcs.ack(SET_MODE, t)
+        t = gcs.command(sysid, ARM, 1)
+        assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        start = session.rec.get("sim_truth")[-1]
+        sticks.axes = (800, 0, 0, 0)  # forward
+        time.sleep(4.0)
+        ahead = session.rec.get("sim_truth")[-1]
+        sticks.axes = (0, 0, 0, 800)  # yaw right
+        time.sleep(2.5)
+        turning = session.rec.get("sim_truth")[-1]
+        assert session.rec.get("controller_status")[-1].failsafe is FailsafeState.OK
+        sticks.axes = (0, 0, 0, 0)
+        time.sleep(0.3)
+    # the stream stopped when the with-block ended: the bridge falls silent, the controller
+    # goes FAILSAFE on its own pilot timeout (0.5 s)
+    last_sent = sticks.last_sent
+    wait_status(session, lambda s: s.failsafe is FailsafeState.PILOT_LOST, timeout_s=5)
+    heading = start.yaw_rad
+    dx = ahead.position_m[0] - start.position_m[0]
+    dy = ahead.position_m[1] - start.position_m[1]
+    along = dx * math.cos(heading) + dy * math.sin(heading)
+    assert ahead.velocity_body_m_s[0] > 0.05 and along > 0.1, (ahead.velocity_body_m_s, along)
+    assert turning.rate_body_rad_s[2] > 0.05, turning.rate_body_rad_s  # nose right
+    pilots = [(t, p) for t, p in session.arrivals.get("pilot") if p.header.source == "mavlink"]
+    last_pilot = max(t for t, _ in pilots)
+    lost = min(t for t, s in session.arrivals.get("status")
+               if s.failsafe is FailsafeState.PILOT_LOST and t > last_pilot)
+    hold, timeout = last_pilot - last_sent, lost - last_pilot
+    print(f"MANUAL_CONTROL stop -> last PilotCommand {hold:.3f} s; -> FAILSAFE {timeout:.3f} s")
+    assert 0.15 <= hold <= 0.5  # manual_control_hold_s = 0.3
+    assert 0.45 <= timeout <= 0.9  # pilot_timeout_s = 0.5 plus at most a few IMU periods
+    gcs.wait_for("STATUSTEXT", lambda m: "FAILSAFE" in m.text, since=last_sent)
+    gcs.wait_for("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL
+                 and m.custom_mode == 0, since=last_sent)
