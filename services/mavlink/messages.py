@@ -88,8 +88,23 @@ def attitude(stamp_s: float, roll_rad: float, pitch_rad: float, yaw_rad: float,
 
 
 def statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:
+    """One STATUSTEXT; text past 50 characters is cut (use `statustexts` for long ones)."""
     return mavlink.MAVLink_statustext_message(
         severity, text[:STATUSTEXT_MAX_CHARS].encode("ascii", "replace"))
+
+
+def statustexts(severity: int, text: str, text_id: int) -> list[mavlink.MAVLink_statustext_message]:
+    """A long text as MAVLink 2 chunks (same id, chunk_seq 0, 1, ...); a ground station that
+    knows chunks (MAVProxy, QGC) joins them, one that does not shows the pieces in order."""
+    raw = text.encode("ascii", "replace")
+    if len(raw) <= STATUSTEXT_MAX_CHARS:
+        return [mavlink.MAVLink_statustext_message(severity, raw)]
+    chunks = [raw[i:i + STATUSTEXT_MAX_CHARS] for i in range(0, len(raw), STATUSTEXT_MAX_CHARS)]
+    if len(chunks[-1]) == STATUSTEXT_MAX_CHARS:
+        chunks.append(b"")  # the last chunk must be shorter than 50 to end the text
+    text_id = 1 + (text_id - 1) % 0xFFFF  # id 0 means "not chunked"
+    return [mavlink.MAVLink_statustext_message(severity, c, text_id, seq)
+            for seq, c in enumerate(chunks)]
 
 
 def window_phase(stamp_s: float, phase: WindowPhase) -> mavlink.MAVLink_named_value_int_message:
@@ -134,4 +149,5 @@ def mode_text(mode: Mode, armed: bool, failsafe: FailsafeState, gcs_name: str) -
     name = mode.value.upper()
     if mode is Mode.DISARMED:
         return mavlink.MAV_SEVERITY_NOTICE, "disarmed"
-    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), {'armed' if armed else 'disarmed'}"
+    state = "armed" if armed else "disarmed"
+    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), {state}"

@@ -93,6 +93,7 @@ class Bridge:
         self.publishers: dict[int, Any] = {}
         self.param_queues: dict[int, queue.Queue[tuple[str, Any, tuple[int, int]]]] = {}
         self.tables: dict[int, ParamTable] = {}
+        self.text_id = 0
         self.counters = {"mavlink_received": 0, "mavlink_bad": 0, "mavlink_other_target": 0,
                          "param_sets": 0, "param_refused": 0, "param_timeouts": 0}
         for vehicle_id, sysid in zip(config.vehicles, config.ids(), strict=True):
@@ -288,12 +289,13 @@ class Bridge:
         if reason:
             self.counters["param_refused"] += 1
             current = reply.values if result is None else result.values
+            self.text_id += 1
             self.send(sysid,
                       messages.param_error(*sender, name, index,
                                            mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE),
                       messages.param_value(spec, current[spec.name], index, table.count),
-                      messages.statustext(mavlink.MAV_SEVERITY_WARNING, f"{name} refused: "
-                                          f"{reason}"))
+                      *messages.statustexts(mavlink.MAV_SEVERITY_WARNING,
+                                            f"{name} refused: {reason}", self.text_id))
             return
         self.counters["param_sets"] += 1
         assert result is not None and values is not None

@@ -45,6 +45,7 @@ class Session:
     arrivals: Arrivals
     gcs: Gcs
     zenoh_endpoints: tuple[str, ...]
+    bus: Any
     sysid: int = SYSID
 
 
@@ -103,12 +104,12 @@ def session() -> Iterator[Session]:
         except AssertionError:
             bridge.kill()
             raise AssertionError(bridge.communicate(timeout=5)[0]) from None
-        yield Session(rec, arrivals, gcs, tuple(e for n, e in eps.items() if n != "bridge"))
+        yield Session(rec, arrivals, gcs, tuple(e for n, e in eps.items() if n != "bridge"), bus)
 
 
 def wait_status(session: Session, predicate: Any, timeout_s: float = 5.0) -> Any:
     deadline = time.monotonic() + timeout_s
-    since = len(session.rec.get("controller_status"))
+    since = max(len(session.rec.get("controller_status")) - 1, 0)  # the latest counts too
     while time.monotonic() < deadline:
         for s in session.rec.get("controller_status")[since:]:
             if predicate(s):
@@ -116,3 +117,15 @@ def wait_status(session: Session, predicate: Any, timeout_s: float = 5.0) -> Any
         time.sleep(0.02)
     last = session.rec.get("controller_status")[-1:]
     raise AssertionError(f"no matching controller status within {timeout_s} s; last {last}")
+
+
+def query_params(session: Session) -> dict[str, Any]:
+    """The controller's parameters, asked on the bus (not through MAVLink)."""
+    import json
+
+    from schemas.topics import CONTROLLER_PARAMS
+
+    replies = session.bus.query(CONTROLLER_PARAMS.key(VEHICLE), json.dumps({"op": "get"}).encode(),
+                                3.0)
+    assert replies, "no controller answered"
+    return json.loads(replies[0])["values"]

@@ -65,23 +65,23 @@ def test_arming_mode_changes_and_disarming_are_acknowledged(session: Session):
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED  # selection, disarmed
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
-        assert session.rec.get("controller_status")[-1].mode is Mode.CONTINUOUS
+        wait_status(session, lambda s: s.mode is Mode.CONTINUOUS, timeout_s=2)
         gcs.wait_for("HEARTBEAT", lambda m: m.base_mode & 128 and m.custom_mode == 2, since=t)
         gcs.wait_for("STATUSTEXT", lambda m: "CONTINUOUS" in m.text, since=t)
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED
-        assert session.rec.get("controller_status")[-1].mode is Mode.MANUAL
+        wait_status(session, lambda s: s.mode is Mode.MANUAL, timeout_s=2)
         t = time.monotonic()
         gcs.conn.mav.set_mode_send(sysid, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 100)
         assert gcs.ack(11, t).result == mavlink.MAV_RESULT_ACCEPTED  # SET_MODE message
-        assert session.rec.get("controller_status")[-1].mode is Mode.ASSIST
+        wait_status(session, lambda s: s.mode is Mode.ASSIST, timeout_s=2)
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0)
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_DENIED  # LAND = FAILSAFE
         t = gcs.command(sysid, 9999)
         assert gcs.ack(9999, t).result == mavlink.MAV_RESULT_UNSUPPORTED
         t = gcs.command(sysid, ARM, 0)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
-        assert not session.rec.get("controller_status")[-1].armed
+        wait_status(session, lambda s: not s.armed, timeout_s=2)
 
 
 def test_parameters_list_read_set_and_a_refusal(session: Session):
@@ -100,7 +100,8 @@ def test_parameters_list_read_set_and_a_refusal(session: Session):
     t = time.monotonic()
     gcs.conn.mav.param_request_read_send(sysid, 1, b"STB_RELEASE_T", -1)
     read = gcs.wait_for("PARAM_VALUE", since=t)
-    assert (read.param_id, read.param_index) == ("STB_RELEASE_T", by_name["STB_RELEASE_T"].param_index)
+    expected = ("STB_RELEASE_T", by_name["STB_RELEASE_T"].param_index)
+    assert (read.param_id, read.param_index) == expected
     # a set, acknowledged with the new value, and seen by the controller's own queryable
     t = gcs.param_set(sysid, "WIN_BAL_T", 0.12)
     got = gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "WIN_STAB_T", since=t)
@@ -146,7 +147,8 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         sticks.axes = (0, 0, 0, 800)  # yaw right
         time.sleep(2.5)
         turning = session.rec.get("sim_truth")[-1]
-        assert session.rec.get("controller_status")[-1].failsafe is FailsafeState.OK
+        recent = session.rec.get("controller_status")[-150:]
+        assert all(s.failsafe is FailsafeState.OK for s in recent)
         sticks.axes = (0, 0, 0, 0)
         time.sleep(0.3)
     # the stream stopped when the with-block ended: the bridge falls silent, the controller

@@ -13,7 +13,12 @@ from schemas.common import FailsafeState, Header, Mode, WindowPhase
 from schemas.controller import ControllerStatus
 from services.controller.params import ControllerParams, apply_param_update
 from services.mavlink import messages
-from services.mavlink.link import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, VehicleLink
+from services.mavlink.link import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
+    MAV_RESULT_FAILED,
+    VehicleLink,
+)
 from services.mavlink.modes import BLIMP, COPTER, FLIGHT_MODES, IDENTITIES, identity
 from services.mavlink.params import (
     MAV_PARAM_TYPE_UINT8,
@@ -231,3 +236,12 @@ def test_window_phase_changes_are_named_values():
     out = link.on_status(status(0.01, Mode.ASSIST, True, phase=WindowPhase.BALANCING), 0.01)
     named = [m for m in out.mavlink if m.get_type() == "NAMED_VALUE_INT"]
     assert [(m.name, m.value, m.time_boot_ms) for m in named] == [("WIN_PHASE", 1, 10)]
+
+
+def test_long_texts_are_chunked_and_short_ones_are_not():
+    assert [m.id for m in messages.statustexts(4, "short", 7)] == [0]
+    long = "x" * 120
+    chunks = messages.statustexts(4, long, 7)
+    assert [(m.id, m.chunk_seq, len(m.text)) for m in chunks] == [(7, 0, 50), (7, 1, 50),
+                                                                  (7, 2, 20)]
+    assert len(messages.statustexts(4, "y" * 100, 1)) == 3  # an empty chunk ends the text

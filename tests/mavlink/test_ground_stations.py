@@ -1,0 +1,127 @@
+"""Real ground-station software against `blimp mavlink`: MAVProxy headless over UDP, and a TCP
+endpoint; each with its own bridge process on the shared sim of this package's fixture."""
+
+from __future__ import annotations
+
+import contextlib
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from schemas.common import Mode
+from tests.helpers.procs import BLIMP, env, free_port, spawn
+from tests.mavlink.conftest import SYSID, VEHICLE, Session, query_params
+from tests.mavlink.gcs import Gcs
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(120)]
+MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
+
+
+def bridge_argv(session: Session, url: str) -> list[str]:
+    connect = [a for e in session.zenoh_endpoints for a in ("--connect", e)]
+    return [*BLIMP, "mavlink", "--vehicle", f"{VEHICLE}={SYSID}", "--mavlink", url, *connect]
+
+
+class Console:
+    """A line-oriented program driven through stdin, its output collected by a thread."""
+
+    def __init__(self, argv: list[str], cwd: Path) -> None:
+        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, cwd=cwd, env=env(),
+                                     start_new_session=True)
+        self.lines: list[str] = []
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip())
+
+    def send(self, line: str) -> int:
+        assert self.proc.stdin is not None
+        mark = len(self.lines)
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return mark
+
+    def wait_for(self, text: str, since: int = 0, timeout_s: float = 20.0) -> str:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in self.lines[since:]:
+                if text in line:
+                    return line
+            time.sleep(0.05)
+        raise AssertionError(f"{text!r} not printed within {timeout_s} s:\n" +
+                             "\n".join(self.lines[-30:]))
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.proc.kill()
+        self.proc.wait(timeout=5)
+        self.thread.join(timeout=5)
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            with contextlib.suppress(Exception):
+                pipe.close()
+
+
+def test_mavproxy_sees_the_vehicle_lists_parameters_and_switches_mode(session: Session,
+                                                                      tmp_path: Path):
+    port = free_port()
+    with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}")):
+        console = Console([str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}",
+                           f"--target-system={SYSID}", "--default-modules=link,param,mode,cmdlong",
+                           f"--state-basedir={tmp_path}"], tmp_path)
+        try:
+            console.wait_for(f"Detected vehicle {SYSID}:1", timeout_s=40)
+            received = console.wait_for("Received", timeout_s=30)  # "Received 33 parameters"
+            count = int(received.split("Received")[1].split()[0])
+            assert count >= 30
+            mark = console.send("mode MANUAL")
+            console.wait_for("DO_SET_MODE: ACCEPTED", mark)
+            console.wait_for("MANUAL>", mark)
+            pilots = [p for p in session.rec.get("pilot_command")
+                      if p.header.source == "mavlink" and p.mode_request is Mode.MANUAL]
+            assert pilots, "the mode request reached the bus"
+            mark = console.send("param set PIT_KD 0.5")
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline:
+                if query_params(session)["pitch_kd_n_s_per_rad"] == pytest.approx(0.5):
+                    break
+                time.sleep(0.2)
+            else:
+                raise AssertionError("PIT_KD was not set on the controller")
+            mark = console.send("param set PIT_KD 70")
+            console.wait_for("Failed to set PIT_KD", mark)
+            console.send("param set PIT_KD 0.45")
+            console.send("mode 100")  # ASSIST has no Blimp name: its number
+            console.wait_for("Mode(100)>", mark)
+        finally:
+            console.close()
+    (tmp_path / "mavproxy.out").write_text("\n".join(console.lines))
+
+
+def test_a_tcp_endpoint_serves_a_ground_station(session: Session):
+    port = free_port()
+    with spawn(*bridge_argv(session, f"tcpin:127.0.0.1:{port}")) as bridge:
+        deadline = time.monotonic() + 40
+        gcs = None
+        while gcs is None:
+            try:
+                gcs = Gcs(f"tcp:127.0.0.1:{port}")
+            except OSError:
+                if time.monotonic() > deadline or bridge.poll() is not None:
+                    raise
+                time.sleep(0.5)
+        try:
+            gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=20)
+            t = time.monotonic()
+            gcs.conn.mav.param_request_read_send(SYSID, 1, b"FS_PILOT_T", -1)
+            assert gcs.wait_for("PARAM_VALUE", since=t).param_value == pytest.approx(0.5)
+        finally:
+            gcs.close()
+
