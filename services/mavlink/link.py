@@ -226,7 +226,14 @@ class VehicleLink:
     def _press(self, now_s: float, **buttons: object) -> None:
         # Held for one pulse, then released for one more: the controller arms on the rising
         # edge, so it must also see the release or the next press would not be an edge.
-        self.buttons = buttons
+        # A press during another one adds to it (a mode selected just before arming must not
+        # be dropped: both go out in the same commands, and the vehicle arms into that mode).
+        held = self.buttons if now_s < self.button_release_s else {}
+        if "disarm" in buttons:
+            held = {}
+        elif "arm" in buttons:
+            held = {k: v for k, v in held.items() if k != "disarm"}
+        self.buttons = {**held, **buttons}
         self.button_release_s = now_s + self.config.button_pulse_s
         self.button_until_s = now_s + 2 * self.config.button_pulse_s
 

@@ -140,6 +140,7 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         gcs.ack(SET_MODE, t)
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL, timeout_s=2)
         start = session.rec.get("sim_truth")[-1]
         sticks.axes = (800, 0, 0, 0)  # forward
         time.sleep(4.0)

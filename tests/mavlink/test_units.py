@@ -245,3 +245,12 @@ def test_long_texts_are_chunked_and_short_ones_are_not():
     assert [(m.id, m.chunk_seq, len(m.text)) for m in chunks] == [(7, 0, 50), (7, 1, 50),
                                                                   (7, 2, 20)]
     assert len(messages.statustexts(4, "y" * 100, 1)) == 3  # an empty chunk ends the text
+
+
+def test_a_mode_selected_just_before_arming_goes_out_with_the_arm_press():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0), 0.0)
+    link.on_mode(1, (255, 190), 0.0, 176)
+    link.on_arm(True, (255, 190), 0.001)
+    first = link.periodic(0.01).pilot[0]
+    assert first.arm and first.mode_request is Mode.MANUAL
