@@ -86,6 +86,14 @@ class Outbox:
     pilot: list[PilotCommand] = field(default_factory=list)
 
 
+def _next_deadline(deadline_s: float, now_s: float, period_s: float) -> float:
+    """The next deadline on a fixed grid (no drift from late ticks); skips missed ones."""
+    deadline_s += period_s
+    if deadline_s <= now_s:
+        deadline_s = now_s + period_s
+    return deadline_s
+
+
 class VehicleLink:
     """One vehicle id, one MAVLink system id."""
 
@@ -177,7 +185,8 @@ class VehicleLink:
         out = Outbox()
         if self.seen(now_s):
             if now_s >= self.next_heartbeat_s:
-                self.next_heartbeat_s = now_s + 1.0 / self.config.heartbeat_rate_hz
+                self.next_heartbeat_s = _next_deadline(self.next_heartbeat_s, now_s,
+                                                       1.0 / self.config.heartbeat_rate_hz)
                 state = self.state(now_s)
                 out.mavlink += [messages.heartbeat(self.identity, state),
                                 messages.sys_status(state)]
@@ -185,7 +194,8 @@ class VehicleLink:
                     out.mavlink.append(messages.window_phase(self.status.header.stamp_s,
                                                              self.status.window_phase))
             if now_s >= self.next_attitude_s:
-                self.next_attitude_s = now_s + 1.0 / self.config.attitude_rate_hz
+                self.next_attitude_s = _next_deadline(self.next_attitude_s, now_s,
+                                                      1.0 / self.config.attitude_rate_hz)
                 message = self.attitude_message()
                 if message is not None:
                     out.mavlink.append(message)

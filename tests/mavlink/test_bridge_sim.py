@@ -35,6 +35,7 @@ def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session:
     assert len(beats) >= 3
     gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:], strict=False)]
     assert 0.8 <= statistics.median(gaps) <= 1.2, gaps  # 1 Hz
+    print(f"HEARTBEAT gaps median {statistics.median(gaps):.3f} s over {len(gaps)}")
     beat = beats[-1][1]
     assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_AIRSHIP,
                                            mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
@@ -43,7 +44,9 @@ def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session:
     attitudes = session.gcs.get("ATTITUDE", t0)
     stamps = [a.time_boot_ms for a in attitudes]
     # 10 Hz on the vehicle clock (the IMU stamps the bridge forwards)
-    assert 80 <= statistics.median([b - a for a, b in zip(stamps, stamps[1:], strict=False)]) <= 120
+    spacing = statistics.median([b - a for a, b in zip(stamps, stamps[1:], strict=False)])
+    print(f"ATTITUDE: {len(attitudes)} in 3.5 s, median spacing {spacing} ms (vehicle clock)")
+    assert 80 <= spacing <= 120
     imus = {round(m.header.stamp_s * 1000): m for m in session.rec.get("imu")}
     matched = 0
     for a in attitudes:
@@ -142,6 +145,7 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
         wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL, timeout_s=2)
         start = session.rec.get("sim_truth")[-1]
+        pushed = time.monotonic()
         sticks.axes = (800, 0, 0, 0)  # forward
         time.sleep(4.0)
         ahead = session.rec.get("sim_truth")[-1]
@@ -166,6 +170,9 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
     last_pilot = max(t for t, _ in pilots)
     lost = min(t for t, s in session.arrivals.get("status")
                if s.failsafe is FailsafeState.PILOT_LOST and t > last_pilot)
+    forward = min(t for t, p in pilots if t > pushed and p.surge_norm > 0.5)
+    print(f"stick pushed -> PilotCommand on the bus within {forward - pushed:.3f} s "
+          "(includes up to 40 ms until the 25 Hz stick stream sends it)")
     hold, timeout = last_pilot - last_sent, lost - last_pilot
     print(f"MANUAL_CONTROL stop -> last PilotCommand {hold:.3f} s; -> FAILSAFE {timeout:.3f} s")
     assert 0.15 <= hold <= 0.5  # manual_control_hold_s = 0.3
@@ -173,3 +180,22 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
     gcs.wait_for("STATUSTEXT", lambda m: "FAILSAFE" in m.text, since=last_sent)
     gcs.wait_for("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL
                  and m.custom_mode == 0, since=last_sent)
+
+
+def test_garbage_and_out_of_range_input_move_nothing_and_the_bridge_keeps_answering(
+        session: Session):
+    gcs, sysid = session.gcs, session.sysid
+    disarmed(session)
+    t = time.monotonic()
+    gcs.conn.write(b"\xfd\x09garbage that is not MAVLink\x00\xff" * 20)
+    for _ in range(10):
+        gcs.manual(sysid, -32768, 0, 0, 0)  # outside [-1000, 1000]: refused, not clamped
+        gcs.manual(sysid + 1, 1000, 0, 0, 0)  # another system's
+        time.sleep(0.02)
+    time.sleep(0.5)
+    # refused MANUAL_CONTROL does not count as input: the bridge published nothing at all
+    assert not [p for a, p in session.arrivals.get("pilot")
+                if a >= t and p.header.source == "mavlink"]
+    t = time.monotonic()
+    gcs.conn.mav.param_request_read_send(sysid, 1, b"FS_PILOT_T", -1)
+    assert gcs.wait_for("PARAM_VALUE", since=t).param_value == pytest.approx(0.5)
