@@ -21,18 +21,18 @@ services:
       - "7447:7447"
   driver:
     <<: *blimp
-    command: ["driver", "--mode", "client", "--connect", "tcp/router:7447", "--backend", "sim"]
+    command: ["driver", "--zenoh-mode", "client", "--connect", "tcp/router:7447", "--backend", "sim"]
   controller:
     <<: *blimp
-    command: ["controller", "--mode", "client", "--connect", "tcp/router:7447",
+    command: ["controller", "--zenoh-mode", "client", "--connect", "tcp/router:7447",
               "--flight-mode", "assist"]
   pilot:
     <<: *blimp
-    command: ["pilot", "--mode", "client", "--connect", "tcp/router:7447",
+    command: ["pilot", "--zenoh-mode", "client", "--connect", "tcp/router:7447",
               "--input", "script:deploy/maneuvers/default.txt"]
   telemetry:
     <<: *blimp
-    command: ["telemetry", "--mode", "client", "--connect", "tcp/router:7447", "--web",
+    command: ["telemetry", "--zenoh-mode", "client", "--connect", "tcp/router:7447", "--web",
               "--web-port", "9090", "--grpc-port", "9876"]
     ports:
       - "9090:9090"

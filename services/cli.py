@@ -1,4 +1,12 @@
-"""The `blimp` command line: one typer app; each subcommand parses, builds a config, calls run."""
+"""The `blimp` command line: a thin typer layer. Each command parses its options, checks them
+(bad input is one `error:` line and exit code 2, before any process or session starts) and
+calls one function of the module it runs. User-facing spellings (flight modes, vehicle ids)
+come from the schemas. Commands that join a session (`pilot`, `telemetry`, `param`) find a
+running `blimp sim` through its session file when given no endpoints (`services.session`).
+
+Flags: `--flight-mode` is always the flight mode, `--zenoh-mode` always the Zenoh session mode;
+the old `--mode` is refused with a hint.
+"""
 
 from __future__ import annotations
 
@@ -28,12 +36,15 @@ DEPLOY = REPO_ROOT / "deploy"
 # --- shared options ---------------------------------------------------------------------------
 VehicleOpt = Annotated[str, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/...")]
 ServiceVehicleOpt = Annotated[str | None, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/... (default: the config file's, else blimp1).")]
-ModeOpt = Annotated[str | None, typer.Option("--mode", help="Zenoh session mode: peer, client or router (default: the --zenoh-config file's, else peer).")]
-ConnectOpt = Annotated[list[str] | None, typer.Option("--connect", help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447.")]
+ZenohModeOpt = Annotated[str | None, typer.Option("--zenoh-mode", help="Zenoh session mode: peer, client or router (default: the --zenoh-config file's, else peer).")]
+OldModeOpt = Annotated[str | None, typer.Option("--mode", hidden=True, help="Refused: use --flight-mode or --zenoh-mode.")]
+FlightModeOpt = Annotated[str | None, typer.Option("--flight-mode", help="Initial flight mode after arming (see `blimp topics`; default: the controller's).")]
+ConnectOpt = Annotated[list[str] | None, typer.Option("--connect", help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447. Default for pilot, telemetry and param: the running blimp sim's (its session file).")]
 ListenOpt = Annotated[list[str] | None, typer.Option("--listen", help="Zenoh endpoint to listen on (repeatable).")]
 ZenohCfgOpt = Annotated[Path | None, typer.Option("--zenoh-config", help="Zenoh JSON5 config file (deploy/zenoh/).")]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="Service config file (TOML).")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a config key: KEY=VALUE (repeatable).")]
+VehicleFileOpt = Annotated[Path | None, typer.Option("--vehicle-file", help="Vehicle TOML (deploy/vehicles/).")]
 
 
 class CliError(Exception):
@@ -49,9 +60,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from services.common.config import ConfigError
     from services.common.vehicle import VehicleParamsError
     from services.common.zenoh_config import ZenohConfigError
+    from services.session import SessionBusyError
 
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
-                                         VehicleParamsError, FileNotFoundError]
+                                         VehicleParamsError, FileNotFoundError, SessionBusyError]
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
@@ -81,11 +93,56 @@ def _setup_logging(verbose: bool = False) -> None:
                         format="%(levelname).1s %(name)s: %(message)s", stream=sys.stderr)
 
 
-def zenoh_settings(mode: str | None, connect: list[str] | None, listen: list[str] | None,
-                   zenoh_config: Path | None) -> Any:
+# --- checks (spellings from the schemas) --------------------------------------------------------
+def flight_mode_names() -> tuple[str, ...]:
+    """Flight modes a user may choose: the Mode enum without the controller's own states."""
+    from schemas.common import Mode
+
+    return tuple(m.value for m in Mode if m not in (Mode.DISARMED, Mode.FAILSAFE))
+
+
+def check_flight_mode(value: str | None, option: str = "--flight-mode") -> str | None:
+    if value is not None and value not in flight_mode_names():
+        raise CliError(f"{option} {value!r}: use {', '.join(flight_mode_names())}")
+    return value
+
+
+def refuse_old_mode(value: str | None) -> None:
+    """`--mode` meant two things; it is refused with the two new spellings."""
+    if value is not None:
+        raise CliError(f"--mode {value!r} is ambiguous and no longer accepted: use --flight-mode "
+                       f"for the flight mode or --zenoh-mode for the Zenoh session mode")
+
+
+def check_vehicle_id(vehicle_id: str, option: str = "--vehicle-id") -> str:
+    """A vehicle id as the schemas define it: one lower-case key chunk."""
+    from pydantic import TypeAdapter, ValidationError
+
+    from schemas.common import VehicleId
+
+    try:
+        TypeAdapter(VehicleId).validate_python(vehicle_id)
+    except ValidationError:
+        raise CliError(f"{option} {vehicle_id!r}: a vehicle id is 1-32 of a-z, 0-9, '_' and '-' "
+                       "(starting with a letter or digit)") from None
+    return vehicle_id
+
+
+def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: list[str] | None,
+                   zenoh_config: Path | None, *, attach: tuple[str, ...] | None = None) -> Any:
+    """Settings from the flags; with `attach` (vehicle ids, () = any) and no endpoints given,
+    connect to the running `blimp sim` session(s) of those vehicles, found by session file."""
     from services.common.zenoh_config import ZenohSettings
 
-    return ZenohSettings(mode=mode, connect=tuple(connect or ()), listen=tuple(listen or ()),
+    endpoints = tuple(connect or ())
+    if attach is not None and not endpoints and not listen and zenoh_config is None:
+        from services.session import attach_endpoints
+
+        found: list[str] = []
+        for vid in attach or (None,):
+            found += [e for e in attach_endpoints(vid) if e not in found]
+        endpoints = tuple(found)
+    return ZenohSettings(mode=zenoh_mode, connect=endpoints, listen=tuple(listen or ()),
                          config_file=zenoh_config)
 
 
@@ -98,32 +155,27 @@ def run_service(name: str, vehicle_id: str, settings: Any,
 
     _setup_logging()
     config = build_config(settings)
+    if settings.connect:
+        logging.getLogger(name).info("zenoh: connecting to %s", " ".join(settings.connect))
     with ZenohBus(config, vehicle_id) as bus:
         runtime = ServiceRuntime(bus, name)
         runtime.install_signal_handlers()
         return body(bus, runtime)
 
 
-def _check_vehicle_id(vehicle_id: str) -> None:
-    import re
-
-    if not re.fullmatch(r"[a-z0-9][a-z0-9_-]{0,31}", vehicle_id):
-        raise CliError(f"vehicle id {vehicle_id!r}: use 1-32 of a-z, 0-9, '_' and '-'")
-
-
 # --- services --------------------------------------------------------------------------------
 @app.command()
 def driver(
-    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
-    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
-    set_: SetOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None,
+    connect: ConnectOpt = None, listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None,
     backend: Annotated[str, typer.Option(help="sim or hardware.")] = "sim",
     lockstep: Annotated[bool, typer.Option(help="Advance only when the controller answered.")] = False,
     imu_rate: Annotated[float | None, typer.Option(help="IMU rate, Hz.")] = None,
     motor_latency: Annotated[float | None, typer.Option(help="Sim motor latency, s.")] = None,
     duration: Annotated[float | None, typer.Option(help="Stop after this much vehicle time, s.")] = None,
     seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
-    vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
+    vehicle_file: VehicleFileOpt = None,
     wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
@@ -133,6 +185,7 @@ def driver(
         from services.driver import service
         from services.driver.config import DriverConfig
 
+        refuse_old_mode(mode)
         cfg = load_layered(DriverConfig, config, {
             "vehicle_id": vehicle_id, "backend": backend,
             "clock": "lockstep" if lockstep else None, "imu_rate_hz": imu_rate,
@@ -142,42 +195,44 @@ def driver(
         if cfg.backend != "sim":
             raise CliError("only --backend sim is available: the hardware backend needs the "
                            "vehicle's IMU and ESC drivers (not in this repository yet)")
-        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config)
         return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
 
     guarded(main)
 
 
+def controller_config(config: Path | None, flags: dict[str, Any], sets: list[str] | None) -> Any:
+    """The controller's layered config, its parameters checked (shared with `blimp sim`)."""
+    from services.common.config import load_layered, parse_set
+    from services.controller import service
+    from services.controller.params import ControllerParams, apply_param_update
+
+    cfg = load_layered(service.ControllerConfig, config, flags, parse_set(sets))
+    try:
+        apply_param_update(ControllerParams(), cfg.params)
+    except ValueError as exc:
+        raise CliError(f"controller params: {exc}") from exc
+    return cfg
+
+
 @app.command()
 def controller(
-    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
-    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
-    set_: SetOpt = None,
-    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate or continuous.")] = None,
+    vehicle_id: ServiceVehicleOpt = None, zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None,
+    connect: ConnectOpt = None, listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None, flight_mode: FlightModeOpt = None,
     lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
-    vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
+    vehicle_file: VehicleFileOpt = None,
 ) -> None:
     """Onboard hybrid controller: IMU + pilot command in, motor command and status out."""
 
     def main() -> int:
-        from services.common.config import load_layered, parse_set
         from services.controller import service
 
-        if flight_mode is not None and flight_mode not in (
-                "manual", "assist", "assist_rate", "continuous"):
-            raise CliError(
-                f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate or continuous")
-        cfg = load_layered(service.ControllerConfig, config, {
-            "vehicle_id": vehicle_id, "initial_mode": flight_mode,
-            "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
-            parse_set(set_))
-        from services.controller.params import ControllerParams, apply_param_update
-
-        try:
-            apply_param_update(ControllerParams(), cfg.params)
-        except ValueError as exc:
-            raise CliError(f"controller params: {exc}") from exc
-        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        refuse_old_mode(mode)
+        cfg = controller_config(config, {
+            "vehicle_id": vehicle_id, "initial_mode": check_flight_mode(flight_mode),
+            "lockstep": True if lockstep else None, "vehicle_file": vehicle_file}, set_)
+        settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config)
         return run_service("controller", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r))
 
@@ -186,9 +241,9 @@ def controller(
 
 @app.command()
 def pilot(
-    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
-    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
-    set_: SetOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None,
+    connect: ConnectOpt = None, listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None,
     input_: Annotated[str, typer.Option("--input", help="script:FILE, keyboard, joystick[:DEVICE] or synthetic[:PARTICIPANT].")] = "script:default",
     lockstep: Annotated[bool, typer.Option(help="Answer each sim truth sample (sim time).")] = False,
 ) -> None:
@@ -199,12 +254,14 @@ def pilot(
         from services.pilot import service
         from services.sim import resolve_pilot
 
+        refuse_old_mode(mode)
         cfg = load_layered(service.PilotConfig, config, {
             "vehicle_id": vehicle_id, "input": resolve_pilot(input_, DEPLOY / "maneuvers"),
             "lockstep": True if lockstep else None}, parse_set(set_))
         _setup_logging()
         source = service.make_source(cfg)  # validates the input (file errors) before zenoh
-        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+        settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config,
+                                  attach=(cfg.vehicle_id,))
         return run_service("pilot", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r, source))
 
@@ -213,9 +270,9 @@ def pilot(
 
 @app.command()
 def telemetry(
-    vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
-    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
-    set_: SetOpt = None,
+    vehicle_id: ServiceVehicleOpt = None, zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None,
+    connect: ConnectOpt = None, listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None,
     vehicles: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle id to record (repeatable); default: every vehicle.")] = None,
     save: Annotated[Path | None, typer.Option(help="Record to this .rrd file.")] = None,
     web: Annotated[bool, typer.Option(help="Serve the Rerun web viewer and print its URL.")] = False,
@@ -223,6 +280,7 @@ def telemetry(
     grpc_port: Annotated[int | None, typer.Option(help="Rerun gRPC port for the web viewer.")] = None,
     rerun_connect: Annotated[str | None, typer.Option("--rerun-connect", help="Stream to a running viewer at this URL.")] = None,
     spawn: Annotated[bool | None, typer.Option("--spawn/--no-spawn", help="Native viewer (default: when a display exists).")] = None,
+    vehicle_file: VehicleFileOpt = None,
 ) -> None:
     """Telemetry: every topic of the vehicles to Rerun (live viewer, web viewer, .rrd)."""
 
@@ -231,12 +289,18 @@ def telemetry(
         from services.telemetry import service
         from services.telemetry.config import TelemetryConfig
 
+        refuse_old_mode(mode)
+        for vid in vehicles or []:
+            if vid != "*":
+                check_vehicle_id(vid, "--vehicle")
         cfg = load_layered(TelemetryConfig, config, {
             "vehicle_id": vehicle_id, "vehicles": tuple(vehicles) if vehicles else None,
             "save_path": save, "web": True if web else None, "web_port": web_port,
-            "grpc_port": grpc_port, "connect_url": rerun_connect, "spawn": spawn},
-            parse_set(set_))
-        settings = zenoh_settings(mode, connect, listen, zenoh_config)
+            "grpc_port": grpc_port, "connect_url": rerun_connect, "spawn": spawn,
+            "vehicle_file": vehicle_file}, parse_set(set_))
+        attach = tuple(v for v in cfg.vehicles if v != "*")
+        settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config,
+                                  attach=() if "*" in cfg.vehicles else attach)
         return run_service("telemetry", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r,
                                                     announce=lambda m: typer.echo(m, err=True)))
@@ -312,7 +376,7 @@ def router(
     def main() -> int:
         from services.router import service
 
-        _check_vehicle_id(vehicle_id)
+        check_vehicle_id(vehicle_id)
         # The default endpoint only without a config file: a file's (TLS) endpoints must stand.
         default = [] if zenoh_config is not None else ["tcp/0.0.0.0:7447"]
         endpoints = tuple(listen or default)
@@ -323,11 +387,13 @@ def router(
     guarded(main)
 
 
-def _set_args(pairs: list[str] | None) -> tuple[str, ...]:
-    """`--x-set K=V` options as the child's `--set K=V` arguments (checked here, one line)."""
-    from services.common.config import parse_set
+def _checked_sets(model: Any, pairs: list[str] | None, vehicle_id: str,
+                  flags: dict[str, Any] | None = None) -> tuple[str, ...]:
+    """`--x-set K=V` as the child's `--set K=V` arguments, validated against the child's own
+    config model here, so a bad value is one line before any child starts."""
+    from services.common.config import load_layered, parse_set
 
-    parse_set(pairs)
+    load_layered(model, None, {"vehicle_id": vehicle_id, **(flags or {})}, parse_set(pairs))
     out: list[str] = []
     for pair in pairs or []:
         out += ["--set", pair]
@@ -336,59 +402,58 @@ def _set_args(pairs: list[str] | None) -> tuple[str, ...]:
 
 @app.command()
 def sim(
-    duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default: until the pilot's task is done (script ended, ring passed) or Ctrl-C.")] = None,
     vehicle_id: VehicleOpt = "blimp1",
-    pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic.")] = "script:default",
-    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual, assist_rate or continuous.")] = "assist",
+    pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic[:N].")] = "script:default",
+    flight_mode: FlightModeOpt = None, mode: OldModeOpt = None,
     lockstep: Annotated[bool, typer.Option(help="Deterministic lockstep sim, as fast as the processes allow.")] = False,
     seed: Annotated[int, typer.Option(help="Noise seed of the sim.")] = 0,
     connect: ConnectOpt = None,
-    save: Annotated[Path | None, typer.Option(help="Record the session to this .rrd file.")] = None,
+    save: Annotated[Path | None, typer.Option(help="Record the session to this .rrd file (headless default: runs/<vehicle>-<date-time>.rrd).")] = None,
     web: Annotated[bool, typer.Option(help="Serve the Rerun web viewer and print its URL.")] = False,
     viewer: Annotated[str | None, typer.Option("--rerun-connect", help="Stream to a running Rerun viewer at this URL.")] = None,
     no_telemetry: Annotated[bool, typer.Option("--no-telemetry", help="Do not start the telemetry service.")] = False,
+    vehicle_file: VehicleFileOpt = None,
     driver_set: Annotated[list[str] | None, typer.Option("--driver-set", help="Pass --set KEY=VALUE to the driver (repeatable).")] = None,
     controller_set: Annotated[list[str] | None, typer.Option("--controller-set", help="Pass --set KEY=VALUE to the controller (repeatable).")] = None,
     pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. synthetic_seed=7.")] = None,
+    telemetry_set: Annotated[list[str] | None, typer.Option("--telemetry-set", help="Pass --set KEY=VALUE to telemetry (repeatable).")] = None,
 ) -> None:
     """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
 
     def main() -> int:
-        import os
+        from services.sim import SimConfig, prepare_pilot, recording_target, run_sim
 
-        from services.sim import SimConfig, resolve_pilot, run_sim
-
-        _check_vehicle_id(vehicle_id)
-        if flight_mode not in ("assist", "manual", "assist_rate", "continuous"):
-            raise CliError(f"--mode {flight_mode!r}: use assist, manual, assist_rate or continuous")
+        refuse_old_mode(mode)
+        check_vehicle_id(vehicle_id)
+        check_flight_mode(flight_mode)
         if duration is not None and duration <= 0:
             raise CliError("--duration must be positive")
-        pilot_spec = resolve_pilot(pilot_, DEPLOY / "maneuvers")
-        if pilot_spec.startswith("script:"):
-            from services.pilot.script import load_maneuver
+        pilot_spec, pilot_extra = prepare_pilot(pilot_, DEPLOY / "maneuvers")
+        if vehicle_file is not None:
+            from services.common.vehicle import load_vehicle_params
 
-            load_maneuver(Path(pilot_spec.split(":", 1)[1]))  # a bad file fails here, one line
-        telemetry_args: list[str] = []
-        save_path = save
-        has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-        if save_path is None and not web and viewer is None and not has_display:
-            save_path = Path("runs") / f"sim-{vehicle_id}.rrd"
-        if save_path is not None:
-            save_path.parent.mkdir(parents=True, exist_ok=True)
-            telemetry_args += ["--save", str(save_path)]
-        if web:
-            telemetry_args.append("--web")
-        if viewer:
-            telemetry_args += ["--rerun-connect", viewer]
-        if has_display and not web and viewer is None:
-            telemetry_args.append("--spawn")
+            load_vehicle_params(vehicle_file)  # a bad file is one line, before any child
+        from services.driver.config import DriverConfig
+        from services.pilot.service import PilotConfig
+        from services.telemetry.config import TelemetryConfig
+
+        vf = {"vehicle_file": vehicle_file}
+        driver_args = _checked_sets(DriverConfig, driver_set, vehicle_id, vf)
+        controller_config(None, {"vehicle_id": vehicle_id, **vf}, controller_set)
+        controller_args = tuple(a for p in controller_set or [] for a in ("--set", p))
+        pilot_args = _checked_sets(PilotConfig, [*pilot_extra, *(pilot_set or [])], vehicle_id,
+                                   {"input": pilot_spec})
+        telemetry_args = _checked_sets(TelemetryConfig, telemetry_set, vehicle_id)
+        save_path, sinks = (None, ()) if no_telemetry else recording_target(
+            vehicle_id, save, web=web, viewer=viewer)
         cfg = SimConfig(vehicle_id=vehicle_id, duration_s=duration, pilot=pilot_spec,
-                        mode=flight_mode, lockstep=lockstep, seed=seed,
+                        flight_mode=flight_mode, lockstep=lockstep, seed=seed,
                         extra_connect=tuple(connect or ()), telemetry=not no_telemetry,
-                        telemetry_args=tuple(telemetry_args),
-                        driver_args=_set_args(driver_set), controller_args=_set_args(controller_set),
-                        pilot_args=_set_args(pilot_set))
-        return run_sim(cfg)  # telemetry itself says where the recording is
+                        telemetry_args=(*sinks, *telemetry_args), recording=save_path,
+                        vehicle_file=vehicle_file, driver_args=driver_args,
+                        controller_args=controller_args, pilot_args=pilot_args)
+        return run_sim(cfg)
 
     guarded(main)
 
@@ -496,7 +561,6 @@ def experiment_crossing(
 
     guarded(main)
 
-
 # --- schemas and params -----------------------------------------------------------------------
 @schemas_app.command("export")
 def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:
@@ -524,28 +588,22 @@ def topics() -> None:
 
 
 def _param_query(vehicle_id: str, connect: list[str] | None, body: dict[str, Any]) -> int:
-    from schemas.params import ParamReply
-    from schemas.topics import CONTROLLER_PARAMS
-    from services.common.bus import ZenohBus
-    from services.common.zenoh_config import build_config
+    from services.param_client import ParamRefused, query_params
 
-    settings = zenoh_settings("peer", connect, None, None)
-    with ZenohBus(build_config(settings), vehicle_id) as bus:
-        replies = bus.query(CONTROLLER_PARAMS.key(vehicle_id), json.dumps(body).encode(), 3.0)
-    if not replies:
-        raise CliError(f"no controller answered for vehicle {vehicle_id!r}")
-    reply = ParamReply.model_validate_json(replies[0])
-    if not reply.ok:
-        raise CliError(f"refused: {reply.error}")
-    typer.echo(json.dumps(reply.values, indent=2, sort_keys=True))
+    settings = zenoh_settings("peer", connect, None, None, attach=(vehicle_id,))
+    try:
+        values = query_params(vehicle_id, settings, body)
+    except ParamRefused as exc:
+        raise CliError(str(exc)) from None
+    typer.echo(json.dumps(values, indent=2, sort_keys=True))
     return 0
 
 
 @param_app.command("get")
 def param_get(vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None) -> None:
-    """Print the controller's parameters."""
+    """Print the controller's parameters (of the running blimp sim, unless --connect)."""
     def main() -> int:
-        _check_vehicle_id(vehicle_id)
+        check_vehicle_id(vehicle_id)
         return _param_query(vehicle_id, connect, {"op": "get"})
 
     guarded(main)
@@ -561,7 +619,7 @@ def param_set(
     def main() -> int:
         from services.common.config import parse_set
 
-        _check_vehicle_id(vehicle_id)
+        check_vehicle_id(vehicle_id)
         return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
 
     guarded(main)

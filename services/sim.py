@@ -1,10 +1,16 @@
 """`blimp sim`: the four services as child processes on loopback Zenoh peers, no router needed.
 
 Each child listens on its own loopback port and connects to every other child's port, so the
-session works where multicast scouting does not (containers, CI). Children are stopped in a
-safety order on Ctrl-C, at the end of the duration, or when any child fails: pilot first (it
-sends a neutral command), then the controller (it sends neutral motors), then the driver, and
-telemetry last so the recording holds the shutdown. Children get SIGTERM if this process dies.
+session works where multicast scouting does not (containers, CI). The endpoints are printed and
+written to the vehicle's session file (`services.session`), so `blimp param get`, `blimp
+telemetry`, a second pilot or a MAVLink bridge attach with no flags.
+
+A session ends at `--duration`, on Ctrl-C, when any child fails, or when a scripted or synthetic
+pilot's task is done (script ended, ring passed or given up): the pilot then exits 0 after a
+line `task done: <what>`, and the sim prints a one-line summary with the recording's path.
+Children are stopped in a safety order: pilot first (it sends a neutral command), then the
+controller (it sends neutral motors), then the driver, and telemetry last so the recording holds
+the shutdown. Children get SIGTERM if this process dies.
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 SERVICES = ("driver", "controller", "pilot", "telemetry")
+TASK_DONE = "task done: "
+"""A pilot's log line that says its task ended (the sim reads it from the pilot's output)."""
 STOP_ORDER = ("pilot", "controller", "driver", "telemetry")
 _PR_SET_PDEATHSIG = 1
 
@@ -46,7 +54,8 @@ class SimConfig:
     vehicle_id: str = "blimp1"
     duration_s: float | None = None
     pilot: str = "script:default"
-    mode: str = "assist"
+    flight_mode: str | None = None
+    """Initial flight mode; None: the controller's default."""
     lockstep: bool = False
     seed: int = 0
     extra_connect: tuple[str, ...] = ()
@@ -55,6 +64,10 @@ class SimConfig:
     driver_args: tuple[str, ...] = ()
     controller_args: tuple[str, ...] = ()
     pilot_args: tuple[str, ...] = ()
+    vehicle_file: Path | None = None
+    """Vehicle TOML for the driver, the controller and telemetry's 3D view."""
+    recording: Path | None = None
+    """The .rrd telemetry writes (for the summary and the session file)."""
     stop_timeout_s: float = 5.0
     ports: dict[str, int] = field(default_factory=dict)
 
@@ -72,12 +85,15 @@ class Child:
             env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"},
         )
         self.stopping = False
-        self._reader = threading.Thread(target=self._pump, args=(out,), daemon=True)
-        self._reader.start()
+        self.task_done: str | None = None
+        self.reader = threading.Thread(target=self._pump, args=(out,), daemon=True)
+        self.reader.start()
 
     def _pump(self, out: object) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
+            if TASK_DONE in line:
+                self.task_done = line.split(TASK_DONE, 1)[1].strip()
             print(f"[{self.name:<10}] {line.rstrip()}", file=out, flush=True)  # type: ignore[call-overload]
 
     def stop(self, timeout_s: float) -> int:
@@ -89,7 +105,7 @@ class Child:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(2.0)
-        self._reader.join(timeout=2.0)
+        self.reader.join(timeout=2.0)
         return self.proc.returncode
 
 
@@ -102,8 +118,10 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
     for endpoint in config.extra_connect:
         cli += ["--connect", endpoint]
     clock = ["--lockstep"] if config.lockstep else []
+    vehicle_file = ["--vehicle-file", str(config.vehicle_file)] if config.vehicle_file else []
     if name == "driver":
-        cli += ["--backend", "sim", "--seed", str(config.seed), *clock, *config.driver_args]
+        cli += ["--backend", "sim", "--seed", str(config.seed), *clock, *vehicle_file,
+                *config.driver_args]
         # Start the flight only when everyone listens, so the recording and the script begin
         # at the first sample (a lockstep flight may otherwise end before telemetry is up).
         for other in config.ports:
@@ -112,12 +130,13 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
         if config.lockstep and config.duration_s is not None:
             cli += ["--duration", str(config.duration_s)]
     elif name == "controller":
-        cli += ["--flight-mode", config.mode, *clock, *config.controller_args]
+        mode = ["--flight-mode", config.flight_mode] if config.flight_mode else []
+        cli += [*mode, *clock, *vehicle_file, *config.controller_args]
     elif name == "pilot":
         cli += ["--input", config.pilot, *clock, "--set", "wait_for_vehicle=true",
-                *config.pilot_args]
+                "--set", "exit_when_done=true", *config.pilot_args]
     elif name == "telemetry":
-        cli += list(config.telemetry_args)
+        cli += ["--vehicle", config.vehicle_id, *vehicle_file, *config.telemetry_args]
         if config.pilot.startswith("synthetic"):
             cli += ["--set", f"rings={json.dumps([_synthetic_ring()])}"]
     return cli
@@ -132,12 +151,38 @@ def _synthetic_ring() -> dict[str, object]:
             "normal_ned": list(ring.normal_ned)}
 
 
+def _say(out: object, text: str) -> None:
+    print(f"[sim       ] {text}", file=out, flush=True)  # type: ignore[call-overload]
+
+
+def unique_recording_path(folder: Path, vehicle_id: str, now_s: float | None = None) -> Path:
+    """`<folder>/<vehicle>-<YYYYmmdd-HHMMSS>.rrd`, with `-2`, `-3`... if that name is taken."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(time.time() if now_s is None else now_s))
+    path = folder / f"{vehicle_id}-{stamp}.rrd"
+    n = 2
+    while path.exists():
+        path = folder / f"{vehicle_id}-{stamp}-{n}.rrd"
+        n += 1
+    return path
+
+
+def endpoints_of(config: SimConfig) -> tuple[str, ...]:
+    return tuple(f"tcp/127.0.0.1:{port}" for port in config.ports.values())
+
+
 def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     """Run the session; returns 0 on a clean end, 1 if any child failed."""
+    from services.session import new_session, remove_session, write_session
+
     names = [n for n in SERVICES if n != "telemetry" or config.telemetry]
     config.ports = {n: free_tcp_port() for n in names}
+    session_file = write_session(new_session(
+        config.vehicle_id, endpoints_of(config), lockstep=config.lockstep,
+        recording=str(config.recording) if config.recording else None))
+    _say(out, f"session {config.vehicle_id}: {' '.join(endpoints_of(config))} "
+              f"(in {session_file}; `blimp param get` and `blimp telemetry` find it)")
     stop = threading.Event()
-    reason = {"why": "duration"}
+    reason = {"why": "duration reached"}
 
     def on_signal(signum: int, _frame: object) -> None:
         reason["why"] = signal.Signals(signum).name
@@ -146,11 +191,11 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     children: dict[str, Child] = {}
     failed: list[str] = []
+    started = time.monotonic()
     try:
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
             children[name] = Child(name, child_argv(name, config), out, terminal=keyboard)
-        started = time.monotonic()
         while not stop.is_set():
             for name, child in children.items():
                 code = child.proc.poll()
@@ -158,6 +203,9 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
                     continue
                 if name == "driver" and config.lockstep and code == 0:
                     reason["why"] = "lockstep duration reached"
+                elif name == "pilot" and code == 0:
+                    child.reader.join(timeout=1.0)  # its last lines, the task line among them
+                    reason["why"] = f"pilot's task done: {child.task_done or 'input ended'}"
                 else:
                     failed.append(f"{name} exited with code {code}")
                     reason["why"] = failed[-1]
@@ -168,7 +216,7 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
                 break
             stop.wait(0.05)
     finally:
-        print(f"[sim       ] stopping ({reason['why']})", file=out, flush=True)  # type: ignore[call-overload]
+        _say(out, f"stopping ({reason['why']})")
         for name in STOP_ORDER:
             child = children.get(name)
             if child is None:
@@ -180,9 +228,61 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
                 failed.append(f"{name} exited with code {code} on stop")
         for s, handler in previous.items():
             signal.signal(s, handler)
+        remove_session(config.vehicle_id)
     for line in failed:
-        print(f"[sim       ] FAILED: {line}", file=out, flush=True)  # type: ignore[call-overload]
+        _say(out, f"FAILED: {line}")
+    where = (f"; recording {config.recording} (view: blimp replay {config.recording})"
+             if config.recording else "")
+    verdict = "FAILED" if failed else "ok"
+    _say(out, f"session {config.vehicle_id} ended {verdict}: {reason['why']}; "
+              f"{time.monotonic() - started:.0f} s wall{where}")
     return 1 if failed else 0
+
+
+def prepare_pilot(spec: str, maneuvers_dir: Path) -> tuple[str, list[str]]:
+    """The pilot child's `--input` and the `--set` pairs its kind needs; a bad script file or
+    an unknown kind fails here, in one line, before any child starts."""
+    from services.common.config import ConfigError
+
+    resolved = resolve_pilot(spec, maneuvers_dir)
+    kind = resolved.split(":", 1)[0]
+    if kind == "script":
+        from services.pilot.script import load_maneuver
+
+        load_maneuver(Path(resolved.split(":", 1)[1]))
+    elif kind == "synthetic":
+        from services.pilot.synthetic_source import participant_traits
+
+        participant_traits(resolved.partition(":")[2])
+        return resolved, ["synthetic_end_after_pass_s=2.0"]  # the session ends after the pass
+    elif kind not in ("keyboard", "joystick"):
+        raise ConfigError(f"--pilot {spec!r}: use script:FILE, keyboard, joystick[:DEVICE] or "
+                          "synthetic[:N]")
+    return resolved, []
+
+
+def recording_target(vehicle_id: str, save: Path | None, *, web: bool, viewer: str | None,
+                     env: dict[str, str] | None = None) -> tuple[Path | None, tuple[str, ...]]:
+    """Where the session goes: (the .rrd path or None, telemetry's sink arguments).
+
+    With no display and no viewer asked for, it records to `runs/<vehicle>-<date-time>.rrd`.
+    """
+    environ = os.environ if env is None else env
+    has_display = bool(environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"))
+    path = save
+    if path is None and not web and viewer is None and not has_display:
+        path = unique_recording_path(Path("runs"), vehicle_id)
+    args: list[str] = []
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        args += ["--save", str(path)]
+    if web:
+        args.append("--web")
+    if viewer:
+        args += ["--rerun-connect", viewer]
+    if has_display and not web and viewer is None:
+        args.append("--spawn")
+    return path, tuple(args)
 
 
 def resolve_pilot(spec: str, maneuvers_dir: Path) -> str:

@@ -300,9 +300,10 @@ def sim_argv(config: CrossingConfig, participant: int, mode: Mode, seed: int, du
         f"ring.radius_m={json.dumps(ring.radius_m)}",
         f"ring.normal_ned={json.dumps(list(ring.normal_ned))}",
         f"synthetic_seed={pilot_seed(participant, seed)}",
+        "exit_when_done=false",  # the flight lasts --duration, as in process
     ]
     argv = [sys.executable, "-m", "services.cli", "sim", "--lockstep", "--no-telemetry",
-            "--duration", repr(duration_s), "--mode", mode.value,
+            "--duration", repr(duration_s), "--flight-mode", mode.value,
             "--pilot", f"synthetic:{participant}", "--seed", str(seed),
             "--vehicle-id", vehicle_id, "--connect", connect]
     for s in pilot_sets:

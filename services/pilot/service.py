@@ -21,6 +21,7 @@ from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
+from services.common.config import ConfigError
 from services.common.runtime import (
     DeadlineLoop,
     SequenceCounter,
@@ -56,6 +57,12 @@ class PilotConfig(BaseModel):
         None, description="Synthetic pilot's random seed; None = the participant's own.")
     synthetic_end_after_pass_s: float | None = Field(
         None, ge=0, description="Synthetic input ends this long after passing; None = never.")
+    synthetic_give_up_s: float | None = Field(
+        120.0, gt=0, description="Synthetic input ends (gives up) if not passed by then, s.")
+    exit_when_done: bool = Field(
+        False, description="Exit (code 0) once the input ended: the sim ends the session then.")
+    done_grace_s: float = Field(
+        1.0, ge=0, le=10, description="Neutral sticks published this long before exiting, s.")
 
 
 def make_source(config: PilotConfig) -> PilotSource:
@@ -78,7 +85,24 @@ def make_source(config: PilotConfig) -> PilotSource:
         from services.pilot.synthetic_source import make_synthetic_source
 
         return make_synthetic_source(arg, config)
-    raise ValueError(f"--input {config.input!r}: use script:FILE, keyboard, joystick or synthetic")
+    raise ConfigError(
+        f"--input {config.input!r}: use script:FILE, keyboard, joystick[:DEVICE] or synthetic[:N]")
+
+
+TASK_DONE = "task done: "
+"""Prefix of the log line that tells `blimp sim` the pilot's task ended (services.sim reads it)."""
+
+
+def task_summary(source: PilotSource, t_s: float) -> str:
+    """What ended the input, for the one-line session summary."""
+    pilot = getattr(source, "pilot", None)
+    passed = getattr(pilot, "passed_t_s", None)
+    if passed is not None:
+        return f"ring passed at t={passed:.1f} s"
+    if pilot is not None and hasattr(pilot, "passed_t_s"):
+        return f"ring not passed; gave up at t={t_s:.1f} s"
+    kind = type(source).__name__.removesuffix("Source").lower() or "input"
+    return f"{kind} ended at t={t_s:.1f} s"
 
 
 def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
@@ -105,15 +129,30 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
         runtime.counters["published"] += 1
         return command
 
+    give_up_s = config.synthetic_give_up_s if config.input.startswith("synthetic") else None
+    done: dict[str, float | str] = {}
+
     def sample(t_s: float) -> MappedSticks:
         raw = None if ended.is_set() else source.poll(t_s)
+        if raw is not None and give_up_s is not None and t_s >= give_up_s:
+            raw = None  # the synthetic pilot has had its chance: the task is over
         if raw is None:
             if not ended.is_set():
                 ended.set()
                 runtime.counters["source_ended"] = 1
+                done.update(t_s=t_s, what=task_summary(source, t_s))
                 log.info("input ended; holding neutral")
             raw = RawSticks.neutral()
         return mapper.apply(t_s, raw)
+
+    def finished(now_s: float) -> bool:
+        """With exit_when_done: the input ended and neutral was held for the grace time."""
+        if not (config.exit_when_done and ended.is_set()):
+            return False
+        if now_s - float(done.get("t_s", now_s)) < config.done_grace_s:
+            return False
+        log.info("%s%s", TASK_DONE, done.get("what", "input ended"))
+        return True
 
     observe = getattr(source, "observe", None)
 
@@ -150,7 +189,9 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
             start = time.monotonic()
         if config.lockstep:
             while not runtime.stop.wait(0.1):
-                pass
+                with lock:
+                    if finished(max(last["stamp"], 0.0)):
+                        break
             return 0
         poll = DeadlineLoop(1.0 / config.poll_rate_hz)
         publish_period = 1.0 / config.rate_hz
@@ -163,6 +204,8 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
             if mapped != previous or now - last_publish >= publish_period - 1e-4:
                 publish(mapped, now)
                 previous, last_publish = mapped, now
+            if finished(now):
+                break
         return 0
     finally:
         try:
