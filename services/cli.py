@@ -464,16 +464,19 @@ def mavlink_bridge(
     url: Annotated[str | None, typer.Option("--mavlink", help="MAVLink endpoint: udpout:HOST:PORT (default udpout:127.0.0.1:14550), udpin:, tcp:HOST:PORT or tcpin:HOST:PORT.")] = None,
     identity: Annotated[str | None, typer.Option(help="blimp (ArduPilot airship, Blimp mode numbers) or copter (for QGroundControl's joystick).")] = None,
     attitude_source: Annotated[str | None, typer.Option(help="imu or truth (the sim's ground truth).")] = None,
-    mode: ModeOpt = None, connect: ConnectOpt = None, listen: ListenOpt = None,
-    zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None, set_: SetOpt = None,
+    zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None, connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
 ) -> None:
-    """MAVLink bridge: QGroundControl, Mission Planner or MAVProxy see and fly the blimp."""
+    """MAVLink bridge: QGroundControl, Mission Planner or MAVProxy see and fly the blimp (attaches to a running blimp sim when given no endpoints)."""
 
     def main() -> int:
         from services.mavlink.cli import run_bridge
 
+        refuse_old_mode(mode)
         return run_bridge(vehicles, url, identity, attitude_source,
-                          zenoh_settings(mode, connect, listen, zenoh_config), config, set_)
+                          lambda ids: zenoh_settings(zenoh_mode, connect, listen, zenoh_config,
+                                                     attach=ids), config, set_)
 
     guarded(main)
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -69,8 +71,10 @@ def build_config(vehicles: list[str] | None, url: str | None, identity: str | No
 
 
 def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None,
-               attitude_source: str | None, settings: Any, config_file: Path | None,
-               sets: list[str] | None) -> int:
+               attitude_source: str | None, settings_for: Callable[[tuple[str, ...]], Any],
+               config_file: Path | None, sets: list[str] | None) -> int:
+    """`settings_for(vehicle ids)`: the Zenoh settings (a running `blimp sim` of those vehicles
+    is attached to when no endpoint was given)."""
     import contextlib
 
     from services.cli import CliError, _setup_logging
@@ -83,7 +87,10 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
         cfg = build_config(vehicles, url, identity, attitude_source, config_file, sets)
     except (BridgeArgumentError, ValidationError) as exc:
         raise CliError(str(exc).splitlines()[0]) from None
+    settings = settings_for(cfg.vehicles)
     _setup_logging()
+    if settings.connect:
+        logging.getLogger("mavlink").info("zenoh: connecting to %s", " ".join(settings.connect))
     with contextlib.ExitStack() as stack:
         buses: dict[str, Any] = {}
         runtimes = []
