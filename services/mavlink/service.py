@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from schemas.codec import DecodeError, decode
 from schemas.common import VehicleId
 from schemas.health import ServiceState
-from schemas.params import ParamReply
+from schemas.params import ParamReply, ParamRequest
 from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, PILOT_COMMAND, SIM_TRUTH
 from services.common.runtime import DeadlineLoop
 from services.mavlink import messages
@@ -43,6 +43,19 @@ mavlink = messages.mavlink
 MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_RESULT_UNSUPPORTED = 3
 MSG_ID_AUTOPILOT_VERSION = 148
+
+
+PARAM_SOURCE = "ground"
+"""Who asks for a parameter set: the ground station (the bridge runs there, like `blimp param`)."""
+
+
+def set_body(values: dict[str, Any]) -> dict[str, Any]:
+    """A set request; it names its source where the schema has the field (the controller then
+    requires it)."""
+    body: dict[str, Any] = {"op": "set", "values": values}
+    if "source" in ParamRequest.model_fields:
+        body["source"] = PARAM_SOURCE
+    return body
 
 
 class MavlinkConfig(BaseModel):
@@ -281,7 +294,7 @@ class Bridge:
             return
         reason = spec.check(msg.param_value)
         values = None if reason else set_request(spec, msg.param_value, reply.values)
-        result = None if reason else self.query_params(sysid, {"op": "set", "values": values})
+        result = None if reason else self.query_params(sysid, set_body(values))
         if result is not None and not result.ok:
             reason = result.error or "refused"
         elif result is None and reason is None:
