@@ -1,0 +1,45 @@
+"""`blimp mavlink` with no Zenoh flags attaches to a running `blimp sim` (its session file).
+
+The sim flies its default script (its own pilot arms at t=0), so this test only watches: the
+ground station sees the armed vehicle in ASSIST and reads its parameters. Flying through MAVLink
+is tested on a sim without a pilot (test_bridge_sim.py): until the controller follows one pilot
+at a time, a second pilot source would fight the script's.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from tests.helpers.procs import BLIMP, free_port, spawn
+from tests.mavlink.gcs import Gcs, mavlink
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(120)]
+
+
+def test_the_bridge_finds_a_running_sim_with_no_flags(tmp_path, monkeypatch):
+    monkeypatch.setenv("BLIMP_RUNTIME_DIR", str(tmp_path / "rt"))
+    port = free_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    try:
+        with spawn(*BLIMP, "sim", "--vehicle-id", "attach", "--no-telemetry", "--duration", "60",
+                   cwd=tmp_path):
+            deadline = time.monotonic() + 60
+            while not (tmp_path / "rt" / "attach.json").exists():
+                assert time.monotonic() < deadline, "no session file"
+                time.sleep(0.2)
+            with spawn(*BLIMP, "mavlink", "--vehicle", "attach=3",
+                       "--mavlink", f"udpout:127.0.0.1:{port}") as bridge:
+                try:
+                    beat = gcs.wait_for("HEARTBEAT", lambda m: m.base_mode
+                                        & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, timeout_s=40)
+                except AssertionError:
+                    bridge.kill()
+                    raise AssertionError(bridge.communicate(timeout=5)[0]) from None
+                assert (beat.get_srcSystem(), beat.custom_mode) == (3, 100)  # ASSIST
+                t = time.monotonic()
+                gcs.conn.mav.param_request_read_send(3, 1, b"WIN_T", -1)
+                assert gcs.wait_for("PARAM_VALUE", since=t).param_value == pytest.approx(0.2)
+    finally:
+        gcs.close()
