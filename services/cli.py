@@ -471,12 +471,15 @@ def mavlink_bridge(
     """MAVLink bridge: QGroundControl, Mission Planner or MAVProxy see and fly the blimp (attaches to a running blimp sim when given no endpoints)."""
 
     def main() -> int:
-        from services.mavlink.cli import run_bridge
+        from services.mavlink.cli import BridgeArgumentError, run_bridge
 
         refuse_old_mode(mode)
-        return run_bridge(vehicles, url, identity, attitude_source,
-                          lambda ids: zenoh_settings(zenoh_mode, connect, listen, zenoh_config,
-                                                     attach=ids), config, set_)
+        try:
+            return run_bridge(vehicles, url, identity, attitude_source,
+                              lambda ids: zenoh_settings(zenoh_mode, connect, listen,
+                                                         zenoh_config, attach=ids), config, set_)
+        except BridgeArgumentError as exc:
+            raise CliError(str(exc)) from None
 
     guarded(main)
 

@@ -15,7 +15,9 @@ _VEHICLE = re.compile(r"^([a-z0-9][a-z0-9_-]{0,31})(?:=(\d{1,3}))?$")
 
 
 class BridgeArgumentError(ValueError):
-    """A bad `blimp mavlink` argument; the message is one line."""
+    """A bad `blimp mavlink` argument or endpoint; the message is one line. (The command turns
+    it into the CLI's error: this module does not import that class, because under
+    `python -m services.cli` it would be another module's copy.)"""
 
 
 def parse_vehicles(items: list[str] | None) -> tuple[tuple[str, ...], tuple[int, ...]]:
@@ -77,7 +79,7 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     is attached to when no endpoint was given)."""
     import contextlib
 
-    from services.cli import CliError, _setup_logging
+    from services.cli import _setup_logging
     from services.common.bus import ZenohBus
     from services.common.runtime import ServiceRuntime
     from services.common.zenoh_config import build_config as zenoh_config
@@ -85,8 +87,8 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
 
     try:
         cfg = build_config(vehicles, url, identity, attitude_source, config_file, sets)
-    except (BridgeArgumentError, ValidationError) as exc:
-        raise CliError(str(exc).splitlines()[0]) from None
+    except ValidationError as exc:
+        raise BridgeArgumentError(str(exc).splitlines()[0]) from None
     settings = settings_for(cfg.vehicles)
     _setup_logging()
     if settings.connect:
@@ -103,4 +105,7 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
         runtimes[0].install_signal_handlers()
         for rt in runtimes[1:]:
             rt.stop = runtimes[0].stop
-        return service.run(cfg, buses, runtimes)
+        try:
+            return service.run(cfg, buses, runtimes)
+        except service.MavlinkEndpointError as exc:
+            raise BridgeArgumentError(str(exc)) from None

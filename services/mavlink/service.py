@@ -80,6 +80,10 @@ class MavlinkConfig(BaseModel):
         return ids
 
 
+class MavlinkEndpointError(ValueError):
+    """The MAVLink endpoint cannot be opened (one line)."""
+
+
 def open_connection(url: str) -> Any:
     """A pymavlink connection (udpout:/udpin:/tcp:/tcpin: URLs), MAVLink 2, ardupilotmega."""
     import os
@@ -87,8 +91,12 @@ def open_connection(url: str) -> Any:
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
-    return mavutil.mavlink_connection(url, dialect="ardupilotmega", source_system=1,
-                                      source_component=MAV_COMP_ID_AUTOPILOT1, autoreconnect=True)
+    try:
+        return mavutil.mavlink_connection(url, dialect="ardupilotmega", source_system=1,
+                                          source_component=MAV_COMP_ID_AUTOPILOT1,
+                                          autoreconnect=True)
+    except OSError as exc:
+        raise MavlinkEndpointError(f"--mavlink {url}: {exc.strerror or exc}") from exc
 
 
 class Bridge:

@@ -1,0 +1,30 @@
+"""`blimp mavlink` refuses bad arguments with one `error:` line and exit code 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.helpers.procs import run_blimp
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (("--vehicle", "Blimp!"), "--vehicle 'Blimp!'"),
+    (("--vehicle", "a=1", "--vehicle", "b=1"), "distinct"),
+    (("--vehicle", "a=1", "--vehicle", "b"), "for every vehicle or for none"),
+    (("--vehicle", "a=255"), "1-254"),
+    (("--mavlink", "serial:/dev/ttyUSB0"), "--mavlink"),
+    (("--mavlink", "udpout:127.0.0.1:99999"), "--mavlink"),
+    (("--identity", "px4"), "--identity"),
+    (("--attitude-source", "gps"), "--attitude-source"),
+    (("--set", "link.rate_hz=5"), "rate_hz"),
+    (("--mode", "peer"), "--zenoh-mode"),
+    (("--mavlink", "udpin:1.2.3.4:80", "--connect", "tcp/127.0.0.1:1"), "Cannot assign"),
+])
+def test_bad_arguments_are_one_line_and_exit_2(args, says):
+    result = run_blimp("mavlink", *args, timeout_s=40)
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and says in errors[0], result.stderr
+    assert "Traceback" not in result.stderr
