@@ -74,7 +74,7 @@ class Sticks:
         self.thread.join(timeout=2)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="package")
 def session() -> Iterator[Session]:
     rec_port, drv_port, ctl_port, bridge_port = (free_port() for _ in range(4))
     udp_port = free_port()

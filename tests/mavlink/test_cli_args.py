@@ -1,9 +1,15 @@
-"""`blimp mavlink` refuses bad arguments with one `error:` line and exit code 2."""
+"""`blimp mavlink` refuses bad arguments with one `error:` line and exit code 2.
+
+The argument checks run in process (typer's runner: they end before any session opens); one
+case runs as a user runs it, through `python -m services.cli`, with an endpoint that fails.
+"""
 
 from __future__ import annotations
 
 import pytest
+from typer.testing import CliRunner
 
+from services.cli import app
 from tests.helpers.procs import run_blimp
 
 pytestmark = pytest.mark.timeout(60)
@@ -20,11 +26,19 @@ pytestmark = pytest.mark.timeout(60)
     (("--attitude-source", "gps"), "--attitude-source"),
     (("--set", "link.rate_hz=5"), "rate_hz"),
     (("--mode", "peer"), "--zenoh-mode"),
-    (("--mavlink", "udpin:1.2.3.4:80", "--connect", "tcp/127.0.0.1:1"), "Cannot assign"),
 ])
 def test_bad_arguments_are_one_line_and_exit_2(args, says):
-    result = run_blimp("mavlink", *args, timeout_s=40)
+    result = CliRunner().invoke(app, ["mavlink", *args])
+    assert result.exit_code == 2, (result.output, result.exception)
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and says in errors[0], result.stderr
+
+
+def test_an_endpoint_that_cannot_open_is_one_line_as_a_user_runs_it():
+    result = run_blimp("mavlink", "--mavlink", "udpin:1.2.3.4:80", "--connect",
+                       "tcp/127.0.0.1:1", timeout_s=40)
     assert result.returncode == 2, result.stderr
+    says = "--mavlink udpin:1.2.3.4:80: Cannot assign"
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and says in errors[0], result.stderr
     assert "Traceback" not in result.stderr

@@ -14,8 +14,8 @@ import pytest
 
 from schemas.common import Mode
 from tests.helpers.procs import BLIMP, env, free_port, spawn
-from tests.mavlink.conftest import SYSID, VEHICLE, Session, query_params
-from tests.mavlink.gcs import Gcs
+from tests.mavlink.conftest import SYSID, VEHICLE, Session, Sticks, query_params, wait_status
+from tests.mavlink.gcs import Gcs, mavlink, mavutil
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(120)]
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
@@ -125,3 +125,28 @@ def test_a_tcp_endpoint_serves_a_ground_station(session: Session):
         finally:
             gcs.close()
 
+
+
+def test_the_copter_identity_for_qgc_joystick_names_modes_as_copter_and_centres_z_at_500(
+        session: Session):
+    port = free_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    try:
+        with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}"), "--identity", "copter"):
+            beat = gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=40)
+            assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_QUADROTOR,
+                                                   mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+            with Sticks(gcs, SYSID) as sticks:
+                sticks.axes = (0, 0, 500, 0)  # QGC's throttle stick, centred
+                t = gcs.command(SYSID, 176, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)  # ACRO
+                assert gcs.ack(176, t).result == mavlink.MAV_RESULT_ACCEPTED
+                t = gcs.command(SYSID, 400, 1)
+                assert gcs.ack(400, t).result == mavlink.MAV_RESULT_ACCEPTED  # z=500: centred
+                wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL)
+                seen = gcs.wait_for("HEARTBEAT", lambda m: m.base_mode & 128, since=t)
+                assert mavutil.mode_string_v10(seen) == "ACRO"  # what QGC calls MANUAL
+                t = gcs.command(SYSID, 400, 0)
+                assert gcs.ack(400, t).result == mavlink.MAV_RESULT_ACCEPTED
+            wait_status(session, lambda s: not s.armed)
+    finally:
+        gcs.close()
