@@ -66,6 +66,14 @@ def guarded(fn: Callable[[], int | None]) -> None:
         code = fn()
     except _user_errors() as exc:
         fail(str(exc))
+    except ModuleNotFoundError as exc:  # a module of an extra not installed here: say which
+        from services.common.extras import missing_extra_message
+
+        words = [a for a in sys.argv[1:2] if not a.startswith("-")]  # the subcommand's name
+        message = missing_extra_message(exc, words[0] if words else None)
+        if message is None:
+            raise
+        fail(message)
     except OSError as exc:  # a path that cannot be written or read: one line, no traceback
         where = f"{exc.filename}: " if exc.filename else ""
         fail(f"{where}{exc.strerror or exc}")
