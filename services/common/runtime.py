@@ -13,6 +13,7 @@ from typing import Any
 from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
 from schemas.topics import HEARTBEAT, PRESENCE
+from services.common.sdnotify import sd_notify
 
 log = logging.getLogger("runtime")
 HEARTBEAT_PERIOD_S = 1.0
@@ -78,6 +79,7 @@ class ServiceRuntime:
         if hasattr(self.bus, "declare_token"):
             self.bus.declare_token(PRESENCE.key(self.bus.vehicle_id, service=self.service))
         self.publish_heartbeat()
+        sd_notify("READY=1")  # systemd Type=notify units: up once the first heartbeat is out
         self._thread = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
         self._thread.start()
 
@@ -106,12 +108,14 @@ class ServiceRuntime:
         while not self.stop.wait(self._period_s):
             try:
                 self.publish_heartbeat()
+                sd_notify("WATCHDOG=1")  # systemd's watchdog: fed only while beats go out
             except Exception as exc:  # noqa: BLE001 - one failed beat must not silence the rest
                 self.counters["heartbeat_errors"] = self.counters.get("heartbeat_errors", 0) + 1
                 log.warning("heartbeat not published: %s", exc)
 
     def shutdown(self, grace_s: float = LAST_WORDS_GRACE_S) -> None:
         self.stop.set()
+        sd_notify("STOPPING=1")
         time.sleep(grace_s)
         with contextlib.suppress(Exception):  # the session may be gone already
             self.set_state(ServiceState.STOPPING)
