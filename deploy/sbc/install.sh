@@ -1,0 +1,135 @@
+#!/usr/bin/env bash
+# Install blimp-assist as system services: on the blimp's SBC (default) or on the ground station.
+#
+#   sudo deploy/sbc/install.sh --ground-address 192.168.4.1 [--radio-interface wlan0]
+#   sudo deploy/sbc/install.sh --role ground
+#
+# Options:
+#   --role vehicle|ground   vehicle: onboard router, driver (hardware), controller; pip extra
+#                           [vehicle]. ground: router, telemetry, pilot; pip extra [ground].
+#   --ground-address ADDR   the ground station's router address (vehicle; default 192.168.4.1)
+#   --radio-interface IF    the SBC's interface of the radio link (vehicle; default wlan0): the
+#                           onboard router keeps the IMU and motor commands off it
+#   --vehicle-id ID         keys are blimp/ID/... (default blimp1)
+#   --wheelhouse DIR        install offline from DIR (deploy/container/wheelhouse.sh makes one)
+#   --root DIR              stage everything under DIR instead of / (tests, images): no user is
+#                           created and nothing is started; units are enabled with --root
+#   --no-enable             install, but do not enable the units
+#
+# What it does: a `blimp` system user (groups i2c on the vehicle, input on the ground), a venv in
+# /opt/blimp/venv with the project and the role's extra, the config in /etc/blimp/ (existing
+# files are kept, never overwritten), the units in /etc/systemd/system/, enabled under
+# blimp-vehicle.target or blimp-ground.target. Start with `systemctl start blimp-vehicle.target`.
+set -euo pipefail
+
+role=vehicle ground_address=192.168.4.1 radio_if=wlan0 vehicle_id=blimp1
+wheelhouse="" root="" enable=1
+die() { echo "error: $*" >&2; exit 2; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --role) role="${2:?}"; shift 2 ;;
+    --ground-address) ground_address="${2:?}"; shift 2 ;;
+    --radio-interface) radio_if="${2:?}"; shift 2 ;;
+    --vehicle-id) vehicle_id="${2:?}"; shift 2 ;;
+    --wheelhouse) wheelhouse="${2:?}"; shift 2 ;;
+    --root) root="${2:?}"; shift 2 ;;
+    --no-enable) enable=0; shift ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    *) die "unknown option $1 (see --help)" ;;
+  esac
+done
+case "$role" in vehicle|ground) ;; *) die "--role $role: use vehicle or ground" ;; esac
+[[ "$vehicle_id" =~ ^[a-z0-9][a-z0-9_-]{0,31}$ ]] || die "--vehicle-id $vehicle_id: use 1-32 of a-z, 0-9, '_' and '-'"
+[[ "$ground_address" =~ ^[A-Za-z0-9.:_-]+$ ]] || die "--ground-address $ground_address: not a host name or address"
+[[ "$radio_if" =~ ^[A-Za-z0-9._-]{1,15}$ ]] || die "--radio-interface $radio_if: not an interface name"
+[ -z "$wheelhouse" ] || [ -d "$wheelhouse" ] || die "--wheelhouse $wheelhouse: no such folder"
+[ -n "$root" ] || [ "$(id -u)" -eq 0 ] || die "run as root (sudo), or stage with --root DIR"
+repo="$(cd "$(dirname "$0")/../.." && pwd)"
+python="${PYTHON:-python3}"
+"$python" -c 'import sys, venv; sys.exit(sys.version_info < (3, 11))' 2>/dev/null \
+  || die "$python must be Python >= 3.11 with its venv module (apt-get install python3-venv)"
+
+R="${root%/}"
+say() { echo "install: $*"; }
+
+# 1. the service user
+if [ -z "$R" ]; then
+  groups=()
+  if [ "$role" = vehicle ]; then getent group i2c >/dev/null || groupadd --system i2c; groups+=(i2c); fi
+  if [ "$role" = ground ]; then getent group input >/dev/null || groupadd --system input; groups+=(input); fi
+  if ! getent passwd blimp >/dev/null; then
+    useradd --system --user-group --home-dir /var/lib/blimp --create-home \
+      --shell /usr/sbin/nologin blimp
+    say "user blimp created"
+  fi
+  [ ${#groups[@]} -eq 0 ] || usermod -a -G "$(IFS=,; echo "${groups[*]}")" blimp
+else
+  say "--root: not creating the blimp user (a real install does: useradd --system blimp)"
+fi
+
+# 2. the venv, with only what this machine needs
+extra="$role"
+install -d "$R/opt/blimp"
+"$python" -m venv "$R/opt/blimp/venv"
+pip=("$R/opt/blimp/venv/bin/python" -m pip install -q)
+if [ -n "$wheelhouse" ]; then
+  pip+=(--no-index --find-links "$wheelhouse")
+  for sub in deps project; do [ -d "$wheelhouse/$sub" ] && pip+=(--find-links "$wheelhouse/$sub"); done
+  pip+=("blimp-assist[$extra]")
+else
+  pip+=("$repo[$extra]")
+fi
+"${pip[@]}" 2>&1 | { grep -v -e "^WARNING: Location .* is ignored" -e "BuildBackendWarning" \
+  -e "^ *!!" -e "^ *\*\*\*" -e "^ *$" -e "license" -e "corresp(dist" -e "By 2027" \
+  -e "See https" -e "or your builds" -e "^ *Please use" >&2 || true; }
+"$R/opt/blimp/venv/bin/python" -m pip check -q >/dev/null
+cp -r "$repo/deploy" "$R/opt/blimp/" && cp "$repo/README.md" "$R/opt/blimp/README.md"
+say "venv $R/opt/blimp/venv with blimp-assist[$extra] ($(du -sh "$R/opt/blimp/venv" | cut -f1))"
+
+# 3. configuration in /etc/blimp (kept if present: it is the operator's)
+etc="$R/etc/blimp"
+install -d "$etc"
+put() {  # put SRC DEST [sed-expression]: install a config file unless DEST exists
+  if [ -e "$etc/$2" ]; then say "kept $etc/$2"; return; fi
+  if [ $# -ge 3 ]; then sed -e "$3" "$1" >"$etc/$2"; else cp "$1" "$etc/$2"; fi
+  chmod 644 "$etc/$2"; say "wrote $etc/$2"
+}
+put /dev/stdin blimp.env <<EOF
+# Read by the blimp units (EnvironmentFile=).
+BLIMP_VEHICLE_ID=$vehicle_id
+EOF
+if [ "$role" = vehicle ]; then
+  put "$repo/deploy/zenoh/vehicle-router.json5" vehicle-router.json5 \
+    "s|tcp/192.168.4.1:7447|tcp/$ground_address:7447|; s|\"wlan0\"|\"$radio_if\"|"
+  put "$repo/deploy/zenoh/vehicle-onboard.json5" vehicle-onboard.json5
+  put "$repo/deploy/vehicles/gt-mab.toml" vehicle.toml
+  units=(blimp-router-onboard.service blimp-driver.service blimp-controller.service)
+  target=blimp-vehicle.target
+else
+  put "$repo/deploy/zenoh/router.json5" router.json5
+  put "$repo/deploy/zenoh/ground-client.json5" ground-client.json5
+  units=(blimp-router-ground.service blimp-telemetry.service blimp-pilot.service)
+  target=blimp-ground.target
+fi
+
+# 4. the units
+install -d "$R/etc/systemd/system"
+for unit in "${units[@]}" "$target"; do
+  install -m 644 "$repo/deploy/systemd/$unit" "$R/etc/systemd/system/$unit"
+done
+say "units ${units[*]} $target in $R/etc/systemd/system"
+
+# 5. enable (start is the operator's call: `systemctl start $target`)
+if [ "$enable" -eq 1 ]; then
+  if [ -n "$R" ]; then
+    systemctl --root="$R" enable "$target" "${units[@]}" >/dev/null 2>&1
+  else
+    systemctl daemon-reload
+    systemctl enable "$target" "${units[@]}"
+  fi
+  say "enabled $target (${units[*]})"
+fi
+say "done. Check: systemctl start $target && systemctl status '${units[0]%.service}*'" \
+  "&& journalctl -u ${units[1]} -f"
+[ "$role" = vehicle ] && say "before the first flight: /opt/blimp/venv/bin/blimp driver --backend hardware --dry-run --vehicle-file /etc/blimp/vehicle.toml"
+exit 0

@@ -1,0 +1,150 @@
+"""The SBC install (deploy/sbc/install.sh staged with --root) and the units, checked by systemd.
+
+`systemd-analyze verify --root` needs the host's own units (sysinit.target, network-online.target
+...) under the root: they are copied from /lib/systemd/system. The vehicle install is real (a venv
+with blimp-assist[vehicle] from pip's cache/index); the ground units are verified against a
+placeholder executable, since installing the ground extra (~1 GB) here would only slow the suite.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tests.helpers.procs import REPO
+
+UNITS = REPO / "deploy" / "systemd"
+VEHICLE_UNITS = ("blimp-router-onboard.service", "blimp-driver.service",
+                 "blimp-controller.service", "blimp-vehicle.target")
+GROUND_UNITS = ("blimp-router-ground.service", "blimp-telemetry.service", "blimp-pilot.service",
+                "blimp-ground.target")
+
+
+def _analyzer() -> str:
+    path = shutil.which("systemd-analyze")
+    if path is None or not Path("/lib/systemd/system/sysinit.target").exists():
+        pytest.skip("systemd-analyze (Debian's systemd) is not installed here")
+    return path
+
+
+def _verify(root: Path, units: tuple[str, ...]) -> subprocess.CompletedProcess[str]:
+    lib = root / "lib" / "systemd" / "system"
+    if not lib.exists():
+        shutil.copytree("/lib/systemd/system", lib, symlinks=True)
+    return subprocess.run(
+        [_analyzer(), "verify", f"--root={root}", "--man=no",
+         *(str(root / "etc" / "systemd" / "system" / u) for u in units)],
+        capture_output=True, text=True, timeout=60)
+
+
+def test_every_unit_is_installed_by_one_role():
+    assert {p.name for p in UNITS.iterdir()} == set(VEHICLE_UNITS) | set(GROUND_UNITS)
+
+
+@pytest.mark.parametrize("unit", [u for u in (*VEHICLE_UNITS, *GROUND_UNITS)
+                                  if u.endswith(".service")])
+def test_units_restart_are_ordered_and_have_a_watchdog(unit):
+    text = (UNITS / unit).read_text()
+    for line in ("Type=notify", "NotifyAccess=main", "Restart=always",
+                 "RestartPreventExitStatus=2", "KillSignal=SIGTERM", "User=blimp"):
+        assert line in text, f"{unit}: {line}"
+    assert "WatchdogSec=" in text and "After=" in text and "WantedBy=blimp-" in text
+
+
+def test_driver_and_controller_start_after_the_onboard_router():
+    driver = (UNITS / "blimp-driver.service").read_text()
+    controller = (UNITS / "blimp-controller.service").read_text()
+    assert "After=blimp-router-onboard.service" in driver
+    assert "After=blimp-router-onboard.service blimp-driver.service" in controller
+    for text in (driver, controller):
+        assert "/etc/blimp/vehicle-onboard.json5" in text  # onboard: loopback, not the radio
+
+
+@pytest.mark.timeout(60)
+def test_ground_units_verify_clean(tmp_path):
+    _analyzer()
+    system = tmp_path / "etc" / "systemd" / "system"
+    system.mkdir(parents=True)
+    for unit in GROUND_UNITS:
+        shutil.copy(UNITS / unit, system / unit)
+    blimp = tmp_path / "opt" / "blimp" / "venv" / "bin" / "blimp"
+    blimp.parent.mkdir(parents=True)
+    blimp.write_text("#!/bin/sh\nexit 0\n")  # the analyzer checks that ExecStart exists
+    blimp.chmod(0o755)
+    result = _verify(tmp_path, GROUND_UNITS)
+    assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_vehicle_install_staged_then_verified(tmp_path):
+    _analyzer()
+    root = tmp_path / "sbc"
+    result = subprocess.run(
+        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root),
+         "--ground-address", "10.1.2.3", "--radio-interface", "wlp1s0", "--vehicle-id", "sbc7"],
+        capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
+    assert result.returncode == 0, result.stdout + result.stderr
+    etc = root / "etc" / "blimp"
+    assert (etc / "blimp.env").read_text().count("BLIMP_VEHICLE_ID=sbc7") == 1
+    router = (etc / "vehicle-router.json5").read_text()
+    assert "tcp/10.1.2.3:7447" in router and '"wlp1s0"' in router and "wlan0" not in router
+    import zenoh
+
+    zenoh.Config.from_file(str(etc / "vehicle-router.json5"))  # still a valid config
+    system = root / "etc" / "systemd" / "system"
+    assert (system / "multi-user.target.wants" / "blimp-vehicle.target").is_symlink()
+    wants = {p.name for p in (system / "blimp-vehicle.target.wants").iterdir()}
+    assert wants == set(VEHICLE_UNITS) - {"blimp-vehicle.target"}
+
+    verified = _verify(root, VEHICLE_UNITS)
+    assert verified.returncode == 0 and verified.stderr.strip() == "", verified.stderr
+
+    # The installed venv is the vehicle's: the services run, the ground tools say what is missing.
+    blimp = root / "opt" / "blimp" / "venv" / "bin" / "blimp"
+    ok = subprocess.run([str(blimp), "topics"], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and "pilot/command" in ok.stdout, ok.stderr
+    missing = subprocess.run([str(blimp), "telemetry"], capture_output=True, text=True,
+                             timeout=60, cwd=tmp_path)
+    assert missing.returncode == 2
+    assert missing.stderr.strip() == ("error: blimp telemetry needs the 'ground' extra "
+                                      "(rerun-sdk is not installed): pip install "
+                                      "'blimp-assist[ground]'"), missing.stderr
+    site = next((root / "opt" / "blimp" / "venv" / "lib").glob("python3*/site-packages"))
+    assert not any((site / m).exists() for m in ("rerun", "pygame", "matplotlib", "datafusion"))
+    assert (site / "smbus2").exists()
+
+    # A second run keeps the operator's edited configuration.
+    (etc / "blimp.env").write_text("BLIMP_VEHICLE_ID=edited\n")
+    again = subprocess.run(
+        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--no-enable"],
+        capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
+    assert again.returncode == 0, again.stderr
+    assert (etc / "blimp.env").read_text() == "BLIMP_VEHICLE_ID=edited\n"
+    assert "kept" in again.stdout
+
+
+@pytest.mark.parametrize("args,reason", [
+    (["--role", "sbc"], "--role sbc: use vehicle or ground"),
+    (["--vehicle-id", "Bad Id"], "--vehicle-id Bad Id"),
+    (["--ground-address", "a;rm -rf /"], "--ground-address"),
+    (["--bogus"], "unknown option --bogus"),
+])
+def test_install_refuses_bad_options_in_one_line(args, reason, tmp_path):
+    result = subprocess.run(["bash", str(REPO / "deploy" / "sbc" / "install.sh"),
+                             "--root", str(tmp_path), *args],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: ") and reason in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "opt").exists()  # refused before touching anything
+
+
+def test_vehicle_router_keeps_loop_onboard_in_the_shipped_config():
+    text = (REPO / "deploy" / "zenoh" / "vehicle-router.json5").read_text()
+    assert '"blimp/*/imu"' in text and '"blimp/*/motors/**"' in text
+    assert json.dumps("wlan0") in text
