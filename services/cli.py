@@ -133,6 +133,7 @@ def driver(
     seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
     wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Hardware: list the I2C devices found and what the driver would do, then exit.")] = False,
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
 
@@ -147,9 +148,16 @@ def driver(
             "motor_latency_s": motor_latency, "duration_s": duration, "seed": seed,
             "vehicle_file": vehicle_file, "wait_for": tuple(wait_for) if wait_for else None},
             parse_set(set_))
-        if cfg.backend != "sim":
-            raise CliError("only --backend sim is available: the hardware backend needs the "
-                           "vehicle's IMU and ESC drivers (not in this repository yet)")
+        if cfg.backend == "hardware":
+            from services.driver.hardware.dryrun import check_hardware_options, dry_run_report
+
+            check_hardware_options(cfg)  # one-line errors: lockstep, a bad [hardware] table
+            if dry_run:
+                report, ok = dry_run_report(cfg)
+                typer.echo(report)
+                return 0 if ok else 1
+        elif dry_run:
+            raise CliError("--dry-run checks the hardware: use it with --backend hardware")
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
         return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
 

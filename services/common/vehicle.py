@@ -204,6 +204,7 @@ def load_vehicle_params(path: str | Path) -> VehicleParams:
         raise VehicleParamsError(f"{path}: not UTF-8 text ({exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise VehicleParamsError(f"{path}: not valid TOML: {exc}") from exc
+    data.pop("hardware", None)  # the gondola's wiring: services/driver/hardware/config.py
     try:
         return VehicleParams.model_validate(data)
     except ValidationError as exc:

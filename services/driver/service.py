@@ -41,10 +41,9 @@ def make_backend(config: DriverConfig) -> Any:
         from services.driver.sim_backend import SimBackend
 
         return SimBackend(config)
-    raise NotImplementedError(
-        "the hardware backend needs the vehicle's IMU and ESC drivers, which are not part of this "
-        "repository yet; use --backend sim"
-    )
+    from services.driver.hardware.backend import HardwareBackend  # BNO055 + PCA9685 over I2C
+
+    return HardwareBackend(config)
 
 
 class MotorInbox:
@@ -74,12 +73,17 @@ class MotorInbox:
         return False
 
 
-def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
-    backend = make_backend(config)
+def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime, backend: Any = None) -> int:
+    backend = backend if backend is not None else make_backend(config)
+    # Hardware: no truth; a sample only when the IMU read succeeded; its counters (I2C errors,
+    # calibration state) in the heartbeat, DEGRADED while a device does not answer.
+    has_truth = getattr(backend, "has_truth", True)
+    if hasattr(backend, "counters"):
+        runtime.counter_sources.append(backend.counters)
     inbox = MotorInbox()
     bus.subscribe(MOTOR_COMMAND, inbox.on_message)
     imu_pub = bus.publisher(IMU)
-    truth_pub = bus.publisher(SIM_TRUTH) if config.publish_truth else None
+    truth_pub = bus.publisher(SIM_TRUTH) if config.publish_truth and has_truth else None
     imu_seq, truth_seq = SequenceCounter(), SequenceCounter()
     runtime.stamp_source = lambda: backend.time_s
     counters = runtime.counters
@@ -90,8 +94,15 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     last_sent: list[Any] = []
 
     def publish_sample() -> float:
-        reading = backend.imu_reading()
         stamp = backend.time_s
+        if not getattr(backend, "sample_ok", True):
+            fault = getattr(backend, "fault", None)
+            if (runtime.state is ServiceState.DEGRADED) != (fault is not None):
+                runtime.set_state(ServiceState.DEGRADED if fault else ServiceState.RUNNING)
+            return stamp
+        if runtime.state is ServiceState.DEGRADED:
+            runtime.set_state(ServiceState.RUNNING)
+        reading = backend.imu_reading()
         sent: list[Any] = [
             ImuSample(
                 header=Header(source="driver", seq=imu_seq(), stamp_s=stamp),
@@ -109,7 +120,7 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
             sent.append(truth)
         last_sent[:] = sent
         counters["samples"] += 1
-        if counters["samples"] % max(1, int(5 * config.imu_rate_hz)) == 0:
+        if has_truth and counters["samples"] % max(1, int(5 * config.imu_rate_hz)) == 0:
             t = backend.truth()
             n, e, d = t["position_m"]
             log.info("t=%6.1fs  pos N %+.2f E %+.2f alt %.2f m  yaw %+6.1f deg  pitch %+5.1f deg",
