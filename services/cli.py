@@ -151,7 +151,10 @@ def driver(
         if cfg.backend == "hardware":
             from services.driver.hardware.dryrun import check_hardware_options, dry_run_report
 
-            check_hardware_options(cfg)  # one-line errors: lockstep, a bad [hardware] table
+            try:
+                check_hardware_options(cfg)  # lockstep, a bad [hardware] table: one line
+            except ValueError as exc:
+                raise CliError(str(exc)) from None
             if dry_run:
                 report, ok = dry_run_report(cfg)
                 typer.echo(report)

@@ -100,4 +100,5 @@ def load_hardware_config(path: str | Path | None) -> HardwareConfig:
     except ValidationError as exc:
         first = exc.errors()[0]
         loc = ".".join(str(x) for x in first["loc"]) or "(table)"
-        raise HardwareConfigError(f"{path}: hardware.{loc}: {first['msg']}") from exc
+        message = first["msg"].removeprefix("Value error, ")
+        raise HardwareConfigError(f"{path}: hardware.{loc}: {message}") from exc

@@ -22,15 +22,10 @@ from services.driver.hardware.pwm import actual_frequency_hz, prescale_for, puls
 
 
 def check_hardware_options(config: DriverConfig) -> HardwareConfig:
-    """Raise a one-line error (the CLI's `error:`) for options the hardware cannot honour."""
-    from services.cli import CliError
-
+    """Raise HardwareConfigError (one line, the CLI's `error:`) for what the hardware cannot do."""
     if config.clock is ClockMode.LOCKSTEP:
-        raise CliError("--lockstep is for the sim: real hardware runs in real time")
-    try:
-        return load_hardware_config(config.vehicle_file)
-    except HardwareConfigError as exc:
-        raise CliError(str(exc)) from None
+        raise HardwareConfigError("--lockstep is for the sim: real hardware runs in real time")
+    return load_hardware_config(config.vehicle_file)
 
 
 def dry_run_report(config: DriverConfig, bus: Any = None) -> tuple[str, bool]:
