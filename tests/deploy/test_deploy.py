@@ -48,10 +48,28 @@ def test_zenoh_configs_load(path: Path):
     zenoh.Config.from_file(str(path))
 
 
-def test_compose_dockerfile_copies_the_packages():
+def test_dockerfile_installs_from_the_wheelhouse_as_non_root():
     dockerfile = (REPO / "deploy" / "Dockerfile").read_text()
-    for package in ("schemas", "services", "dashboards", "deploy"):
-        assert f"COPY {package} " in dockerfile
+    assert "ARG BASE_IMAGE=docker.io/library/python:3.11-slim" in dockerfile
+    assert "FROM ${BASE_IMAGE}" in dockerfile
+    installs = [line for line in dockerfile.splitlines() if "pip install" in line]
+    assert installs and all("--no-index" in line for line in installs)  # no network in the build
+    assert "USER blimp" in dockerfile and "COPY deploy " in dockerfile
+    ignore = (REPO / ".dockerignore").read_text().split()
+    assert ignore[ignore.index("*"):] == ["*", "!build/wheelhouse", "!deploy"]
+
+
+def test_every_compose_service_has_a_heartbeat_health_check_and_a_restart_policy():
+    data = yaml.safe_load((REPO / "docker-compose.yml").read_text())
+    for name, svc in data["services"].items():
+        test = svc["healthcheck"]["test"]
+        assert test[:3] == ["CMD", "python3", "deploy/container/healthcheck.py"], name
+        assert test[3] == name, name
+        assert svc["restart"] in ("on-failure", "unless-stopped"), name
+        assert svc["stop_signal"] == "SIGTERM", name
+    # down stops in reverse dependency order: the pilot first, the driver after the controller
+    assert "controller" in data["services"]["pilot"]["depends_on"]
+    assert "driver" in data["services"]["controller"]["depends_on"]
 
 
 def test_default_vehicle_file_matches_defaults():
