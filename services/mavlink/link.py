@@ -28,9 +28,9 @@ from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from schemas.truth import VehicleTruth
 from services.controller.attitude import euler_from_quaternion
-from services.controller.modes import sticks_neutral
+from services.controller.modes import DEFAULT_FLIGHT_MODE, sticks_neutral
 from services.mavlink import messages
-from services.mavlink.modes import Identity
+from services.mavlink.modes import FLIGHT_MODES, Identity
 from services.mavlink.sticks import ManualControl, ManualControlError, to_raw_sticks
 from services.pilot.inputs import RawSticks
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
@@ -98,7 +98,8 @@ class VehicleLink:
     """One vehicle id, one MAVLink system id."""
 
     def __init__(self, vehicle_id: str, system_id: int, identity: Identity,
-                 config: LinkConfig | None = None, initial_mode: Mode = Mode.ASSIST) -> None:
+                 config: LinkConfig | None = None,
+                 initial_mode: Mode = DEFAULT_FLIGHT_MODE) -> None:
         self.vehicle_id, self.system_id, self.identity = vehicle_id, system_id, identity
         self.config = config or LinkConfig()
         self.mapper = StickMapper(self.config.mapping)
@@ -130,7 +131,7 @@ class VehicleLink:
         out = Outbox()
         previous = self.status
         self.status, self.status_arrival_s = status, now_s
-        if status.mode in (Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS):
+        if status.mode in FLIGHT_MODES:
             self.selected = status.mode
         key = (status.mode, status.armed, status.failsafe)
         if key != self._reported:

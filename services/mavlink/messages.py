@@ -53,7 +53,7 @@ class VehicleState:
 
 def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartbeat_message:
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    if state.mode in (Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS):
+    if state.mode not in (Mode.MANUAL, Mode.DISARMED, Mode.FAILSAFE):  # assisted modes
         base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if state.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED

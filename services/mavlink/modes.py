@@ -8,12 +8,13 @@ chosen so a ground station that knows that pair shows the truest name it has:
   ArduPilot Blimp's mode numbers (Blimp/mode.h: 0 LAND, 1 MANUAL, 2 VELOCITY, 3 LOITER, 4 RTL).
   MANUAL is Blimp's MANUAL (sticks to the mixer), CONTINUOUS is VELOCITY's peer (an always-on
   stabiliser), FAILSAFE is reported as LAND (Blimp's failsafe action: actuators stopped).
-  ASSIST and ASSIST_RATE have no Blimp number: they get 100 and 101, which no Blimp table
-  lists, so a ground station shows a number rather than a wrong name.
+  ASSIST, ASSIST_RATE and ASSIST_TURN have no Blimp number: they get 100, 101 and 102, which
+  no Blimp table lists, so a ground station shows a number rather than a wrong name.
 - identity `copter`: ArduPilot + MAV_TYPE_QUADROTOR with ArduCopter's numbers, for
   QGroundControl's joystick (its ArduPilot plugin covers copter, plane, rover and sub types,
-  not AIRSHIP; see README "Ground stations (MAVLink)"). The price: QGC names ASSIST
-  "Stabilize", MANUAL "Acro", CONTINUOUS "AltHold", ASSIST_RATE "Loiter" and draws a quad.
+  not AIRSHIP; see README "Ground stations (MAVLink)"). The price: QGC names ASSIST_TURN (the
+  default) "Stabilize", MANUAL "Acro", CONTINUOUS "AltHold", ASSIST_RATE "Loiter", ASSIST
+  "PosHold", FAILSAFE "Land", and draws a quad.
 """
 
 from __future__ import annotations
@@ -27,8 +28,9 @@ MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_TYPE_QUADROTOR = 2
 MAV_TYPE_AIRSHIP = 7
 
-FLIGHT_MODES = (Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS)
-"""The modes a ground station may select (DISARMED and FAILSAFE are the controller's)."""
+FLIGHT_MODES = tuple(m for m in Mode if m not in (Mode.DISARMED, Mode.FAILSAFE))
+"""The modes a ground station may select (DISARMED and FAILSAFE are the controller's); from the
+enum, so a new flight mode without a number below fails the unit tests, not a flight."""
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,7 @@ BLIMP = Identity(
     autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA,
     vehicle_type=MAV_TYPE_AIRSHIP,
     mode_numbers={Mode.FAILSAFE: 0, Mode.MANUAL: 1, Mode.CONTINUOUS: 2, Mode.ASSIST: 100,
-                  Mode.ASSIST_RATE: 101},
+                  Mode.ASSIST_RATE: 101, Mode.ASSIST_TURN: 102},
     mode_names={0: "LAND", 1: "MANUAL", 2: "VELOCITY", 3: "LOITER", 4: "RTL", 5: "AUTO",
                 6: "HOLD"},
     z_centre_500=False,
@@ -79,8 +81,8 @@ COPTER = Identity(
     name="copter",
     autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA,
     vehicle_type=MAV_TYPE_QUADROTOR,
-    mode_numbers={Mode.ASSIST: 0, Mode.MANUAL: 1, Mode.CONTINUOUS: 2, Mode.ASSIST_RATE: 5,
-                  Mode.FAILSAFE: 9},
+    mode_numbers={Mode.ASSIST_TURN: 0, Mode.MANUAL: 1, Mode.CONTINUOUS: 2, Mode.ASSIST_RATE: 5,
+                  Mode.FAILSAFE: 9, Mode.ASSIST: 16},
     mode_names={0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER",
                 6: "RTL", 9: "LAND", 16: "POSHOLD"},
     z_centre_500=True,

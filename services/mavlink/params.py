@@ -1,9 +1,10 @@
 """MAVLink parameter names (at most 16 characters) for the controller's runtime parameters.
 
 Pure. MAVLink's param_id holds 16 characters and the controller's names are longer
-(`stabiliser_release_before_end_s` is 31), so each gets an ArduPilot-style short name here:
+(`window.stabiliser_release_before_end_s` is 38), so each gets an ArduPilot-style short name:
 a group prefix (WIN_, EVT_, PIT_, STB_, ...) and the quantity. Types and ranges are read from
-`ControllerParams`' own field constraints, not repeated here; the controller's queryable stays
+`ControllerParams`' own field constraints, not repeated here (a parameter with named values,
+`window.hand_back`, is its index: 0, 1, ...); the controller's queryable stays
 the judge of every set (cross-field rules such as balancing_s + stabilising_s = window_s).
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, get_args, get_origin
 
 from annotated_types import Ge, Gt, Le, Lt
 
@@ -22,40 +23,65 @@ MAV_PARAM_TYPE_REAL32 = 9
 PARAM_ID_MAX_CHARS = 16
 
 SHORT_NAMES: tuple[tuple[str, str], ...] = (
-    ("WIN_T", "window_s"),
-    ("WIN_BAL_T", "balancing_s"),
-    ("WIN_STAB_T", "stabilising_s"),
-    ("EVT_THRESH", "event_threshold_norm"),
-    ("EVT_DEBOUNCE", "event_debounce_s"),
-    ("PIT_KP", "pitch_kp_n_per_rad"),
-    ("PIT_KI", "pitch_ki_n_per_rad_s"),
-    ("PIT_KD", "pitch_kd_n_s_per_rad"),
-    ("PIT_IMAX", "pitch_integrator_limit_n"),
-    ("PIT_OUT_MAX", "pitch_output_limit_n"),
-    ("PLANAR_AUTH", "planar_authority_fraction"),
-    ("PIT_TH0_SURGE", "theta0_per_surge_rad"),
-    ("PIT_IN_STAB", "pid_in_stabilising_phase"),
-    ("STB_DEADBAND", "stabiliser_deadband_rad_s"),
-    ("STB_HYST", "stabiliser_hysteresis_rad_s"),
-    ("STB_U_FRAC", "stabiliser_u_fraction"),
-    ("STB_RELEASE_T", "stabiliser_release_before_end_s"),
-    ("STB_MOT_LAG", "motor_lag_anticipation_s"),
-    ("HEAVE_GAIN", "heave_gain"),
-    ("DESCENT_COMP", "descent_compensation_n"),
-    ("ATT_FILT_TC", "attitude_filter_time_constant_s"),
-    ("TILT_FILT_TC", "tilt_filter_time_constant_s"),
-    ("FS_PILOT_T", "pilot_timeout_s"),
-    ("FS_DISARM_T", "failsafe_disarm_s"),
-    ("ARM_NEUTRAL", "neutral_tolerance_norm"),
-    ("CONT_PIT_KP", "continuous_pitch_kp_n_per_rad"),
-    ("CONT_PIT_KI", "continuous_pitch_ki_n_per_rad_s"),
-    ("CONT_PIT_KD", "continuous_pitch_kd_n_s_per_rad"),
-    ("CONT_YAW_KP", "continuous_yaw_rate_kp_n_m_s_per_rad"),
-    ("CONT_YAW_KI", "continuous_yaw_rate_ki_n_m_per_rad"),
-    ("CONT_YAW_MAX", "continuous_max_yaw_rate_rad_s"),
-    ("AR_YAW_MAX", "assist_rate_max_yaw_rate_rad_s"),
-    ("AR_YAW_KP", "assist_rate_yaw_kp_n_m_s_per_rad"),
+    ("WIN_T", "window.window_s"),
+    ("WIN_BAL_T", "window.balancing_s"),
+    ("WIN_STAB_T", "window.stabilising_s"),
+    ("WIN_HAND_BACK", "window.hand_back"),
+    ("WIN_PID_STAB", "window.pid_in_stabilising_phase"),
+    ("STB_RELEASE_T", "window.stabiliser_release_before_end_s"),
+    ("EVT_THRESH", "events.threshold_norm"),
+    ("EVT_TREMOR_T", "events.tremor_filter_s"),
+    ("EVT_SETTLE_T", "events.settle_s"),
+    ("EVT_DRIFT_TC", "events.drift_time_constant_s"),
+    ("EVT_DEBOUNCE", "events.debounce_s"),
+    ("PIT_KP", "balancing.kp_n_per_rad"),
+    ("PIT_KI", "balancing.ki_n_per_rad_s"),
+    ("PIT_KD", "balancing.kd_n_s_per_rad"),
+    ("PIT_IMAX", "balancing.integrator_limit_n"),
+    ("PIT_OUT_MAX", "balancing.output_limit_n"),
+    ("PIT_PLANAR", "balancing.planar_authority_fraction"),
+    ("PIT_TH0_SURGE", "balancing.theta0_per_surge_rad"),
+    ("STB_DEADBAND", "stabiliser.deadband_rad_s"),
+    ("STB_HYST", "stabiliser.hysteresis_rad_s"),
+    ("STB_U_FRAC", "stabiliser.u_fraction"),
+    ("STB_MOT_LAG", "stabiliser.motor_lag_anticipation_s"),
+    ("AR_YAW_MAX", "assist_rate.max_yaw_rate_rad_s"),
+    ("AR_YAW_KP", "assist_rate.yaw_kp_n_m_s_per_rad"),
+    ("CONT_PIT_KP", "continuous.kp_n_per_rad"),
+    ("CONT_PIT_KI", "continuous.ki_n_per_rad_s"),
+    ("CONT_PIT_KD", "continuous.kd_n_s_per_rad"),
+    ("CONT_PIT_IMAX", "continuous.integrator_limit_n"),
+    ("CONT_PIT_OUTMAX", "continuous.output_limit_n"),
+    ("CONT_PLANAR", "continuous.planar_authority_fraction"),
+    ("CONT_TH0_SURGE", "continuous.theta0_per_surge_rad"),
+    ("CONT_YAW_KP", "continuous.yaw_rate_kp_n_m_s_per_rad"),
+    ("CONT_YAW_KI", "continuous.yaw_rate_ki_n_m_per_rad"),
+    ("CONT_YAW_MAX", "continuous.max_yaw_rate_rad_s"),
+    ("TURN_YAW_MAX", "turn.max_yaw_rate_rad_s"),
+    ("TURN_YAW_ACC", "turn.yaw_accel_rad_s2"),
+    ("TURN_RATE_TC", "turn.rate_time_constant_s"),
+    ("TURN_YAW_DRAG", "turn.yaw_drag_fraction"),
+    ("TURN_YAW_KP", "turn.yaw_kp_n_m_s_per_rad"),
+    ("TURN_TAIL_T", "turn.release_tail_s"),
+    ("TURN_FADE_T", "turn.tail_fade_s"),
+    ("HEAVE_GAIN", "vertical.heave_gain"),
+    ("DESCENT_COMP", "vertical.descent_compensation_n"),
+    ("ATT_FUSED_TC", "attitude.fused_time_constant_s"),
+    ("ATT_TILT_TC", "attitude.tilt_time_constant_s"),
+    ("FS_PILOT_T", "safety.pilot_timeout_s"),
+    ("FS_DISARM_T", "safety.failsafe_disarm_s"),
+    ("ARM_NEUTRAL", "safety.neutral_tolerance_norm"),
+    ("STEP_DT_MAX", "safety.max_step_dt_s"),
 )
+"""MAVLink short name -> the controller's dotted parameter name (section.field)."""
+
+
+def _field(dotted: str) -> Any | None:
+    """The pydantic field of `section.field` in ControllerParams, or None if it has none."""
+    section, _, name = dotted.partition(".")
+    outer = ControllerParams.model_fields.get(section)
+    inner = getattr(outer.annotation, "model_fields", {}) if outer is not None else {}
+    return inner.get(name)
 
 
 @dataclass(frozen=True)
@@ -69,11 +95,17 @@ class ParamSpec:
     lower_inclusive: bool
     upper: float | None
     upper_inclusive: bool
+    choices: tuple[str, ...] = ()
+    """For a parameter with named values: MAVLink carries the index (UINT8)."""
 
     def check(self, value: float) -> str | None:
         """Why `value` (as a MAVLink float) cannot be this parameter, or None if it may be."""
         if not math.isfinite(value):
             return f"{self.short_name}: {value} is not a finite number"
+        if self.choices:
+            options = ", ".join(f"{i} {c}" for i, c in enumerate(self.choices))
+            ok = value == int(value) and 0 <= value < len(self.choices)
+            return None if ok else f"{self.short_name}: use {options}"
         if self.param_type == MAV_PARAM_TYPE_UINT8:
             return None if value in (0.0, 1.0) else f"{self.short_name}: use 0 or 1"
         if self.lower is not None and (value < self.lower or (
@@ -89,16 +121,25 @@ class ParamSpec:
     def to_controller(self, value: float) -> Any:
         """The controller's value for a MAVLink float: MAVLink carries float32, so 0.12 arrives
         as 0.11999999731...; 7 significant digits give back the decimal the operator typed."""
+        if self.choices:
+            return self.choices[int(value)]
         if self.param_type == MAV_PARAM_TYPE_UINT8:
             return bool(value)
         return float(f"{value:.7g}")
 
     def to_mavlink(self, value: Any) -> float:
+        if self.choices:
+            return float(self.choices.index(value))
         return float(bool(value)) if self.param_type == MAV_PARAM_TYPE_UINT8 else float(value)
 
 
 def _spec(short_name: str, name: str) -> ParamSpec:
-    field = ControllerParams.model_fields[name]
+    field = _field(name)
+    assert field is not None
+    if get_origin(field.annotation) is Literal:
+        choices = tuple(str(c) for c in get_args(field.annotation))
+        return ParamSpec(short_name, name, MAV_PARAM_TYPE_UINT8, 0.0, True,
+                         float(len(choices) - 1), True, choices)
     if field.annotation is bool:
         return ParamSpec(short_name, name, MAV_PARAM_TYPE_UINT8, 0.0, True, 1.0, True)
     lower = upper = None
@@ -116,7 +157,7 @@ def _spec(short_name: str, name: str) -> ParamSpec:
 
 
 SPECS: tuple[ParamSpec, ...] = tuple(
-    _spec(s, n) for s, n in SHORT_NAMES if n in ControllerParams.model_fields
+    _spec(s, n) for s, n in SHORT_NAMES if _field(n) is not None
 )
 BY_SHORT = {s.short_name: s for s in SPECS}
 BY_NAME = {s.name: s for s in SPECS}
@@ -155,7 +196,9 @@ class ParamTable:
         return None if i is None else (i, self.specs[i])
 
 
-WINDOW_PHASES = ("window_s", "balancing_s", "stabilising_s")
+WINDOW_S, BALANCING_S, STABILISING_S = "window.window_s", "window.balancing_s", \
+    "window.stabilising_s"
+WINDOW_PHASES = (WINDOW_S, BALANCING_S, STABILISING_S)
 
 
 def set_request(spec: ParamSpec, value: float, current: dict[str, Any]) -> dict[str, Any]:
@@ -169,11 +212,11 @@ def set_request(spec: ParamSpec, value: float, current: dict[str, Any]) -> dict[
     new = spec.to_controller(value)
     values: dict[str, Any] = {spec.name: new}
     if spec.name in WINDOW_PHASES and all(n in current for n in WINDOW_PHASES):
-        window, balancing = float(current["window_s"]), float(current["balancing_s"])
-        if spec.name == "balancing_s":
-            values["stabilising_s"] = round(window - new, 9)
-        elif spec.name == "stabilising_s":
-            values["balancing_s"] = round(window - new, 9)
+        window, balancing = float(current[WINDOW_S]), float(current[BALANCING_S])
+        if spec.name == BALANCING_S:
+            values[STABILISING_S] = round(window - new, 9)
+        elif spec.name == STABILISING_S:
+            values[BALANCING_S] = round(window - new, 9)
         else:
-            values["stabilising_s"] = round(new - balancing, 9)
+            values[STABILISING_S] = round(new - balancing, 9)
     return values

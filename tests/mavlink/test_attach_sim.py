@@ -1,9 +1,9 @@
 """`blimp mavlink` with no Zenoh flags attaches to a running `blimp sim` (its session file).
 
 The sim flies its default script (its own pilot arms at t=0), so this test only watches: the
-ground station sees the armed vehicle in ASSIST and reads its parameters. Flying through MAVLink
-is tested on a sim without a pilot (test_bridge_sim.py): until the controller follows one pilot
-at a time, a second pilot source would fight the script's.
+ground station sees the armed vehicle in ASSIST_TURN (the default) and reads its parameters.
+Flying through MAVLink is tested on a sim without a pilot (test_bridge_sim.py): until the
+controller follows one pilot at a time, a second pilot source would fight the script's.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def test_the_bridge_finds_a_running_sim_with_no_flags(tmp_path, monkeypatch):
                 except AssertionError:
                     bridge.kill()
                     raise AssertionError(bridge.communicate(timeout=5)[0]) from None
-                assert (beat.get_srcSystem(), beat.custom_mode) == (3, 100)  # ASSIST
+                assert (beat.get_srcSystem(), beat.custom_mode) == (3, 102)  # ASSIST_TURN
                 t = time.monotonic()
                 gcs.conn.mav.param_request_read_send(3, 1, b"WIN_T", -1)
                 assert gcs.wait_for("PARAM_VALUE", since=t).param_value == pytest.approx(0.2)

@@ -98,8 +98,8 @@ def test_parameter_set_reaches_only_the_targeted_controller():
     bridge.handle_param(9, "PARAM_SET", incoming("PARAM_SET", param_id="PIT_KD",
                                                  param_value=0.5), (255, 190))
     values = {v: json.loads(buses[v].query(f"blimp/{v}/x", b"")[0])["values"] for v in buses}
-    assert values["beta"]["pitch_kd_n_s_per_rad"] == 0.5
-    assert values["alpha"]["pitch_kd_n_s_per_rad"] == 0.45
+    assert values["beta"]["balancing.kd_n_s_per_rad"] == 0.5
+    assert values["alpha"]["balancing.kd_n_s_per_rad"] == 0.45
     sent = [(src, m.get_type(), getattr(m, "param_id", "")) for src, m in conn.sent]
     assert sent == [(9, "PARAM_VALUE", "PIT_KD")]
     bridge.handle_param(9, "PARAM_SET", incoming("PARAM_SET", param_id="PIT_KD",

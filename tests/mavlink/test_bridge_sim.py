@@ -99,7 +99,8 @@ def test_parameters_list_read_set_and_a_refusal(session: Session):
     assert sorted(v.param_index for v in values) == list(range(first.param_count))
     by_name = {v.param_id: v for v in values}
     assert by_name["PIT_KD"].param_value == pytest.approx(0.45)
-    assert by_name["PIT_IN_STAB"].param_type == mavlink.MAV_PARAM_TYPE_UINT8
+    assert by_name["WIN_PID_STAB"].param_type == mavlink.MAV_PARAM_TYPE_UINT8
+    assert by_name["WIN_HAND_BACK"].param_value == 0.0  # "repeat", the index of a named value
     t = time.monotonic()
     gcs.conn.mav.param_request_read_send(sysid, 1, b"STB_RELEASE_T", -1)
     read = gcs.wait_for("PARAM_VALUE", since=t)

@@ -90,7 +90,7 @@ def test_mavproxy_sees_the_vehicle_lists_parameters_and_switches_mode(session: S
             mark = console.send("param set PIT_KD 0.5")
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline:
-                if query_params(session)["pitch_kd_n_s_per_rad"] == pytest.approx(0.5):
+                if query_params(session)["balancing.kd_n_s_per_rad"] == pytest.approx(0.5):
                     break
                 time.sleep(0.2)
             else:

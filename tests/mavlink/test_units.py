@@ -11,7 +11,12 @@ from pymavlink import mavutil
 
 from schemas.common import FailsafeState, Header, Mode, WindowPhase
 from schemas.controller import ControllerStatus
-from services.controller.params import ControllerParams, apply_param_update
+from services.controller.params import (
+    ControllerParams,
+    apply_param_update,
+    dotted_names,
+    param_values,
+)
 from services.mavlink import messages
 from services.mavlink.link import (
     MAV_RESULT_ACCEPTED,
@@ -48,10 +53,10 @@ def test_pure_modules_import_no_zenoh_rerun_or_clock():
 def test_every_controller_parameter_has_one_short_name_of_at_most_16_chars():
     names = [n for _, n in SHORT_NAMES]
     shorts = [s for s, _ in SHORT_NAMES]
-    assert sorted(names) == sorted(ControllerParams.model_fields), "add the new parameter here"
+    assert sorted(names) == sorted(dotted_names()), "add the new parameter here"
     assert len(set(shorts)) == len(shorts)
     assert all(len(s) <= PARAM_ID_MAX_CHARS and s == s.upper() for s in shorts)
-    assert ParamTable.for_values(ControllerParams().model_dump()).unmapped == ()
+    assert ParamTable.for_values(param_values(ControllerParams())).unmapped == ()
 
 
 def test_ranges_come_from_the_controller_and_agree_with_its_validation():
@@ -59,13 +64,14 @@ def test_ranges_come_from_the_controller_and_agree_with_its_validation():
     for spec in SPECS:
         if spec.param_type == MAV_PARAM_TYPE_UINT8:
             assert spec.check(0.5) is not None and spec.check(1.0) is None
+            assert spec.check(2.0) is not None
             continue
         for value in (spec.lower, spec.upper):
             if value is None:
                 continue
             local_ok = spec.check(value) is None
             try:
-                apply_param_update(defaults, set_request(spec, value, defaults.model_dump()))
+                apply_param_update(defaults, set_request(spec, value, param_values(defaults)))
                 controller_ok = True
             except ValueError:
                 controller_ok = False
@@ -78,21 +84,30 @@ def test_ranges_come_from_the_controller_and_agree_with_its_validation():
 def test_float32_values_come_back_as_the_decimal_typed():
     spec = next(s for s in SPECS if s.short_name == "WIN_BAL_T")
     as_float32 = 0.11999999731779099
-    values = set_request(spec, as_float32, ControllerParams().model_dump())
-    assert values == {"balancing_s": 0.12, "stabilising_s": 0.08}
+    values = set_request(spec, as_float32, param_values(ControllerParams()))
+    assert values == {"window.balancing_s": 0.12, "window.stabilising_s": 0.08}
     apply_param_update(ControllerParams(), values)  # accepted by the controller's sum rule
 
 
 def test_a_window_set_keeps_the_balancing_phase():
     spec = next(s for s in SPECS if s.short_name == "WIN_T")
-    values = set_request(spec, 0.3, ControllerParams().model_dump())
-    assert values == {"window_s": 0.3, "stabilising_s": 0.2}
+    values = set_request(spec, 0.3, param_values(ControllerParams()))
+    assert values == {"window.window_s": 0.3, "window.stabilising_s": 0.2}
+    apply_param_update(ControllerParams(), values)
+
+
+def test_a_parameter_with_named_values_is_an_index():
+    spec = next(s for s in SPECS if s.short_name == "WIN_HAND_BACK")
+    assert spec.choices == ("repeat", "literal") and spec.param_type == MAV_PARAM_TYPE_UINT8
+    assert spec.to_mavlink("literal") == 1.0 and spec.to_controller(1.0) == "literal"
+    assert spec.check(1.0) is None and "0 repeat" in spec.check(2.0)
+    apply_param_update(ControllerParams(), set_request(spec, 1.0, {}))
 
 
 def test_param_lookup_by_index_and_by_name():
-    table = ParamTable.for_values(ControllerParams().model_dump())
+    table = ParamTable.for_values(param_values(ControllerParams()))
     assert table.lookup("", 0)[1].short_name == "WIN_T"
-    assert table.lookup("PIT_KD", -1)[1].name == "pitch_kd_n_s_per_rad"
+    assert table.lookup("PIT_KD", -1)[1].name == "balancing.kd_n_s_per_rad"
     assert table.lookup("NOPE", -1) is None and table.lookup("", table.count) is None
 
 
@@ -113,6 +128,7 @@ def test_mode_names_are_what_pymavlink_and_so_mavproxy_show():
     assert 100 not in mavutil.mode_mapping_bynumber(BLIMP.vehicle_type)  # ASSIST: a number
     assert BLIMP.gcs_name(Mode.MANUAL, Mode.ASSIST) == "MANUAL"
     assert BLIMP.gcs_name(Mode.ASSIST, Mode.ASSIST) == "Mode(100)"
+    assert COPTER.gcs_name(Mode.ASSIST_TURN, Mode.ASSIST_TURN) == "STABILIZE"
     with pytest.raises(ValueError, match="identity"):
         identity("px4")
 
