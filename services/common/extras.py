@@ -15,6 +15,7 @@ EXTRA_OF_MODULE: dict[str, tuple[str, str]] = {
     "matplotlib": ("ground", "matplotlib"),
     "datafusion": ("ground", "datafusion"),
     "pyarrow": ("ground", "pyarrow (with rerun-sdk)"),
+    "pymavlink": ("ground", "pymavlink"),
     "smbus2": ("vehicle", "smbus2"),
 }
 

@@ -17,7 +17,7 @@ from services.common.extras import (
 from tests.helpers.procs import REPO, env
 
 PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())
-GROUND_ONLY = ("rerun-sdk", "pygame-ce", "matplotlib", "datafusion")
+GROUND_ONLY = ("rerun-sdk", "pygame-ce", "matplotlib", "datafusion", "pymavlink")
 
 
 def _names(requirements: list[str]) -> set[str]:
