@@ -84,11 +84,8 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     from services.common.runtime import ServiceRuntime
     from services.common.zenoh_config import build_config as zenoh_config
 
-    try:
-        import pymavlink  # noqa: F401 - a ground-side dependency; say so rather than trace back
-    except ImportError:
-        raise BridgeArgumentError("blimp mavlink needs pymavlink (a ground-station dependency): "
-                                  "pip install 'blimp-assist[ground]'") from None
+    # pymavlink is in the 'ground' extra: without it this import fails and the CLI says which
+    # extra to install (services.common.extras), in one line.
     from services.mavlink import service
 
     try:

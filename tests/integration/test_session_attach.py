@@ -46,12 +46,12 @@ def test_param_get_and_set_reach_a_sim_started_with_no_flags(tmp_path):
                     break
             time.sleep(0.5)
         assert got is not None and got.returncode == 0, got and got.stderr
-        assert json.loads(got.stdout)["balancing_s"] == pytest.approx(0.1)
+        assert json.loads(got.stdout)["window.balancing_s"] == pytest.approx(0.1)
         info = json.loads(session_file.read_text())
         assert info["pid"] == proc.pid and info["endpoints"]
         changed = _blimp(runtime, "param", "set", "balancing_s=0.12", "stabilising_s=0.08")
         assert changed.returncode == 0, changed.stderr
-        assert json.loads(_blimp(runtime, "param", "get").stdout)["balancing_s"] == \
+        assert json.loads(_blimp(runtime, "param", "get").stdout)["window.balancing_s"] == \
             pytest.approx(0.12)
     finally:
         if proc.poll() is None:
