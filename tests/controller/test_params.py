@@ -91,7 +91,7 @@ def test_every_legacy_name_maps_to_a_real_parameter():
         ),
         ({"safety.pilot_timeout_s": float("nan")}, "safety.pilot_timeout_s:"),
         ({"window.hand_back": "sometimes"}, "window.hand_back:"),
-        ({"turn.tail_fade_s": 2.0}, "turn: tail_fade_s (2) must not exceed release_tail_s"),
+        ({"turn.tail_fade_s": 3.0}, "turn: tail_fade_s (3) must not exceed release_tail_s"),
     ],
 )
 def test_invalid_set_is_refused_with_a_one_line_reason(values, reason):
