@@ -28,7 +28,8 @@ _WINDOW_SUM_TOLERANCE_S = 1e-9
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    # Strict: a string is never coerced to a number or a boolean ("1.0", "on" are refused).
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class WindowParams(_Section):

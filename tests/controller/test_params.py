@@ -108,3 +108,23 @@ def test_param_values_lists_every_dotted_name_and_round_trips():
     assert list(values) == list(dotted_names())
     assert values["stabiliser.u_fraction"] == 0.5
     assert apply_param_update(ControllerParams(), values) == p
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"window.window_s": "0.2"},
+        {"window.pid_in_stabilising_phase": "on"},
+        {"window.pid_in_stabilising_phase": 1},
+        {"safety.pilot_timeout_s": "5"},
+    ],
+)
+def test_strings_and_numbers_are_never_coerced(values):
+    with pytest.raises(ValueError, match="Input should be a valid"):
+        apply_param_update(ControllerParams(), values)
+
+
+def test_integers_are_numbers():
+    assert (
+        apply_param_update(ControllerParams(), {"turn.release_tail_s": 2}).turn.release_tail_s == 2
+    )
