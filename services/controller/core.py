@@ -189,8 +189,10 @@ class HybridController:
     def is_command_event(self, previous: PilotCommand, current: PilotCommand) -> bool:
         """Whether `current` should be acted on at once rather than at the next IMU sample.
 
-        True for a button or mode-request change, or sticks that the interaction window would
-        take as a new command now. No state changes: the step itself decides.
+        True for a button or mode-request change, for sticks that the interaction window would
+        take as a new command now, or for a stick that moved more than the event threshold since
+        `previous` (so the thrust follows a fast move at once, event or not). No state changes:
+        the step itself decides whether a window opens.
         """
         if (
             current.arm != previous.arm
@@ -199,7 +201,10 @@ class HybridController:
         ):
             return True
         sticks = (current.surge_norm, current.sway_norm, current.heave_norm, current.yaw_norm)
-        return self._window.would_fire(sticks)
+        before = (previous.surge_norm, previous.sway_norm, previous.heave_norm, previous.yaw_norm)
+        thr = self._params.events.threshold_norm
+        moved = any(abs(c - p) > thr for c, p in zip(sticks, before, strict=True))
+        return moved or self._window.would_fire(sticks)
 
     def set_params(self, params: ControllerParams) -> None:
         """Run-time update, effective at the next step, with the reset rules of params.py."""

@@ -269,6 +269,12 @@ def test_is_command_event():
     assert c.is_command_event(p0, pilot(arm=True, surge_norm=thr + 0.01))
     assert c.is_command_event(p0, pilot(arm=False))
     assert c.is_command_event(p0, pilot(arm=True, mode_request=Mode.MANUAL))
+    # A stick moving on in the same direction is no new event, but a fast jump since the last
+    # message still asks for a step at once (the thrust follows it), small creep does not.
+    fly(c, 0.01, 5, surge_norm=0.5)
+    p5 = pilot(arm=True, surge_norm=0.5)
+    assert not c.is_command_event(p5, pilot(arm=True, surge_norm=0.52))
+    assert c.is_command_event(p5, pilot(arm=True, surge_norm=0.5 + thr + 0.01))
 
 
 def test_step_with_accelerometer_only_imu():
