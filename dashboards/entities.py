@@ -83,6 +83,7 @@ MODE_COLORS: dict[str, int] = {
     Mode.MANUAL.value: 0xAB47BCFF,
     Mode.ASSIST.value: 0x66BB6AFF,
     Mode.ASSIST_RATE.value: 0x9CCC65FF,
+    Mode.ASSIST_TURN.value: 0x29B6F6FF,
     Mode.CONTINUOUS.value: 0x26A69AFF,
     Mode.FAILSAFE.value: 0xEF5350FF,
 }
