@@ -152,7 +152,7 @@ def driver(
             from services.driver.hardware.dryrun import check_hardware_options, dry_run_report
 
             try:
-                check_hardware_options(cfg)  # lockstep, a bad [hardware] table: one line
+                check_hardware_options(cfg, need_bus=not dry_run)  # one line, before zenoh
             except ValueError as exc:
                 raise CliError(str(exc)) from None
             if dry_run:

@@ -21,11 +21,18 @@ from services.driver.hardware.i2c import device_path, open_bus
 from services.driver.hardware.pwm import actual_frequency_hz, prescale_for, pulse_us
 
 
-def check_hardware_options(config: DriverConfig) -> HardwareConfig:
-    """Raise HardwareConfigError (one line, the CLI's `error:`) for what the hardware cannot do."""
+def check_hardware_options(config: DriverConfig, need_bus: bool = True) -> HardwareConfig:
+    """Raise HardwareConfigError (one line, the CLI's `error:`) for what the hardware cannot do,
+    before any session is opened: lockstep, a bad [hardware] table, no I2C device node."""
     if config.clock is ClockMode.LOCKSTEP:
         raise HardwareConfigError("--lockstep is for the sim: real hardware runs in real time")
-    return load_hardware_config(config.vehicle_file)
+    hw = load_hardware_config(config.vehicle_file)
+    path = device_path(hw.i2c_bus)
+    if need_bus and not path.exists():
+        raise HardwareConfigError(
+            f"--backend hardware: {path} not found (enable I2C, or set [hardware] i2c_bus in the "
+            "vehicle file); `--dry-run` lists what the driver would do")
+    return hw
 
 
 def dry_run_report(config: DriverConfig, bus: Any = None) -> tuple[str, bool]:
