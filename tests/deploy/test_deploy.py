@@ -56,7 +56,7 @@ def test_dockerfile_installs_from_the_wheelhouse_as_non_root():
     assert installs and all("--no-index" in line for line in installs)  # no network in the build
     assert "USER blimp" in dockerfile and "COPY deploy " in dockerfile
     ignore = (REPO / ".dockerignore").read_text().split()
-    assert ignore[ignore.index("*"):] == ["*", "!build/wheelhouse", "!deploy"]
+    assert ignore[ignore.index("*"):] == ["*", "!build/wheelhouse", "!deploy", "deploy/certs"]
 
 
 def test_every_compose_service_has_a_heartbeat_health_check_and_a_restart_policy():
