@@ -102,7 +102,7 @@ if [ "$role" = vehicle ]; then
   put "$repo/deploy/zenoh/vehicle-router.json5" vehicle-router.json5 \
     "s|tcp/192.168.4.1:7447|tcp/$ground_address:7447|; s|\"wlan0\"|\"$radio_if\"|"
   put "$repo/deploy/zenoh/vehicle-onboard.json5" vehicle-onboard.json5
-  put "$repo/deploy/vehicles/gt-mab.toml" vehicle.toml
+  put <(cat "$repo/deploy/vehicles/gt-mab.toml"; echo; cat "$repo/deploy/vehicles/gt-mab-hardware.toml") vehicle.toml
   units=(blimp-router-onboard.service blimp-driver.service blimp-controller.service)
   target=blimp-vehicle.target
 else

@@ -96,6 +96,13 @@ def test_vehicle_install_staged_then_verified(tmp_path):
     import zenoh
 
     zenoh.Config.from_file(str(etc / "vehicle-router.json5"))  # still a valid config
+    # One vehicle file with the physics and the wiring: each reader takes its part.
+    from services.common.vehicle import VehicleParams, load_vehicle_params
+    from services.driver.hardware.config import HardwareConfig, load_hardware_config
+
+    assert load_vehicle_params(etc / "vehicle.toml") == VehicleParams()
+    assert load_hardware_config(etc / "vehicle.toml") == HardwareConfig()
+    assert "[hardware]" in (etc / "vehicle.toml").read_text()
     system = root / "etc" / "systemd" / "system"
     assert (system / "multi-user.target.wants" / "blimp-vehicle.target").is_symlink()
     wants = {p.name for p in (system / "blimp-vehicle.target.wants").iterdir()}

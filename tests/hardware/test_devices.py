@@ -175,7 +175,9 @@ def test_pulse_widths_for_one_way_and_reversible_escs():
 
 
 def test_vehicle_file_table_loads_and_bad_tables_are_one_line(tmp_path):
-    assert load_hardware_config("deploy/vehicles/gt-mab.toml") == HardwareConfig()
+    from tests.helpers.procs import REPO
+
+    assert load_hardware_config(REPO / "deploy/vehicles/gt-mab-hardware.toml") == HardwareConfig()
     bad = tmp_path / "bad.toml"
     bad.write_text("[hardware]\nmotors = [{ channel = 0 }]\n")
     with pytest.raises(ValueError, match=r"bad.toml: hardware.*motors: need 6 channels") as err:

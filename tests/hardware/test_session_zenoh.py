@@ -36,9 +36,9 @@ def test_controller_flies_the_emulated_gondola_over_zenoh(tmp_path):
     config = DriverConfig(backend="hardware", vehicle_id=vehicle)
     result: list[int] = []
     with spawn(*BLIMP, "router", "--listen", endpoint) as router:
-        time.sleep(1.0)
         assert router.poll() is None
-        settings = ZenohSettings(mode="client", connect=(endpoint,))
+        settings = ZenohSettings(mode="client", connect=(endpoint,),  # wait for the router
+                                 extra_json5={"connect/timeout_ms": "-1"})
         with ZenohBus(build_config(settings), vehicle) as bus:
             runtime = ServiceRuntime(bus, "driver")
             backend = HardwareBackend(config, bus=gondola.bus, hardware=gondola.hw,
