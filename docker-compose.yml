@@ -40,7 +40,7 @@ services:
              "--connect", "tcp/127.0.0.1:7447"]
   driver:
     <<: *blimp
-    command: ["driver", "--mode", "client", "--connect", "tcp/router:7447", "--backend", "sim",
+    command: ["driver", "--zenoh-mode", "client", "--connect", "tcp/router:7447", "--backend", "sim",
               "--wait-for", "controller", "--wait-for", "telemetry"]
     healthcheck:
       <<: *health
@@ -50,7 +50,7 @@ services:
     depends_on:
       - router
       - driver
-    command: ["controller", "--mode", "client", "--connect", "tcp/router:7447",
+    command: ["controller", "--zenoh-mode", "client", "--connect", "tcp/router:7447",
               "--flight-mode", "assist"]
     healthcheck:
       <<: *health
@@ -60,14 +60,14 @@ services:
     depends_on:
       - router
       - controller
-    command: ["pilot", "--mode", "client", "--connect", "tcp/router:7447",
+    command: ["pilot", "--zenoh-mode", "client", "--connect", "tcp/router:7447",
               "--input", "script:deploy/maneuvers/default.txt", "--set", "wait_for_vehicle=true"]
     healthcheck:
       <<: *health
       test: ["CMD", "python3", "deploy/container/healthcheck.py", "pilot"]
   telemetry:
     <<: *blimp
-    command: ["telemetry", "--mode", "client", "--connect", "tcp/router:7447", "--web",
+    command: ["telemetry", "--zenoh-mode", "client", "--connect", "tcp/router:7447", "--web",
               "--web-port", "9090", "--grpc-port", "9876"]
     ports:
       - "${BLIMP_WEB_PORT:-9090}:9090"
