@@ -241,4 +241,6 @@ def test_compose_session_flies_in_podman(capsys):
             assert codes[service] == "0", f"{service} exit code {codes[service]}\n{logs()}"
     finally:
         _run([*compose, "down"], 300, **compose_env)
+        # podman-compose 1.0.3's `down` leaves the network it made: remove it too.
+        _run(["podman", "network", "rm", "-f", f"{project}_default"], 60)
     assert names() == {}, "containers left after `down`"
