@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 import math
+import secrets
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
@@ -36,6 +37,17 @@ VehicleId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")]
 
 ServiceName = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_-]{0,31}$")]
 
+SessionId = Annotated[str, Field(pattern=r"^[0-9a-f]{16}$")]
+"""A producer's run: 16 hex digits drawn when the process starts, so a restarted driver or a
+second pilot with the same service name is told apart at its first message."""
+
+PROCESS_SESSION: str = secrets.token_hex(8)
+"""This process's session id (the default of every Header it makes)."""
+
+
+def _process_session() -> str:
+    return PROCESS_SESSION
+
 
 class Frozen(BaseModel):
     """Base of every message: immutable, unknown fields rejected, NaN/inf rejected."""
@@ -50,6 +62,10 @@ class Header(Frozen):
         SCHEMA_VERSION
     )
     source: ServiceName = Field(description="Service that produced the message.")
+    session: SessionId = Field(
+        default_factory=_process_session,
+        description="The producing process's run id; required on the wire (see schemas.codec).",
+    )
     seq: Annotated[int, Field(ge=0, lt=2**63, description="Per-source, per-topic sequence number.")]
     stamp_s: NonNegative = Field(
         description="Sample time, s, on the producer's clock: the vehicle clock (IMU sample time) "

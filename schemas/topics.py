@@ -6,6 +6,7 @@ No key string literal appears anywhere else; services ask this table for keys.
 from __future__ import annotations
 
 import enum
+import re
 from dataclasses import dataclass
 
 from pydantic import BaseModel
@@ -39,7 +40,18 @@ class Direction(enum.Enum):
 
 @dataclass(frozen=True)
 class Topic:
-    """One row of the table. `suffix` may hold `{service}`, filled by `key()`."""
+    """One row of the table. `suffix` may hold `{service}`, filled by `key()`.
+
+    `max_payload_bytes` is checked before any parsing (the largest legitimate message is a few
+    hundred bytes; the limits leave room for growth, not for floods). `allowed_sources` names the
+    `header.source` values a receiver acts on, for the topics that command something; the
+    receiver enforces it (the driver for motors, the controller for pilot, IMU and parameters),
+    and the router's access-control rules enforce the same per authenticated identity.
+    `mailbox_depth` bounds the receive mailbox of one subscription (newest kept): deep enough
+    for an observer (telemetry, a recorder) to ride out a stall of a few seconds of a lockstep
+    flight, at most depth x max_payload_bytes of memory; the services that act on the newest
+    value (controller, driver) subscribe with a shallow one (services.common.bus.CONTROL_DEPTH).
+    """
 
     name: str
     suffix: str
@@ -49,6 +61,9 @@ class Topic:
     direction: Direction
     publisher: str
     description: str
+    max_payload_bytes: int = 4096
+    allowed_sources: frozenset[str] | None = None  # None: informational, anyone may publish
+    mailbox_depth: int = 1024
 
     def key(self, vehicle_id: str, **fill: str) -> str:
         """The concrete key expression for one vehicle."""
@@ -69,6 +84,8 @@ PILOT_COMMAND = Topic(
     Direction.GROUND_TO_VEHICLE,
     "pilot",
     "Normalised sticks and buttons; 50 Hz and on change.",
+    max_payload_bytes=1024,
+    allowed_sources=frozenset({"pilot"}),
 )
 IMU = Topic(
     "imu",
@@ -79,6 +96,8 @@ IMU = Topic(
     Direction.VEHICLE_INTERNAL,
     "driver",
     "Gyro, accelerometer, fused attitude; its stamp is the vehicle clock.",
+    max_payload_bytes=1024,
+    allowed_sources=frozenset({"driver"}),
 )
 MOTOR_COMMAND = Topic(
     "motor_command",
@@ -89,6 +108,8 @@ MOTOR_COMMAND = Topic(
     Direction.VEHICLE_INTERNAL,
     "controller",
     "Six normalised motor commands, one per control step.",
+    max_payload_bytes=1024,
+    allowed_sources=frozenset({"controller"}),
 )
 CONTROLLER_STATUS = Topic(
     "controller_status",
@@ -99,6 +120,7 @@ CONTROLLER_STATUS = Topic(
     Direction.VEHICLE_TO_GROUND,
     "controller",
     "Mode, window phase, PID and stabiliser state.",
+    max_payload_bytes=4096,
 )
 SIM_TRUTH = Topic(
     "sim_truth",
@@ -109,6 +131,7 @@ SIM_TRUTH = Topic(
     Direction.VEHICLE_TO_GROUND,
     "driver (sim)",
     "Simulator ground truth.",
+    max_payload_bytes=4096,
 )
 HEARTBEAT = Topic(
     "heartbeat",
@@ -119,6 +142,7 @@ HEARTBEAT = Topic(
     Direction.ANY,
     "every service",
     "Service state and counters.",
+    max_payload_bytes=16384,
 )
 CONTROLLER_PARAMS = Topic(
     "controller_params",
@@ -129,6 +153,8 @@ CONTROLLER_PARAMS = Topic(
     Direction.GROUND_TO_VEHICLE,
     "controller (queryable)",
     "Get/set runtime parameters; reply is a ParamReply.",
+    max_payload_bytes=8192,
+    allowed_sources=frozenset({"ground"}),
 )
 PRESENCE = Topic(
     "presence",
@@ -151,6 +177,26 @@ TOPICS: tuple[Topic, ...] = (
     CONTROLLER_PARAMS,
     PRESENCE,
 )
+
+
+KEY_CHUNK = re.compile(r"^[a-z0-9][a-z0-9_-]{0,31}$")
+"""A vehicle id or service name as one key chunk: what a wildcard subscription may match."""
+
+
+def key_matches(pattern: str, key: str) -> bool:
+    """`key` is concrete (no wildcard, no empty or odd chunk) and matches `pattern` chunk by
+    chunk, where a `*` in the pattern stands for one KEY_CHUNK. Zenoh also delivers a put on
+    `blimp/*/pilot/command` to every vehicle's subscriber; this is what refuses it."""
+    p, k = pattern.split("/"), key.split("/")
+    if len(p) != len(k):
+        return False
+    for a, b in zip(p, k, strict=True):
+        if a == "*":
+            if not KEY_CHUNK.fullmatch(b):
+                return False
+        elif a != b:
+            return False
+    return True
 
 
 def topic_for_key(key: str) -> Topic | None:

@@ -1,13 +1,19 @@
-"""Typed publish/subscribe over a Zenoh session, and an in-memory bus with the same interface.
+"""Typed publish/subscribe, queries and liveliness over a Zenoh session, and an in-memory bus with
+the same interface (the `Bus` protocol, implemented completely by both).
 
-The only shared module that imports zenoh. Decoding is strict: a payload that does not validate
-against the topic's model is counted and dropped, never raised into the service loop and never
-handed to a callback (so it can never reach a motor).
+The only shared module that imports zenoh. Every received payload goes through one path
+(`_BusBase._accept`): a concrete key of the subscribed pattern, the topic's size limit, then the
+strict codec. A payload that fails is counted by kind and dropped, never raised into a service
+and never handed to a callback (so it can never reach a motor). On Zenoh the checks and the
+callback run on one consumer thread per subscription, fed by a bounded mailbox
+(`services.common.mailbox`), so zenoh's delivery threads only copy bytes. The in-memory bus
+delivers synchronously, in publish order, which is what unit tests want.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections import defaultdict
@@ -17,12 +23,25 @@ from typing import Any, Generic, Protocol, TypeVar
 
 from pydantic import BaseModel
 
-from schemas.codec import DecodeError, decode, encode
-from schemas.topics import Qos, Topic
+from schemas.codec import DecodeError, RejectKind, decode, encode
+from schemas.topics import Qos, Topic, key_matches
+from services.common.mailbox import Dispatcher
 
+log = logging.getLogger("bus")
 M = TypeVar("M", bound=BaseModel)
 Callback = Callable[[Any, str], None]
-"""Called with (message, key) for every valid message, on the bus's delivery thread."""
+"""Called with (message, key) for every valid message, on the subscription's consumer thread."""
+QueryHandler = Callable[[bytes | None], bytes]
+"""Answers one query's payload (None: no payload) with the reply's bytes."""
+LivelinessCallback = Callable[[str, bool], None]
+"""Called with (token key, alive) when a token appears (True) or disappears (False)."""
+
+CONTROL_DEPTH = 4
+"""Mailbox depth for subscriptions that act on the newest value (the controller's inputs, the
+driver's motor commands): a flood delays the newest input by at most this many decodes."""
+
+CALLBACK_ERROR_LOG_PERIOD_S = 10.0
+"""A failing callback is logged once, then at most once per this period with the count between."""
 
 
 @dataclass
@@ -30,22 +49,38 @@ class TopicCounters:
     received: int = 0
     rejected: int = 0
     published: int = 0
+    overwritten: int = 0
+    """Payloads dropped unread because the subscription's mailbox was full (newest kept)."""
+    rejected_by_kind: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     last_reject_reason: str | None = None
 
 
 @dataclass
 class BusStats:
-    """Per-topic counters, safe to read from any thread (values are plain ints)."""
+    """Per-topic counters; updated under one lock, plain ints to read from any thread."""
 
     topics: dict[str, TopicCounters] = field(default_factory=lambda: defaultdict(TopicCounters))
     callback_errors: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def reject(self, topic: str, error: DecodeError) -> None:
+        with self.lock:
+            c = self.topics[topic]
+            c.rejected += 1
+            c.rejected_by_kind[error.kind] += 1
+            c.last_reject_reason = error.reason
 
     def as_counters(self) -> dict[str, int]:
-        out: dict[str, int] = {"callback_errors": self.callback_errors}
-        for name, c in sorted(self.topics.items()):
-            out[f"{name}.received"] = c.received
-            out[f"{name}.rejected"] = c.rejected
-            out[f"{name}.published"] = c.published
+        with self.lock:
+            out: dict[str, int] = {"callback_errors": self.callback_errors}
+            for name, c in sorted(self.topics.items()):
+                out[f"{name}.received"] = c.received
+                out[f"{name}.rejected"] = c.rejected
+                out[f"{name}.published"] = c.published
+                if c.overwritten:
+                    out[f"{name}.overwritten"] = c.overwritten
+                for kind, n in sorted(c.rejected_by_kind.items()):
+                    out[f"{name}.rejected.{kind}"] = n
         return out
 
 
@@ -71,7 +106,7 @@ class Publisher(Protocol):
 
 
 class Bus(Protocol):
-    """What services use; ZenohBus and MemoryBus implement it."""
+    """What services use; ZenohBus and MemoryBus implement all of it."""
 
     vehicle_id: str
     stats: BusStats
@@ -79,32 +114,61 @@ class Bus(Protocol):
     def publisher(self, topic: Topic, **fill: str) -> Publisher: ...
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  **fill: str) -> None: ...
+                  depth: int | None = None, **fill: str) -> None: ...
 
     def latest(self, topic: Topic, **fill: str) -> Latest[Any]: ...
 
     def put_raw(self, key: str, payload: bytes) -> None: ...
 
+    def declare_queryable(self, key: str, handler: QueryHandler,
+                          max_payload_bytes: int = 8192) -> None: ...
+
+    def query(self, key: str, payload: bytes, timeout_s: float = 2.0) -> list[bytes]: ...
+
+    def declare_token(self, key: str) -> None: ...
+
+    def subscribe_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None: ...
+
+    def close(self) -> None: ...
+
 
 class _BusBase:
-    """Decoding, counting and callback protection shared by both buses."""
+    """Key check, size limit, strict decoding, counting and callback protection for both buses."""
 
     def __init__(self, vehicle_id: str) -> None:
         self.vehicle_id = vehicle_id
         self.stats = BusStats()
+        self._error_log: dict[str, tuple[float, int]] = {}
 
-    def _deliver(self, topic: Topic, payload: bytes, key: str, callback: Callback) -> None:
-        counters = self.stats.topics[topic.name]
-        message = decode(topic.model, payload)
-        if isinstance(message, DecodeError):
-            counters.rejected += 1
-            counters.last_reject_reason = message.reason
+    def _accept(self, topic: Topic, pattern: str, payload: bytes, key: str,
+                callback: Callback) -> None:
+        if not key_matches(pattern, key):
+            self.stats.reject(topic.name, DecodeError(
+                f"{topic.model.__name__}: key {key[:80]!r} is not a concrete key of {pattern}",
+                RejectKind.KEY))
             return
-        counters.received += 1
+        message = decode(topic.model, payload, topic.max_payload_bytes)
+        if isinstance(message, DecodeError):
+            self.stats.reject(topic.name, message)
+            return
+        with self.stats.lock:
+            self.stats.topics[topic.name].received += 1
         try:
             callback(message, key)
-        except Exception:  # noqa: BLE001 - a faulty handler must not kill delivery; counted
-            self.stats.callback_errors += 1
+        except Exception:  # a faulty handler must not kill delivery: counted, logged per burst
+            with self.stats.lock:
+                self.stats.callback_errors += 1
+            self._log_callback_error(topic.name)
+
+    def _log_callback_error(self, topic_name: str) -> None:
+        now = time.monotonic()
+        last_s, suppressed = self._error_log.get(topic_name, (-1e9, 0))
+        if now - last_s >= CALLBACK_ERROR_LOG_PERIOD_S:
+            more = f" ({suppressed} more since the last report)" if suppressed else ""
+            log.exception("callback for %s failed%s", topic_name, more)
+            self._error_log[topic_name] = (now, 0)
+        else:
+            self._error_log[topic_name] = (last_s, suppressed + 1)
 
     def _key(self, topic: Topic, vehicle_id: str | None, fill: dict[str, str]) -> str:
         vid = vehicle_id or self.vehicle_id
@@ -112,10 +176,25 @@ class _BusBase:
             return topic.wildcard(vid)
         return topic.key(vid, **fill) if fill else topic.key(vid)
 
+    def _oversized(self, topic: Topic, size: int) -> None:
+        self.stats.reject(topic.name, DecodeError(
+            f"{topic.model.__name__}: {size} bytes > {topic.max_payload_bytes}",
+            RejectKind.OVERSIZED))
+
     def latest(self, topic: Topic, **fill: str) -> Latest[Any]:
         holder: Latest[Any] = Latest()
-        self.subscribe(topic, lambda m, _k: holder.set(m, time.monotonic()), **fill)
+        self.subscribe(topic, lambda m, _k: holder.set(m, time.monotonic()), **fill)  # type: ignore[attr-defined]
         return holder
+
+
+def _checked_query(handler: QueryHandler, payload: bytes | None, max_bytes: int) -> bytes:
+    if payload is not None and len(payload) > max_bytes:
+        return f'{{"ok": false, "error": "request of {len(payload)} bytes > {max_bytes}"}}'.encode()
+    try:
+        return handler(payload)
+    except Exception as exc:  # noqa: BLE001 - a query must always get an answer
+        log.exception("query handler failed")
+        return f'{{"ok": false, "error": "internal error: {type(exc).__name__}"}}'.encode()
 
 
 # --- Zenoh ------------------------------------------------------------------------------------
@@ -134,7 +213,8 @@ def _qos_kwargs(qos: Qos) -> dict[str, Any]:
 
 class _ZenohPublisher:
     def __init__(self, bus: ZenohBus, topic: Topic, key: str) -> None:
-        self._counters = bus.stats.topics[topic.name]
+        self._stats = bus.stats
+        self._name = topic.name
         self._publisher = bus.session.declare_publisher(key, **_qos_kwargs(topic.qos))
         self._model = topic.model
 
@@ -142,7 +222,8 @@ class _ZenohPublisher:
         if not isinstance(message, self._model):
             raise TypeError(f"expected {self._model.__name__}, got {type(message).__name__}")
         self._publisher.put(encode(message))
-        self._counters.published += 1
+        with self._stats.lock:
+            self._stats.topics[self._name].published += 1
 
 
 class ZenohBus(_BusBase):
@@ -153,6 +234,7 @@ class ZenohBus(_BusBase):
         self._config = config
         self.session: Any = None
         self._declared: list[Any] = []
+        self._dispatchers: list[Dispatcher] = []
 
     def __enter__(self) -> ZenohBus:
         import zenoh
@@ -166,6 +248,9 @@ class ZenohBus(_BusBase):
     def close(self) -> None:
         if self.session is None:
             return
+        for dispatcher in self._dispatchers:  # no callback runs once close returns
+            dispatcher.close()
+        self._dispatchers.clear()
         for entity in reversed(self._declared):
             with contextlib.suppress(Exception):  # already gone with the session
                 entity.undeclare()
@@ -179,13 +264,32 @@ class ZenohBus(_BusBase):
         return pub
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  **fill: str) -> None:
-        key = self._key(topic, vehicle_id, fill)
+                  depth: int | None = None, **fill: str) -> None:
+        pattern = self._key(topic, vehicle_id, fill)
+        limit = topic.max_payload_bytes
+
+        def handle(item: tuple[bytes, str]) -> None:
+            self._accept(topic, pattern, item[0], item[1], callback)
+
+        def overwritten() -> None:  # called under the mailbox's lock; stats' lock is separate
+            with self.stats.lock:
+                self.stats.topics[topic.name].overwritten += 1
+
+        dispatcher = Dispatcher(f"rx-{topic.name}", depth or topic.mailbox_depth, handle,
+                                overwritten)
+        self._dispatchers.append(dispatcher)
+        offer = dispatcher.mailbox.offer
 
         def on_sample(sample: Any) -> None:
-            self._deliver(topic, sample.payload.to_bytes(), str(sample.key_expr), callback)
+            # zenoh's thread: measure, copy, hand off. Nothing is parsed here.
+            payload = sample.payload
+            size = len(payload)
+            if size > limit:
+                self._oversized(topic, size)
+                return
+            offer((payload.to_bytes(), str(sample.key_expr)))
 
-        self._declared.append(self.session.declare_subscriber(key, on_sample))
+        self._declared.append(self.session.declare_subscriber(pattern, on_sample))
 
     def put_raw(self, key: str, payload: bytes) -> None:
         """Publish bytes with no validation: for tests that inject malformed payloads."""
@@ -194,18 +298,34 @@ class ZenohBus(_BusBase):
     def declare_token(self, key: str) -> None:
         self._declared.append(self.session.liveliness().declare_token(key))
 
-    def declare_queryable(self, key: str, handler: Callable[[bytes | None], bytes]) -> None:
-        """Reply to each query with handler(payload); the handler must not raise."""
+    def subscribe_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None:
+        import zenoh
 
-        def on_query(query: Any) -> None:
-            payload = query.payload.to_bytes() if query.payload is not None else None
+        def on_sample(sample: Any) -> None:
             try:
-                reply = handler(payload)
-            except Exception as exc:  # noqa: BLE001
-                reply = f'{{"ok": false, "error": "internal error: {type(exc).__name__}"}}'.encode()
-            query.reply(query.key_expr, reply)
+                callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+            except Exception:  # noqa: BLE001
+                with self.stats.lock:
+                    self.stats.callback_errors += 1
+                self._log_callback_error("liveliness")
 
-        self._declared.append(self.session.declare_queryable(key, on_query))
+        self._declared.append(
+            self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True))
+
+    def declare_queryable(self, key: str, handler: QueryHandler,
+                          max_payload_bytes: int = 8192) -> None:
+        """Reply to each query with handler(payload), on a worker thread (not zenoh's)."""
+
+        def handle(query: Any) -> None:
+            payload = query.payload.to_bytes() if query.payload is not None else None
+            with contextlib.suppress(Exception):  # the querier may be gone
+                query.reply(query.key_expr, _checked_query(handler, payload, max_payload_bytes))
+            with contextlib.suppress(Exception):
+                query.drop()
+
+        dispatcher = Dispatcher("rx-query", 4, handle)
+        self._dispatchers.append(dispatcher)
+        self._declared.append(self.session.declare_queryable(key, dispatcher.mailbox.offer))
 
     def query(self, key: str, payload: bytes, timeout_s: float = 2.0) -> list[bytes]:
         replies = self.session.get(key, payload=payload, timeout=timeout_s)
@@ -218,6 +338,11 @@ class ZenohBus(_BusBase):
 
 # --- In memory (unit tests) --------------------------------------------------------------------
 
+_QUERYABLES = "\x00queryables"
+_TOKENS = "\x00tokens"
+_LIVELINESS = "\x00liveliness"
+
+
 class _MemoryPublisher:
     def __init__(self, bus: MemoryBus, topic: Topic, key: str) -> None:
         self._bus, self._topic, self._key = bus, topic, key
@@ -225,21 +350,24 @@ class _MemoryPublisher:
     def put(self, message: BaseModel) -> None:
         if not isinstance(message, self._topic.model):
             raise TypeError(f"expected {self._topic.model.__name__}, got {type(message).__name__}")
-        self._bus.stats.topics[self._topic.name].published += 1
+        with self._bus.stats.lock:
+            self._bus.stats.topics[self._topic.name].published += 1
         self._bus.put_raw(self._key, encode(message))
 
 
 class MemoryBus(_BusBase):
     """Synchronous in-process bus with the same interface, for unit tests of services.
 
-    Several MemoryBus objects sharing one `hub` see each other's messages, like sessions on one
-    network. Delivery is synchronous and in publish order.
+    Several MemoryBus objects sharing one `hub` (a dict) see each other's messages, queryables
+    and liveliness tokens, like sessions on one network. Delivery is synchronous and in publish
+    order; the same key check, size limit and strict decoding as on Zenoh apply.
     """
 
-    def __init__(self, vehicle_id: str = "test", hub: dict[str, list[Any]] | None = None) -> None:
+    def __init__(self, vehicle_id: str = "test", hub: dict[str, Any] | None = None) -> None:
         super().__init__(vehicle_id)
-        self.hub: dict[str, list[Any]] = hub if hub is not None else defaultdict(list)
+        self.hub: dict[str, Any] = hub if hub is not None else defaultdict(list)
         self.raw_log: list[tuple[str, bytes]] = []
+        self._tokens: list[str] = []
 
     def __enter__(self) -> MemoryBus:
         return self
@@ -247,27 +375,67 @@ class MemoryBus(_BusBase):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _list(self, name: str) -> list[Any]:
+        return self.hub.setdefault(name, [])
+
     def close(self) -> None:
-        for subs in self.hub.values():
+        for name, subs in list(self.hub.items()):
+            if name in (_TOKENS,):
+                continue
             subs[:] = [s for s in subs if s[0] is not self]
+        tokens = self._list(_TOKENS)
+        for key in self._tokens:
+            tokens.remove(key)
+            self._notify_liveliness(key, alive=False)
+        self._tokens.clear()
 
     def publisher(self, topic: Topic, **fill: str) -> Publisher:
         return _MemoryPublisher(self, topic, topic.key(self.vehicle_id, **fill))
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  **fill: str) -> None:
+                  depth: int | None = None, **fill: str) -> None:
         pattern = self._key(topic, vehicle_id, fill)
-        self.hub.setdefault(pattern, []).append((self, topic, callback))
+        self._list(pattern).append((self, topic, callback))
 
     def put_raw(self, key: str, payload: bytes) -> None:
         self.raw_log.append((key, payload))
         for pattern, subs in list(self.hub.items()):
-            if _matches(pattern, key):
-                for bus, topic, callback in list(subs):
-                    bus._deliver(topic, payload, key, callback)
+            if pattern.startswith("\x00") or not _intersects(pattern, key):
+                continue
+            for bus, topic, callback in list(subs):
+                if len(payload) > topic.max_payload_bytes:
+                    bus._oversized(topic, len(payload))
+                else:
+                    bus._accept(topic, pattern, payload, key, callback)
+
+    def declare_queryable(self, key: str, handler: QueryHandler,
+                          max_payload_bytes: int = 8192) -> None:
+        self._list(_QUERYABLES).append((self, key, handler, max_payload_bytes))
+
+    def query(self, key: str, payload: bytes, timeout_s: float = 2.0) -> list[bytes]:
+        return [_checked_query(handler, payload, limit)
+                for _bus, qkey, handler, limit in list(self._list(_QUERYABLES))
+                if _intersects(qkey, key)]
+
+    def declare_token(self, key: str) -> None:
+        self._list(_TOKENS).append(key)
+        self._tokens.append(key)
+        self._notify_liveliness(key, alive=True)
+
+    def subscribe_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None:
+        self._list(_LIVELINESS).append((self, key_expr, callback))
+        for key in list(self._list(_TOKENS)):  # history, as zenoh's history=True
+            if _intersects(key_expr, key):
+                callback(key, True)
+
+    def _notify_liveliness(self, key: str, *, alive: bool) -> None:
+        for _bus, pattern, callback in list(self._list(_LIVELINESS)):
+            if _intersects(pattern, key):
+                callback(key, alive)
 
 
-def _matches(pattern: str, key: str) -> bool:
-    """Key-expression match for the chunk wildcard '*' (all this project uses)."""
+def _intersects(pattern: str, key: str) -> bool:
+    """Zenoh's intersection for the chunk wildcard '*' (all this project uses), both sides."""
     p, k = pattern.split("/"), key.split("/")
-    return len(p) == len(k) and all(a == "*" or a == b for a, b in zip(p, k, strict=True))
+    return len(p) == len(k) and all(
+        a == "*" or b == "*" or a == b for a, b in zip(p, k, strict=True))

@@ -75,8 +75,7 @@ class ServiceRuntime:
         signal.signal(signal.SIGINT, handler)
 
     def start(self) -> None:
-        if hasattr(self.bus, "declare_token"):
-            self.bus.declare_token(PRESENCE.key(self.bus.vehicle_id, service=self.service))
+        self.bus.declare_token(PRESENCE.key(self.bus.vehicle_id, service=self.service))
         self.publish_heartbeat()
         self._thread = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
         self._thread.start()

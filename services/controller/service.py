@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import logging
-import queue
 import threading
 import time
 from pathlib import Path
@@ -25,6 +24,7 @@ from schemas.motors import MotorCommand
 from schemas.params import ParamReply, ParamRequest
 from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND
+from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.controller.core import HybridController
@@ -57,7 +57,7 @@ class ControllerConfig(BaseModel):
 class ControllerNode:
     """The service's state, separate from the bus so tests can drive it with a MemoryBus."""
 
-    def __init__(self, config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> None:
+    def __init__(self, config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> None:
         vehicle = (
             load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
         )
@@ -77,7 +77,6 @@ class ControllerNode:
         self.status_pub = bus.publisher(CONTROLLER_STATUS)
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
-        self.lockstep_inbox: queue.Queue[tuple[ImuSample, float]] = queue.Queue()
         self._reported: tuple[Any, ...] = ()
         runtime.counters.update(
             steps=0,
@@ -91,14 +90,11 @@ class ControllerNode:
 
     # --- inputs -----------------------------------------------------------------------------
     def on_imu(self, message: ImuSample, _key: str) -> None:
+        # On the bus's IMU consumer thread (not zenoh's): lockstep may block here waiting for
+        # the pilot's command, which arrives on the pilot subscription's own thread.
         arrival = time.monotonic()
         if self.runtime.stop.is_set():
             return  # after the final neutral command nothing may be published
-        if self.config.lockstep:
-            # Lockstep waits for the pilot's command of this sample; never block a zenoh
-            # delivery thread with that (through a router, the pilot's command may arrive on it).
-            self.lockstep_inbox.put((message, arrival))
-            return
         self.handle_imu(message, arrival)
 
     def handle_imu(self, message: ImuSample, arrival: float) -> None:
@@ -116,14 +112,6 @@ class ControllerNode:
                 self._wait_for_pilot(stamp)
             self.imu, self.imu_arrival_s = message, arrival
             self._step(arrival)
-
-    def lockstep_worker(self) -> None:
-        while not self.runtime.stop.is_set():
-            try:
-                message, arrival = self.lockstep_inbox.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.handle_imu(message, arrival)
 
     def _wait_for_pilot(self, stamp_s: float) -> None:
         deadline = time.monotonic() + self.config.lockstep_pilot_wait_s
@@ -240,15 +228,12 @@ class ControllerNode:
         )
 
 
-def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:
+def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
     node = ControllerNode(config, bus, runtime)
-    bus.subscribe(PILOT_COMMAND, node.on_pilot)
-    bus.subscribe(IMU, node.on_imu)
-    if hasattr(bus, "declare_queryable"):
-        bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query)
-    worker = threading.Thread(target=node.lockstep_worker, name="lockstep", daemon=True)
-    if config.lockstep:
-        worker.start()
+    bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH)
+    bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH)
+    bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query,
+                          CONTROLLER_PARAMS.max_payload_bytes)
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     try:
@@ -260,6 +245,4 @@ def run(config: ControllerConfig, bus: Any, runtime: ServiceRuntime) -> int:
         runtime.stop.set()  # inputs arriving from now on are ignored
         with node.lock:
             node.neutral()
-        if worker.is_alive():
-            worker.join(timeout=2.0)
         runtime.shutdown()

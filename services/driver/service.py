@@ -19,6 +19,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
+from services.common.bus import CONTROL_DEPTH
 from services.common.runtime import (
     DeadlineLoop,
     SequenceCounter,
@@ -77,7 +78,7 @@ class MotorInbox:
 def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     backend = make_backend(config)
     inbox = MotorInbox()
-    bus.subscribe(MOTOR_COMMAND, inbox.on_message)
+    bus.subscribe(MOTOR_COMMAND, inbox.on_message, depth=CONTROL_DEPTH)
     imu_pub = bus.publisher(IMU)
     truth_pub = bus.publisher(SIM_TRUTH) if config.publish_truth else None
     imu_seq, truth_seq = SequenceCounter(), SequenceCounter()
