@@ -58,19 +58,23 @@ def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+def read_toml(path: str | Path, error: type[Exception]) -> dict[str, Any]:
+    """A TOML file's table; an unreadable, non-UTF-8 or invalid file raises `error` with a
+    one-line reason naming the file (what the CLI prints after `error:`)."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text ({exc.reason})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from exc
+
+
 def load_layered(model: type[C], file: Path | None, flags: dict[str, Any],
                  overrides: dict[str, Any] | None = None) -> C:
     """defaults <- file <- flags (None values skipped) <- --set overrides."""
-    data: dict[str, Any] = {}
-    if file is not None:
-        try:
-            data = tomllib.loads(Path(file).read_text())
-        except OSError as exc:
-            raise ConfigError(f"{file}: cannot read: {exc.strerror}") from exc
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"{file}: not UTF-8 text ({exc.reason})") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{file}: not valid TOML: {exc}") from exc
+    data: dict[str, Any] = read_toml(file, ConfigError) if file is not None else {}
     data = _merge(data, {k: v for k, v in flags.items() if v is not None})
     data = _merge(data, overrides or {})
     try:

@@ -24,12 +24,13 @@ Tmax_v_up upwards and -1 is Tmax_v_dn reversed.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from services.common.config import read_toml
 
 MOTOR_NAMES: tuple[str, ...] = (
     "front_right",
@@ -196,14 +197,7 @@ class VehicleParamsError(ValueError):
 def load_vehicle_params(path: str | Path) -> VehicleParams:
     """Read a TOML vehicle file (keys as VehicleParams fields); unknown keys are an error."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise VehicleParamsError(f"{path}: cannot read: {exc.strerror}") from exc
-    except UnicodeDecodeError as exc:
-        raise VehicleParamsError(f"{path}: not UTF-8 text ({exc.reason})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise VehicleParamsError(f"{path}: not valid TOML: {exc}") from exc
+    data = read_toml(path, VehicleParamsError)
     data.pop("hardware", None)  # the gondola's wiring: services/driver/hardware/config.py
     try:
         return VehicleParams.model_validate(data)
