@@ -18,7 +18,8 @@ def test_default_vehicle_file_equals_the_defaults() -> None:
 def test_default_vehicle_file_sets_every_field() -> None:
     import tomllib
 
-    keys = set(tomllib.loads(GT_MAB.read_text()))
+    # [hardware] is the gondola's wiring (services/driver/hardware/config.py), not the model's
+    keys = set(tomllib.loads(GT_MAB.read_text())) - {"hardware"}
     assert keys == set(VehicleParams.model_fields)
 
 
