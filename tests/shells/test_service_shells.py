@@ -203,6 +203,14 @@ def test_parameter_queryable_answers_get_and_set_and_refuses_a_bad_value(buses):
 
 # --- the driver ---------------------------------------------------------------------------------
 
+def watch_driver(ground: Bus) -> tuple[Collector, Collector]:
+    """The driver's sim truth (the thrust each motor really gives) and its heartbeats."""
+    truth, beats = Collector(), Collector()
+    ground.subscribe(SIM_TRUTH, truth)
+    ground.subscribe(HEARTBEAT, beats, service="driver")
+    return truth, beats
+
+
 def _latest_counters(beats: Collector) -> dict[str, int]:
     items: list[Heartbeat] = beats.items
     return items[-1].counters if items else {}
@@ -211,10 +219,7 @@ def _latest_counters(beats: Collector) -> dict[str, int]:
 @pytest.mark.timeout(60)
 def test_driver_applies_armed_commands_and_neutralises_when_they_stop(buses):
     with buses() as (bus, ground):
-        truth = Collector()
-        beats = Collector()
-        ground.subscribe(SIM_TRUTH, truth)
-        ground.subscribe(HEARTBEAT, beats, service="driver")
+        truth, beats = watch_driver(ground)
         motor_pub = ground.publisher(MOTOR_COMMAND)
         config = DriverConfig(vehicle_id=VEHICLE, motor_timeout_s=0.25)
         seq = iter(range(10**6))
@@ -239,10 +244,7 @@ def test_driver_applies_armed_commands_and_neutralises_when_they_stop(buses):
 @pytest.mark.timeout(60)
 def test_driver_counts_a_malformed_motor_command_and_never_applies_it(buses):
     with buses() as (bus, ground):
-        truth = Collector()
-        beats = Collector()
-        ground.subscribe(SIM_TRUTH, truth)
-        ground.subscribe(HEARTBEAT, beats, service="driver")
+        truth, beats = watch_driver(ground)
         hostile = (b'{"header": {"source": "controller", "seq": 0, "stamp_s": 0.0}, '
                    b'"armed": true, "throttle_norm": [7, 7, 7, 7, 7, 7]}')
         with running(driver_service.run, DriverConfig(vehicle_id=VEHICLE), bus, ground,
