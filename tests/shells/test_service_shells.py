@@ -19,7 +19,7 @@ from typing import Any
 
 import pytest
 
-from schemas.common import Header
+from schemas.common import FailsafeState, Header
 from schemas.health import Heartbeat
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
@@ -27,6 +27,7 @@ from schemas.params import ParamReply
 from schemas.pilot import PilotCommand
 from schemas.topics import (
     CONTROLLER_PARAMS,
+    CONTROLLER_STATUS,
     HEARTBEAT,
     IMU,
     MOTOR_COMMAND,
@@ -136,14 +137,23 @@ class Flyer:
         self.k = 0
         self.pilot: dict[str, Any] = {}
 
-    def step(self) -> None:
+    def step(self, *, pilot: bool = True) -> None:
         stamp = self.k * 0.01
-        self.pilot_pub.put(PilotCommand(header=Header(source="pilot", seq=self.k, stamp_s=stamp),
-                                        **self.pilot))
+        if pilot:
+            self.pilot_pub.put(PilotCommand(
+                header=Header(source="pilot", seq=self.k, stamp_s=stamp), **self.pilot))
         self.imu_pub.put(ImuSample(header=Header(source="driver", seq=self.k, stamp_s=stamp),
                                    gyro_rad_s=(0.0, 0.0, 0.0), accel_m_s2=(0.0, 0.0, -9.81),
                                    attitude=(1.0, 0.0, 0.0, 0.0)))
         self.k += 1
+
+
+def fly_armed(flyer: Flyer, motors: Collector) -> None:
+    """Arm, then hold a surge stick until the horizontal motors turn."""
+    flyer.pilot = {"arm": True}
+    assert wait_until(lambda: bool(motors.items) and motors.items[-1].armed, step=flyer.step)
+    flyer.pilot = {"surge_norm": 0.6}
+    assert wait_until(lambda: sum(motors.items[-1].throttle_norm[:4]) > 0, step=flyer.step)
 
 
 def query(ground: Bus, request: dict[str, Any] | bytes) -> ParamReply:
@@ -199,6 +209,39 @@ def test_parameter_queryable_answers_get_and_set_and_refuses_a_bad_value(buses):
 
         after = query(ground, {"op": "get"})
         assert after.values == done.values, "only the valid set took effect"
+
+
+@pytest.mark.timeout(60)
+def test_controller_holds_the_motors_neutral_when_the_pilot_falls_silent(buses):
+    with buses() as (bus, ground):
+        motors, status = Collector(), Collector()
+        ground.subscribe(MOTOR_COMMAND, motors)
+        ground.subscribe(CONTROLLER_STATUS, status)
+        flyer = Flyer(ground)
+        with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
+                     "controller"):
+            fly_armed(flyer, motors)
+            # IMU samples go on, pilot commands stop (a radio link lost mid-flight)
+            assert wait_until(lambda: bool(status.items)
+                              and status.items[-1].failsafe is FailsafeState.PILOT_LOST,
+                              step=lambda: flyer.step(pilot=False)), "no pilot-lost failsafe"
+            # (the motor and status streams are separate subscriptions: wait, do not race)
+            assert wait_until(lambda: all(t == 0.0 for t in motors.items[-1].throttle_norm),
+                              step=lambda: flyer.step(pilot=False)), "motors not neutral"
+
+
+@pytest.mark.timeout(60)
+def test_controller_commands_neutral_when_the_imu_falls_silent(buses):
+    with buses() as (bus, ground):
+        motors = Collector()
+        ground.subscribe(MOTOR_COMMAND, motors)
+        flyer = Flyer(ground)
+        with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
+                     "controller"):
+            fly_armed(flyer, motors)
+            # nothing more is published: the shell's own watchdog loop must act (0.3 s)
+            assert wait_until(lambda: not motors.items[-1].armed), "no neutral after IMU loss"
+            assert all(t == 0.0 for t in motors.items[-1].throttle_norm)
 
 
 # --- the driver ---------------------------------------------------------------------------------
