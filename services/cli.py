@@ -562,7 +562,8 @@ def param_set(
         from services.common.config import parse_set
 
         _check_vehicle_id(vehicle_id)
-        return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
+        return _param_query(vehicle_id, connect, {"op": "set", "source": "ground",
+                                                        "values": parse_set(assignments)})
 
     guarded(main)
 
