@@ -6,13 +6,19 @@ from typing import Any
 
 from pydantic import Field
 
-from schemas.common import Frozen
+from schemas.common import Frozen, ServiceName
 
 
 class ParamRequest(Frozen):
-    """A get (values empty) or a set (values given) of named parameters."""
+    """A get (values empty) or a set (values given) of named parameters.
+
+    A set names its `source`, which must be one of `CONTROLLER_PARAMS.allowed_sources`. The name
+    is declared, not proven: on a link that leaves the machine the router's access control is
+    what admits only the ground station's identity to query this key (deploy/zenoh/).
+    """
 
     op: str = Field(pattern=r"^(get|set)$")
+    source: ServiceName | None = Field(None, description="Who asks (required for a set).")
     values: dict[str, Any] = Field(default_factory=dict, description="Name to new value, for set.")
 
 

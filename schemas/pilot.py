@@ -22,6 +22,11 @@ class PilotCommand(Frozen):
     )
     arm: bool = Field(False, description="Arm button held: request arming.")
     disarm: bool = Field(False, description="Disarm button held: motors neutral at once.")
+    takeover: bool = Field(
+        False,
+        description="Take over from the pilot the vehicle follows (an explicit, logged act; "
+        "accepted only with the sticks centred).",
+    )
     mode_request: Mode | None = Field(
         None,
         description="Requested flight mode (MANUAL, ASSIST, ASSIST_RATE or CONTINUOUS), or none.",

@@ -1,7 +1,19 @@
 """The controller service: one control step per IMU sample and one at once per pilot command event.
 
-Safety: publishes a neutral, disarmed MotorCommand when it exits for any reason, and the pure
-controller goes FAILSAFE (motors neutral) when the pilot's commands stop arriving.
+Safety (the README's fault table is the summary):
+- A neutral, disarmed MotorCommand when it exits for any reason.
+- Pilot loss: FAILSAFE when the pilot's latest command is older than `pilot_timeout_s`, judged at
+  every step, and also at the arrival of a command that follows a silence longer than that (so
+  a transport that stalled the IMU and the pilot together, e.g. a router restart, cannot skip the
+  failsafe). Recovery needs centred sticks.
+- IMU loss: the watchdog, on this process's own clock, puts the core in FAILSAFE (IMU_LOST) after
+  `imu_timeout_s` without a valid sample, publishes neutral motors and a status every tick while
+  it lasts, and a sample that follows a longer gap latches the same failsafe first. A new IMU
+  session (a driver restart) or a stamp discontinuity is an IMU loss too, and starts a new time
+  base at that sample (`services.controller.imu_guard`).
+- Who may command: pilot commands from the one pilot session the vehicle armed on
+  (`services.controller.pilot_binding`), IMU samples from the one live driver session, and
+  parameter sets from an allowed ground identity only; everything else is counted and ignored.
 """
 
 from __future__ import annotations
@@ -13,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from schemas.codec import DecodeError, decode
 from schemas.common import Header, Mode, VehicleId
@@ -27,10 +39,15 @@ from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMM
 from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
-from services.controller.core import HybridController
+from services.controller.core import ControllerStep, HybridController
+from services.controller.imu_guard import ImuGuard, ImuVerdict
+from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.pilot_binding import PilotBinding, PilotVerdict
 
 log = logging.getLogger("controller")
+WATCHDOG_PERIOD_S = 0.02
+"""The own-clock watchdog's tick: IMU loss is detected within imu_timeout_s + this."""
 
 
 class ControllerConfig(BaseModel):
@@ -48,10 +65,24 @@ class ControllerConfig(BaseModel):
         "flight with any such wait is not the deterministic one: the experiment refuses it).",
     )
     imu_timeout_s: float = Field(
-        0.3, gt=0, le=2.0, description="No IMU for this long: motors neutral."
+        0.3,
+        gt=0,
+        le=2.0,
+        description="No valid IMU sample for this long: FAILSAFE (IMU_LOST), motors neutral. Also "
+        "the largest forward stamp jump taken as continuous, and how long a silent driver "
+        "session keeps another session out.",
     )
     vehicle_file: Path | None = None
     params: dict[str, Any] = Field(default_factory=dict, description="ControllerParams overrides.")
+
+
+_COUNTERS = (
+    "steps", "event_steps", "repeated_samples", "param_sets", "param_refused",
+    "lockstep_pilot_waits", "imu_lost_events", "imu_foreign", "imu_implausible",
+    "imu_new_sessions", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
+    "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
+    "pilot_takeover_refused",
+)
 
 
 class ControllerNode:
@@ -68,6 +99,7 @@ class ControllerNode:
         self.lock = threading.Lock()
         self.imu: ImuSample | None = None
         self.imu_arrival_s = 0.0
+        self.imu_lost = False
         self.pilot: PilotCommand | None = None
         self.pilot_arrival_s = 0.0
         self.last_stamp_s = -1.0
@@ -77,18 +109,19 @@ class ControllerNode:
         self.status_pub = bus.publisher(CONTROLLER_STATUS)
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
+        self.binding = PilotBinding(
+            PILOT_COMMAND.allowed_sources or frozenset(), params.pilot_timeout_s,
+            check_delay=not config.lockstep)
+        self.guard = ImuGuard(IMU.allowed_sources or frozenset(), config.imu_timeout_s,
+                              config.imu_timeout_s)
         self._reported: tuple[Any, ...] = ()
-        runtime.counters.update(
-            steps=0,
-            event_steps=0,
-            repeated_samples=0,
-            param_sets=0,
-            param_refused=0,
-            lockstep_pilot_waits=0,
-        )
+        runtime.counters.update(dict.fromkeys(_COUNTERS, 0))
         runtime.stamp_source = lambda: max(self.last_stamp_s, 0.0)
 
-    # --- inputs -----------------------------------------------------------------------------
+    def _count(self, name: str) -> None:
+        self.runtime.counters[name] = self.runtime.counters.get(name, 0) + 1
+
+    # --- IMU ----------------------------------------------------------------------------------
     def on_imu(self, message: ImuSample, _key: str) -> None:
         # On the bus's IMU consumer thread (not zenoh's): lockstep may block here waiting for
         # the pilot's command, which arrives on the pilot subscription's own thread.
@@ -101,40 +134,110 @@ class ControllerNode:
         with self.lock:
             if self.runtime.stop.is_set():
                 return
-            stamp = message.header.stamp_s
-            if stamp <= self.last_stamp_s + 1e-12:
+            previous_arrival = self.guard.last_arrival_s
+            first = self.guard.followed is None
+            verdict = self.guard.check(message, arrival)
+            if verdict is ImuVerdict.FOREIGN:
+                self._count("imu_foreign")
+                return
+            if verdict is ImuVerdict.IMPLAUSIBLE:
+                self._count("imu_implausible")
+                return
+            if verdict is ImuVerdict.REPEAT:
                 # A repeated sample (lockstep retry): answer again with the same command.
-                self.runtime.counters["repeated_samples"] += 1
+                self._count("repeated_samples")
                 if self.last_motor is not None:
                     self.motor_pub.put(self.last_motor)
                 return
+            if verdict is ImuVerdict.NEW_SESSION and not first:
+                self._count("imu_new_sessions")
+                log.warning("IMU from a new session %s (driver restarted?): new time base",
+                            message.header.session)
+                self._declare_imu_lost(arrival, "a new IMU session")
+                self.core.reset_time_base()
+            elif verdict is ImuVerdict.DISCONTINUITY:
+                self._count("imu_discontinuities")
+                log.warning("IMU stamp jumped %.3fs -> %.3fs: new time base",
+                            self.last_stamp_s, message.header.stamp_s)
+                self._declare_imu_lost(arrival, "an IMU stamp discontinuity")
+                self.core.reset_time_base()
+            elif (not self.config.lockstep and not self.imu_lost and not first
+                  and arrival - previous_arrival > self.config.imu_timeout_s):
+                # The watchdog has not ticked yet: the gap is a loss all the same.
+                self._declare_imu_lost(arrival, "an IMU gap", since_s=previous_arrival)
             if self.config.lockstep:
-                self._wait_for_pilot(stamp)
-            self.imu, self.imu_arrival_s = message, arrival
+                self._wait_for_pilot(message.header.stamp_s)
+            if self.imu_lost:
+                log.info("IMU back at t=%.2fs", message.header.stamp_s)
+            self.imu, self.imu_arrival_s, self.imu_lost = message, arrival, False
             self._step(arrival)
+
+    def _declare_imu_lost(self, now_s: float, why: str, since_s: float | None = None) -> None:
+        """FAILSAFE (IMU_LOST) now, with neutral motors and a status (lock held)."""
+        if not self.imu_lost:
+            self._count("imu_lost_events")
+            silent = now_s - (self.imu_arrival_s if since_s is None else since_s)
+            log.warning("IMU lost (%s; %.2fs since the last valid sample): motors neutral",
+                        why, silent)
+        self.imu_lost = True
+        t_est = max(self.last_stamp_s, 0.0) + max(now_s - self.imu_arrival_s, 0.0)
+        step = self.core.imu_lost(t_est, self.pilot, self._pilot_age_s(t_est, now_s))
+        self._publish(step, t_est, self._pilot_age_s(t_est, now_s), None)
+
+    def check_imu_watchdog(self, now_s: float) -> None:
+        """No valid IMU sample for imu_timeout_s: FAILSAFE (IMU_LOST), neutral motors, and a
+        status every tick while it lasts (the driver may be hung or dead, and a stale attitude
+        must not keep the motors running)."""
+        if self.config.lockstep or self.imu is None or self.runtime.stop.is_set():
+            return
+        if now_s - self.imu_arrival_s > self.config.imu_timeout_s:
+            self._declare_imu_lost(now_s, "no sample")
 
     def _wait_for_pilot(self, stamp_s: float) -> None:
         deadline = time.monotonic() + self.config.lockstep_pilot_wait_s
         while self.pilot is None or self.pilot.header.stamp_s < stamp_s - 1e-9:
             remaining = deadline - time.monotonic()
             if remaining <= 0 or self.runtime.stop.is_set():
-                self.runtime.counters["lockstep_pilot_waits"] += 1
+                self._count("lockstep_pilot_waits")
                 return
             self.pilot_cond.wait(remaining)
 
+    # --- pilot --------------------------------------------------------------------------------
     def on_pilot(self, message: PilotCommand, _key: str) -> None:
-        arrival = time.monotonic()
+        self.handle_pilot(message, time.monotonic())
+
+    def handle_pilot(self, message: PilotCommand, arrival: float) -> None:
         with self.lock:
+            if self.runtime.stop.is_set():
+                return
+            params = self.core.params
+            self.binding.max_delay_s = params.pilot_timeout_s
+            verdict = self.binding.check(message, arrival, params.neutral_tolerance_norm)
+            if not verdict.accepted:
+                self._count(f"pilot_{verdict.value}")
+                return
+            if verdict is PilotVerdict.TAKEOVER:
+                self._count("pilot_takeovers")
+                log.warning("pilot takeover: now following %s session %s",
+                            message.header.source, message.header.session)
             previous = self.pilot
+            gap = arrival - self.pilot_arrival_s
+            if (not self.config.lockstep and previous is not None and not self.imu_lost
+                    and self.imu is not None and gap > params.pilot_timeout_s
+                    and self.core.mode in FLIGHT_MODES):
+                # Nothing heard for longer than the timeout, and no step judged it yet (the IMU
+                # may have stalled with it): the failsafe first, then this command.
+                self._count("pilot_gaps")
+                self._step(arrival, pilot=previous, pilot_age_s=gap)
             self.pilot, self.pilot_arrival_s = message, arrival
             self.pilot_cond.notify_all()
-            if self.config.lockstep or self.imu is None or self.runtime.stop.is_set():
+            if self.config.lockstep or self.imu is None or self.imu_lost:
                 return
             if arrival - self.imu_arrival_s > self.config.imu_timeout_s:
                 return  # no fresh attitude: the IMU watchdog holds the motors neutral
             if previous is None or self.core.is_command_event(previous, message):
                 # The paper's "immediately preempt": do not wait for the next IMU sample.
-                self.runtime.counters["event_steps"] += 1
+                self._count("event_steps")
                 self._step(arrival)
 
     # --- the step ------------------------------------------------------------------------------
@@ -145,29 +248,34 @@ class ControllerNode:
             return max(stamp_s - self.pilot.header.stamp_s, 0.0)
         return max(now_s - self.pilot_arrival_s, 0.0)
 
-    def _step(self, input_arrival_s: float) -> None:
+    def _step(self, input_arrival_s: float, *, pilot: PilotCommand | None = None,
+              pilot_age_s: float | None = None) -> None:
         assert self.imu is not None
         stamp = self.imu.header.stamp_s
-        now = time.monotonic()
-        pilot_age_s = self._pilot_age_s(stamp, now)
-        step = self.core.step(stamp, self.imu, self.pilot, pilot_age_s)
+        if pilot is None:  # the step runs at the input's arrival: the pilot's age then
+            pilot, pilot_age_s = self.pilot, self._pilot_age_s(stamp, input_arrival_s)
+        step = self.core.step(stamp, self.imu, pilot, pilot_age_s)
+        self._publish(step, stamp, pilot_age_s, input_arrival_s)
+        # Only now is this sample answered: a failure above leaves it to be stepped on retry.
+        self.last_stamp_s = stamp
+        self._count("steps")
+
+    def _publish(self, step: ControllerStep, stamp: float, pilot_age_s: float | None,
+                 input_arrival_s: float | None) -> None:
         if (step.mode, step.armed, step.failsafe) != self._reported:
             self._reported = (step.mode, step.armed, step.failsafe)
-            log.info(
-                "t=%.2fs mode %s, %s, failsafe %s",
-                stamp,
-                step.mode.value,
-                "armed" if step.armed else "disarmed",
-                step.failsafe.value,
-            )
+            log.info("t=%.2fs mode %s, %s, failsafe %s", stamp, step.mode.value,
+                     "armed" if step.armed else "disarmed", step.failsafe.value)
+        if step.armed:
+            self.binding.bind()
+        elif step.mode is Mode.DISARMED:
+            self.binding.release()
         header_m = Header(source="controller", seq=self.motor_seq(), stamp_s=stamp)
         self.last_motor = MotorCommand(
             header=header_m, armed=step.armed, throttle_norm=tuple(step.throttle_norm)
         )
         self.motor_pub.put(self.last_motor)
-        # Only now is this sample answered: a failure above leaves it to be stepped on retry.
-        self.last_stamp_s = stamp
-        latency = time.monotonic() - input_arrival_s
+        latency = None if input_arrival_s is None else time.monotonic() - input_arrival_s
         self.last_status = ControllerStatus(
             header=Header(source="controller", seq=self.status_seq(), stamp_s=stamp),
             throttle_norm=tuple(step.throttle_norm),
@@ -176,56 +284,58 @@ class ControllerNode:
             **step.status_fields(),
         )
         self.status_pub.put(self.last_status)
-        self.runtime.counters["steps"] += 1
 
     # --- parameters --------------------------------------------------------------------------
     def handle_param_query(self, payload: bytes | None) -> bytes:
         if not payload:
             request = ParamRequest(op="get")
         else:
-            decoded = decode(ParamRequest, payload)
+            decoded = decode(ParamRequest, payload, CONTROLLER_PARAMS.max_payload_bytes)
             if isinstance(decoded, DecodeError):
-                return (
-                    ParamReply(ok=False, values=self._param_values(), error=decoded.reason)
-                    .model_dump_json()
-                    .encode()
-                )
+                return self._param_reply(False, decoded.reason)
             request = decoded
         if request.op == "set":
+            allowed = CONTROLLER_PARAMS.allowed_sources or frozenset()
             with self.lock:
+                if request.source not in allowed:
+                    self._count("param_refused")
+                    log.warning("parameter set refused: source %r is not one of %s",
+                                request.source, ", ".join(sorted(allowed)))
+                    return self._param_reply(
+                        False, f"parameters may be set only by: {', '.join(sorted(allowed))}")
                 try:
+                    _strict_check(self.core.params, request.values)
                     new = apply_param_update(self.core.params, request.values)
                 except ValueError as exc:
-                    self.runtime.counters["param_refused"] += 1
-                    return (
-                        ParamReply(ok=False, values=self._param_values(), error=str(exc))
-                        .model_dump_json()
-                        .encode()
-                    )
+                    self._count("param_refused")
+                    return self._param_reply(False, str(exc))
                 self.core.set_params(new)
-                self.runtime.counters["param_sets"] += 1
-                log.info("parameters set: %s", json.dumps(request.values))
-        return ParamReply(ok=True, values=self._param_values()).model_dump_json().encode()
+                self._count("param_sets")
+                log.info("parameters set by %s: %s", request.source, json.dumps(request.values))
+        return self._param_reply(True, None)
 
-    def _param_values(self) -> dict[str, Any]:
-        return self.core.params.model_dump(mode="json")
-
-    def check_imu_watchdog(self, now_s: float) -> None:
-        """No IMU sample for imu_timeout_s: command neutral motors (the driver may be hung, and a
-        stale attitude must not keep the motors running)."""
-        if self.config.lockstep or self.last_motor is None or not self.last_motor.armed:
-            return
-        if now_s - self.imu_arrival_s > self.config.imu_timeout_s:
-            log.warning("no IMU sample for %.2fs: motors neutral", now_s - self.imu_arrival_s)
-            self.runtime.counters["imu_timeouts"] = self.runtime.counters.get("imu_timeouts", 0) + 1
-            self.neutral()
-            self.last_motor = None
+    def _param_reply(self, ok: bool, error: str | None) -> bytes:
+        values = self.core.params.model_dump(mode="json")
+        return ParamReply(ok=ok, values=values, error=error).model_dump_json().encode()
 
     def neutral(self) -> None:
         stamp = max(self.last_stamp_s, 0.0)
         self.motor_pub.put(
             MotorCommand.neutral(Header(source="controller", seq=self.motor_seq(), stamp_s=stamp))
         )
+
+
+def _strict_check(params: ControllerParams, values: dict[str, Any]) -> None:
+    """No coercion over the wire either: "5" is not a number of seconds, "on" not a boolean."""
+    known = {k: v for k, v in values.items() if k in ControllerParams.model_fields}
+    try:
+        ControllerParams.model_validate({**params.model_dump(), **known}, strict=True)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        if first["type"].endswith("_type") or first["type"] == "finite_number":
+            loc = ".".join(str(x) for x in first["loc"])
+            raise ValueError(f"{loc}: {first['msg']}") from exc
+        # range and cross-field errors are reported by apply_param_update, in its words
 
 
 def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
@@ -237,7 +347,7 @@ def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     try:
-        while not runtime.stop.wait(0.1):
+        while not runtime.stop.wait(WATCHDOG_PERIOD_S):
             with node.lock:
                 node.check_imu_watchdog(time.monotonic())
         return 0

@@ -49,17 +49,49 @@ def make_backend(config: DriverConfig) -> Any:
 
 
 class MotorInbox:
-    """Latest motor command plus the condition lockstep waits on."""
+    """Latest motor command plus the condition lockstep waits on.
 
-    def __init__(self) -> None:
+    Only the controller it is bound to is obeyed: a source named in `MOTOR_COMMAND.
+    allowed_sources`, and of those the first session heard. Another session is counted and
+    ignored while the bound one is alive (heard within `rebind_after_s`); once it has been silent
+    that long (a controller restart; the motors went neutral on the timeout meanwhile) the next
+    session is bound instead. Within the session a sequence number going backwards is refused
+    (an equal one is the lockstep re-send of the same answer).
+    """
+
+    def __init__(self, rebind_after_s: float = 0.25,
+                 counters: dict[str, int] | None = None) -> None:
         self._cond = threading.Condition()
         self.command: MotorCommand | None = None
         self.arrival_s = 0.0
+        self.rebind_after_s = rebind_after_s
+        self.bound: tuple[str, str] | None = None
+        self.counters = counters if counters is not None else {}
+        for name in ("motor_not_allowed", "motor_foreign", "motor_seq_backwards",
+                     "motor_rebinds"):
+            self.counters.setdefault(name, 0)
 
     def on_message(self, message: MotorCommand, _key: str) -> None:
+        h = message.header
+        now = time.monotonic()
         with self._cond:
+            if h.source not in (MOTOR_COMMAND.allowed_sources or ()):
+                self.counters["motor_not_allowed"] += 1
+                return
+            ident = (h.source, h.session)
+            if ident != self.bound:
+                if self.bound is not None and now - self.arrival_s <= self.rebind_after_s:
+                    self.counters["motor_foreign"] += 1
+                    return
+                if self.bound is not None:
+                    self.counters["motor_rebinds"] += 1
+                    log.warning("motor commands now from %s session %s", h.source, h.session)
+                self.bound = ident
+            elif self.command is not None and h.seq < self.command.header.seq:
+                self.counters["motor_seq_backwards"] += 1
+                return
             self.command = message
-            self.arrival_s = time.monotonic()
+            self.arrival_s = now
             self._cond.notify_all()
 
     def wait_for_stamp(self, stamp_s: float, timeout_s: float, stop: threading.Event) -> bool:
@@ -77,7 +109,7 @@ class MotorInbox:
 
 def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     backend = make_backend(config)
-    inbox = MotorInbox()
+    inbox = MotorInbox(config.motor_timeout_s, runtime.counters)
     bus.subscribe(MOTOR_COMMAND, inbox.on_message, depth=CONTROL_DEPTH)
     imu_pub = bus.publisher(IMU)
     truth_pub = bus.publisher(SIM_TRUTH) if config.publish_truth else None
@@ -85,6 +117,7 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime) -> int:
     runtime.stamp_source = lambda: backend.time_s
     counters = runtime.counters
     counters.update(motor_timeout_samples=0, lockstep_retries=0, overruns=0, samples=0)
+    # Safety: whatever the bus delivers, only the bound controller's commands reach apply().
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
 
