@@ -56,7 +56,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
 
-    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError]
+    from services.secure import SecureSetupError
+
+    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
+               SecureSetupError]
     return tuple(errors)
 
 
@@ -350,6 +353,7 @@ def sim(
     driver_set: Annotated[list[str] | None, typer.Option("--driver-set", help="Pass --set KEY=VALUE to the driver (repeatable).")] = None,
     controller_set: Annotated[list[str] | None, typer.Option("--controller-set", help="Pass --set KEY=VALUE to the controller (repeatable).")] = None,
     pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. synthetic_seed=7.")] = None,
+    secure: Annotated[bool, typer.Option(help="Fly through a local router with mutual TLS and per-role access control (certificates made in runs/secure/).")] = False,
 ) -> None:
     """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
 
@@ -388,6 +392,10 @@ def sim(
                         telemetry_args=tuple(telemetry_args),
                         driver_args=_set_args(driver_set), controller_args=_set_args(controller_set),
                         pilot_args=_set_args(pilot_set))
+        if secure:
+            from services.secure import secure_sim
+
+            secure_sim(cfg, Path("runs") / "secure")
         return run_sim(cfg)  # telemetry itself says where the recording is
 
     guarded(main)

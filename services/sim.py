@@ -57,6 +57,12 @@ class SimConfig:
     pilot_args: tuple[str, ...] = ()
     stop_timeout_s: float = 5.0
     ports: dict[str, int] = field(default_factory=dict)
+    # A secured session (services/secure.py): each child's Zenoh arguments instead of the
+    # loopback peer mesh, a router started first and stopped last, and the services whose
+    # heartbeats the driver waits for (telemetry may publish nothing there).
+    zenoh_args: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    router_argv: tuple[str, ...] = ()
+    wait_for: tuple[str, ...] | None = None
 
 
 class Child:
@@ -94,11 +100,14 @@ class Child:
 
 
 def child_argv(name: str, config: SimConfig) -> list[str]:
-    cli = [sys.executable, "-m", "services.cli", name, "--vehicle-id", config.vehicle_id,
-           "--listen", f"tcp/127.0.0.1:{config.ports[name]}"]
-    for other, port in config.ports.items():
-        if other != name:
-            cli += ["--connect", f"tcp/127.0.0.1:{port}"]
+    cli = [sys.executable, "-m", "services.cli", name, "--vehicle-id", config.vehicle_id]
+    if name in config.zenoh_args:
+        cli += list(config.zenoh_args[name])
+    else:
+        cli += ["--listen", f"tcp/127.0.0.1:{config.ports[name]}"]
+        for other, port in config.ports.items():
+            if other != name:
+                cli += ["--connect", f"tcp/127.0.0.1:{port}"]
     for endpoint in config.extra_connect:
         cli += ["--connect", endpoint]
     clock = ["--lockstep"] if config.lockstep else []
@@ -107,7 +116,7 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
         # Start the flight only when everyone listens, so the recording and the script begin
         # at the first sample (a lockstep flight may otherwise end before telemetry is up).
         for other in config.ports:
-            if other != "driver":
+            if other != "driver" and (config.wait_for is None or other in config.wait_for):
                 cli += ["--wait-for", other]
         if config.lockstep and config.duration_s is not None:
             cli += ["--duration", str(config.duration_s)]
@@ -147,6 +156,8 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     children: dict[str, Child] = {}
     failed: list[str] = []
     try:
+        if config.router_argv:
+            children["router"] = Child("router", list(config.router_argv), out)
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
             children[name] = Child(name, child_argv(name, config), out, terminal=keyboard)
@@ -169,7 +180,7 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
             stop.wait(0.05)
     finally:
         print(f"[sim       ] stopping ({reason['why']})", file=out, flush=True)  # type: ignore[call-overload]
-        for name in STOP_ORDER:
+        for name in (*STOP_ORDER, "router"):
             child = children.get(name)
             if child is None:
                 continue
