@@ -102,3 +102,17 @@ def prepare(work_dir: Path, port: int, flavour: str = "mtls") -> SecureSession:
             path.write_text(path.read_text().replace('user: "ground"', f'user: "{role}"'))
             clients[role] = path
     return SecureSession(certs, router, clients, port)
+
+
+def secure_sim(config: object, work_dir: Path) -> None:
+    """Make a `services.sim.SimConfig` fly through a local mutual-TLS router with per-role access
+    control: every child a client of the router with its role's certificate; the driver waits
+    only for the controller's and the pilot's heartbeats (telemetry may publish nothing)."""
+    import sys
+
+    from services.sim import free_tcp_port
+
+    session = prepare(work_dir, free_tcp_port(), "mtls")
+    config.zenoh_args = {name: session.zenoh_args(name) for name in SERVICE_ROLES}  # type: ignore[attr-defined]
+    config.router_argv = tuple(session.router_argv(sys.executable, "ground"))  # type: ignore[attr-defined]
+    config.wait_for = ("controller", "pilot")  # type: ignore[attr-defined]
