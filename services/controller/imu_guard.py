@@ -12,10 +12,14 @@ breaks it must not be stepped as if nothing happened. Verdicts:
 - REPEAT: the followed session's last stamp again (a lockstep re-send): answered, not stepped.
 - NEW_SESSION: another session after the followed one fell silent (a driver restart), or the
   very first sample. Recognised at its first sample: its stamps start a new time base.
-- DISCONTINUITY: the followed session's stamp went backwards, or jumped forward by more than
-  `max_jump_s` (a glitch such as a sample stamped 1e6 s). The service treats it as an IMU loss
-  and starts a new time base at this sample, so no stamp can freeze the controller on an old
-  clock, and none is integrated across.
+- STALE: the followed session's stamp went backwards (a replay, a late sample) or jumped forward
+  by more than `max_jump_s` (a glitch such as one sample stamped 1e6 s): counted, not stepped,
+  and the session's clock is not moved by it. So one bad stamp neither freezes the controller
+  nor fails it safe; only valid samples count as the IMU being present.
+- DISCONTINUITY: such a stamp after the followed session has had no valid sample for
+  `silence_s` (its clock really moved; the watchdog has declared the IMU lost meanwhile): a new
+  time base starts at this sample. No stamp can freeze the controller on an old clock, and
+  none is integrated across.
 - STEP: everything else.
 """
 
@@ -35,6 +39,7 @@ MAX_SPECIFIC_FORCE_M_S2 = 16.0 * 9.81
 class ImuVerdict(enum.StrEnum):
     STEP = "step"
     REPEAT = "repeat"
+    STALE = "stale"
     NEW_SESSION = "new_session"
     DISCONTINUITY = "discontinuity"
     FOREIGN = "foreign"
@@ -69,7 +74,7 @@ class ImuGuard:
 
     @property
     def last_arrival_s(self) -> float:
-        """Arrival of the followed session's last stepped or repeated sample."""
+        """Arrival of the followed session's last valid (stepped or repeated) sample."""
         return self._last_arrival_s
 
     def check(self, sample: ImuSample, arrival_s: float) -> ImuVerdict:
@@ -88,9 +93,12 @@ class ImuGuard:
         if h.stamp_s == last:
             self._last_arrival_s = arrival_s
             return ImuVerdict.REPEAT
-        self._follow(ident, h.stamp_s, arrival_s)
         if h.stamp_s < last or h.stamp_s - last > self.max_jump_s:
+            if arrival_s - self._last_arrival_s <= self.silence_s:
+                return ImuVerdict.STALE
+            self._follow(ident, h.stamp_s, arrival_s)
             return ImuVerdict.DISCONTINUITY
+        self._follow(ident, h.stamp_s, arrival_s)
         return ImuVerdict.STEP
 
     def _follow(self, ident: tuple[str, str], stamp_s: float, arrival_s: float) -> None:

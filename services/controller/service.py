@@ -8,9 +8,10 @@ Safety (the README's fault table is the summary):
   failsafe). Recovery needs centred sticks.
 - IMU loss: the watchdog, on this process's own clock, puts the core in FAILSAFE (IMU_LOST) after
   `imu_timeout_s` without a valid sample, publishes neutral motors and a status every tick while
-  it lasts, and a sample that follows a longer gap latches the same failsafe first. A new IMU
-  session (a driver restart) or a stamp discontinuity is an IMU loss too, and starts a new time
-  base at that sample (`services.controller.imu_guard`).
+  it lasts, and a sample that follows a longer gap latches the same failsafe first. Invalid
+  samples (foreign, implausible, stale or jumping stamps) are not stepped and do not count as
+  the IMU being present; a new IMU session (a driver restart) or a moved clock after a loss
+  starts a new time base at its first sample (`services.controller.imu_guard`).
 - Who may command: pilot commands from the one pilot session the vehicle armed on
   (`services.controller.pilot_binding`), IMU samples from the one live driver session, and
   parameter sets from an allowed ground identity only; everything else is counted and ignored.
@@ -79,7 +80,7 @@ class ControllerConfig(BaseModel):
 _COUNTERS = (
     "steps", "event_steps", "repeated_samples", "param_sets", "param_refused",
     "lockstep_pilot_waits", "imu_lost_events", "imu_foreign", "imu_implausible",
-    "imu_new_sessions", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
+    "imu_new_sessions", "imu_stale", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
     "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
     "pilot_takeover_refused",
 )
@@ -142,6 +143,9 @@ class ControllerNode:
                 return
             if verdict is ImuVerdict.IMPLAUSIBLE:
                 self._count("imu_implausible")
+                return
+            if verdict is ImuVerdict.STALE:
+                self._count("imu_stale")
                 return
             if verdict is ImuVerdict.REPEAT:
                 # A repeated sample (lockstep retry): answer again with the same command.

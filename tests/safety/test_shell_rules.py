@@ -283,15 +283,34 @@ def test_a_second_imu_source_cannot_displace_a_live_driver():
     assert rig.flying and all(s.omega_z_rad_s == 0.0 for s in rig.statuses[-30:])
 
 
-def test_one_sample_stamped_1e6_s_does_not_freeze_the_controller():
+def test_one_sample_stamped_1e6_s_neither_freezes_nor_stops_the_flight():
     rig = Rig()
     rig.fly()
-    rig.t += 0.01
+    rig.t += 0.005
     rig.imu(stamp=1e6)
-    assert rig.neutral and rig.counters["imu_discontinuities"] == 1
-    for _ in range(5):  # the real clock again: another discontinuity, then steps
-        rig.tick(surge=0.0)
-    assert rig.counters["imu_discontinuities"] == 2
+    rig.imu(stamp=rig.stamp - 0.5)  # a late (or replayed) one
+    assert rig.counters["imu_stale"] == 2
+    rig.tick(surge=0.6)
+    assert rig.flying and rig.statuses[-1].header.stamp_s == pytest.approx(rig.stamp)
+
+
+def test_a_clock_that_really_moved_starts_a_new_time_base_after_the_loss():
+    rig = Rig()
+    rig.fly()
+    for _ in range(20):  # every sample now 100 s ahead: none is valid, so the IMU is lost
+        rig.t += 0.02
+        rig.pilot(surge=0.6)
+        rig.imu(stamp=rig.stamp + 100.0)
+        rig.node.check_imu_watchdog(rig.t)
+    assert rig.neutral and rig.counters["imu_lost_events"] == 1
+    assert rig.counters["imu_discontinuities"] == 1, "re-based once the session was silent"
+    rig.tick(surge=0.0)
+    rig.stamp += 100.0  # (tick used the old base; the driver's clock is the new one)
+    for _ in range(3):
+        rig.t += 0.01
+        rig.stamp += 0.01
+        rig.pilot(surge=0.0)
+        rig.imu()
     assert rig.motors[-1].armed and rig.statuses[-1].header.stamp_s == pytest.approx(rig.stamp)
 
 
