@@ -55,7 +55,6 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
-
     from services.secure import SecureSetupError
 
     errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
