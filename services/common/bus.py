@@ -36,7 +36,7 @@ QueryHandler = Callable[[bytes | None], bytes]
 LivelinessCallback = Callable[[str, bool], None]
 """Called with (token key, alive) when a token appears (True) or disappears (False)."""
 
-CONTROL_DEPTH = 4
+CONTROL_DEPTH = 8
 """Mailbox depth for subscriptions that act on the newest value (the controller's inputs, the
 driver's motor commands): a flood delays the newest input by at most this many decodes."""
 

@@ -20,7 +20,14 @@ from typing import Any
 
 from schemas.common import Header
 from schemas.pilot import PilotCommand
-from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
+from schemas.topics import (
+    CONTROLLER_STATUS,
+    HEARTBEAT,
+    IMU,
+    MOTOR_COMMAND,
+    PILOT_COMMAND,
+    SIM_TRUTH,
+)
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from tests.helpers.procs import BLIMP, REPO, env, free_port
@@ -45,7 +52,7 @@ class Ground:
     _stop: threading.Event = field(default_factory=threading.Event)
 
     def start(self) -> None:
-        for topic in (MOTOR_COMMAND, CONTROLLER_STATUS, IMU, SIM_TRUTH):
+        for topic in (MOTOR_COMMAND, CONTROLLER_STATUS, IMU, SIM_TRUTH, HEARTBEAT):
             self.bus.subscribe(topic, self._recorder(topic.name))
         self._pub = self.bus.publisher(PILOT_COMMAND)
         self._thread = threading.Thread(target=self._pilot, daemon=True)

@@ -1,0 +1,150 @@
+"""Hostile input while flying, over real Zenoh processes: a separate attacker process sends
+10,000 payloads to each input topic (pilot/command, imu, motors/command) of every hostile kind
+while this process pilots the vehicle (tests/safety/attacker.py says what it sends).
+
+Must show: no service crashes; no hostile value in any motor command, status or applied thrust;
+every payload accounted for by kind in the services' own counters (their heartbeats); RSS
+bounded. Timing is reported, not asserted (the bench measures step timing).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import pytest
+
+from schemas.common import Mode
+from tests.helpers.procs import REPO, env
+from tests.safety.rig import flight, thrusting
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
+N = 10_000
+
+
+def rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    raise AssertionError("no VmRSS")
+
+
+def last_counters(ground, service: str) -> dict[str, int]:  # noqa: ANN001
+    beats = [r.message for r in ground.since("heartbeat", 0.0) if r.message.service == service]
+    return beats[-1].counters
+
+
+def settled(ground, service: str, after_s: float) -> dict[str, int]:  # noqa: ANN001
+    """The service's counters once two heartbeats after `after_s` agree on every counter of
+    refused input (nothing hostile in flight any more)."""
+    words = ("rejected", "overwritten", "foreign", "not_allowed", "stale", "backwards",
+             "implausible")
+
+    def refused(counters: dict[str, int]) -> dict[str, int]:
+        return {k: v for k, v in counters.items() if any(w in k for w in words)}
+
+    deadline = time.monotonic() + 20
+    previous = None
+    while time.monotonic() < deadline:
+        beats = [refused(r.message.counters) for r in ground.since("heartbeat", after_s)
+                 if r.message.service == service]
+        if beats and previous is not None and beats[-1] == previous:
+            return last_counters(ground, service)
+        if beats:
+            previous = beats[-1]
+        time.sleep(1.0)
+    raise AssertionError(f"{service}'s counters did not settle")
+
+
+def accounted(topic: str, sent: dict[str, int], overwritten: int,
+              counted: dict[str, int]) -> None:
+    """Every payload is counted under its own kind, or dropped unread by a full mailbox (counted
+    as overwritten, which may also take genuine messages): never lost silently, never counted
+    under another kind."""
+    sent = dict(sent)
+    if "spoofed+not_allowed" in counted:
+        sent["spoofed+not_allowed"] = sent.pop("spoofed") + sent.pop("not_allowed")
+    assert set(counted) == set(sent), topic
+    missing = 0
+    for kind, n in sent.items():
+        assert n - overwritten <= counted[kind] <= n, (topic, kind, n, counted[kind], overwritten)
+        missing += n - counted[kind]
+    assert missing <= overwritten, (topic, missing, overwritten)
+    print(f"HOSTILE {topic}: {sum(sent.values())} sent, {missing} not counted by kind, "
+          f"{overwritten} overwritten in the mailbox")
+
+
+@pytest.mark.timeout(240)
+def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
+    import subprocess
+
+    with flight(tmp_path, "hostile") as f:
+        g = f.ground
+        g.arm_and_fly(surge=0.6)
+        time.sleep(1.0)
+        ctl, drv = f.children["controller"].proc, f.children["driver"].proc
+        rss0 = {"controller": rss_mb(ctl.pid), "driver": rss_mb(drv.pid)}
+        out = tmp_path / "sent.json"
+        endpoints = [f"tcp/127.0.0.1:{f.ports[n]}" for n in ("controller", "driver")]
+        t0 = time.monotonic()
+        attacker = subprocess.run(
+            [sys.executable, "-m", "tests.safety.attacker", "hostile", str(N), str(out),
+             *endpoints], cwd=REPO, env=env(), capture_output=True, text=True, timeout=150)
+        attack_s = time.monotonic() - t0
+        assert attacker.returncode == 0, attacker.stderr[-2000:]
+        sent = json.loads(out.read_text())
+        rss1 = {"controller": rss_mb(ctl.pid), "driver": rss_mb(drv.pid)}
+
+        assert ctl.poll() is None and drv.poll() is None, "no service crashed"
+        recent = time.monotonic()
+        g.wait_for("motor_command", thrusting, recent)  # and the flight goes on
+
+        # Counters: every payload accounted for, by kind.
+        c = settled(g, "controller", recent)
+        d = settled(g, "driver", recent)
+        print(f"HOSTILE sent {json.dumps(sent)}; attack took {attack_s:.1f} s")
+        print(f"HOSTILE controller counters {json.dumps(c)}")
+        print(f"HOSTILE driver counters {json.dumps(d)}")
+        print(f"HOSTILE RSS before {rss0} after {rss1} (MB)")
+        pilot_bus = {k: c.get(f"pilot_command.rejected.{k}", 0)
+                     for k in ("malformed", "oversized", "duplicate_key", "key", "version")}
+        imu_bus = {k: c.get(f"imu.rejected.{k}", 0)
+                   for k in ("malformed", "oversized", "duplicate_key", "key")}
+        motor_bus = {k: d.get(f"motor_command.rejected.{k}", 0)
+                     for k in ("malformed", "oversized", "duplicate_key", "key")}
+        accounted("pilot", sent["pilot"], c.get("pilot_command.overwritten", 0), {
+            **pilot_bus, "coerced": c.get("pilot_command.rejected.invalid", 0),
+            "not_allowed": c["pilot_not_allowed"], "foreign": c["pilot_foreign"],
+            "stale": c["pilot_stale"], "replayed": c["pilot_seq_backwards"]})
+        accounted("imu", sent["imu"], c.get("imu.overwritten", 0), {
+            **imu_bus, "coerced": c.get("imu.rejected.invalid", 0),
+            "implausible": c["imu_implausible"], "stale": c["imu_stale"],
+            "spoofed+not_allowed": c["imu_foreign"]})
+        accounted("motor", sent["motor"], d.get("motor_command.overwritten", 0), {
+            **motor_bus, "coerced": d.get("motor_command.rejected.invalid", 0),
+            "not_allowed": d["motor_not_allowed"], "foreign": d["motor_foreign"],
+            "replayed": d["motor_seq_backwards"]})
+
+        # No hostile value anywhere downstream.
+        statuses = [r.message for r in g.since("controller_status", t0)]
+        motors = [r.message for r in g.since("motor_command", t0)
+                  if r.message.header.source == "controller"
+                  and r.message.header.session == statuses[-1].header.session]
+        truths = [r.message for r in g.since("sim_truth", t0)]
+        assert statuses and motors and truths
+        states = sorted({(s.mode.value, s.failsafe.value) for s in statuses})
+        # A FAILSAFE would be a safe reaction (e.g. a stall of a loaded machine); a hostile arm,
+        # disarm or mode request obeyed would show as another mode.
+        print(f"HOSTILE controller states during the attack: {states}")
+        assert {s.mode for s in statuses} <= {Mode.ASSIST, Mode.FAILSAFE}
+        assert all(s.command_yaw_norm == 0.0 for s in statuses), "no hostile yaw command"
+        assert all(s.omega_z_rad_s != -0.444 and s.omega_y_rad_s != 0.777 for s in statuses)
+        assert all(m.throttle_norm[4] == 0.0 and m.throttle_norm[5] == 0.0 for m in motors)
+        assert all(t.thrust_n[4] == 0.0 and t.thrust_n[5] == 0.0 for t in truths), \
+            "no hostile motor command applied"
+        # Memory: a flood must not grow the services (mailboxes are bounded, big payloads are
+        # refused before they are copied).
+        for name in rss0:
+            assert rss1[name] - rss0[name] < 40.0, (name, rss0, rss1)
