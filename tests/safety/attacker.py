@@ -3,7 +3,7 @@
 It listens to the vehicle for a second (to learn the real pilot's, driver's and controller's
 sessions and to record payloads to replay), then sends N payloads to each input topic
 (pilot/command, imu, motors/command), interleaved and paced, in these kinds:
-malformed, oversized (and a few of 4 MB), coerced types, duplicate keys, wrong schema version,
+malformed, oversized (and 5 of 4 MB), coerced types, duplicate keys, wrong schema version,
 wildcard keys, stale stamps, replays, foreign sources, a second pilot / controller session,
 spoofed and implausible IMU samples. Every hostile value is marked so the test can tell it
 anywhere it lands (yaw -1, sway +1 and a MANUAL mode request from pilots; omega_z -0.444 and
@@ -190,7 +190,7 @@ def main() -> None:
         big_key = {"pilot": PILOT_COMMAND.key(vid), "imu": IMU.key(vid),
                    "motor": MOTOR_COMMAND.key(vid)}
         for topic, key in big_key.items():
-            for _ in range(5):
+            for _ in range(5):  # refused by length before any copy (see big_payload_rss.py)
                 publisher(key).put(b"{" + b" " * BIG + b"}")
                 sent[topic]["oversized"] += 1
         time.sleep(0.5)

@@ -144,7 +144,8 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
         assert all(m.throttle_norm[4] == 0.0 and m.throttle_norm[5] == 0.0 for m in motors)
         assert all(t.thrust_n[4] == 0.0 and t.thrust_n[5] == 0.0 for t in truths), \
             "no hostile motor command applied"
-        # Memory: a flood must not grow the services (mailboxes are bounded, big payloads are
-        # refused before they are copied).
+        # Memory: mailboxes are bounded and oversized payloads are refused before they are
+        # copied. What remains is zenoh's own: a burst of 4 MB payloads grows a bare zenoh-python
+        # subscriber too (tests/safety/big_payload_rss.py), ~20 MB here for the 5 per topic.
         for name in rss0:
             assert rss1[name] - rss0[name] < 40.0, (name, rss0, rss1)
