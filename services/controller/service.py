@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from schemas.codec import DecodeError, decode
 from schemas.common import Header, Mode, VehicleId
@@ -42,8 +42,14 @@ from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.controller.core import ControllerStep, HybridController
 from services.controller.imu_guard import ImuGuard, ImuVerdict
-from services.controller.modes import FLIGHT_MODES
-from services.controller.params import ControllerParams, apply_param_update
+from services.controller.modes import DEFAULT_FLIGHT_MODE, FLIGHT_MODES
+from services.controller.params import (
+    LEGACY_NAMES,
+    SECTIONS,
+    ControllerParams,
+    apply_param_update,
+    param_values,
+)
 from services.controller.pilot_binding import PilotBinding, PilotVerdict
 
 log = logging.getLogger("controller")
@@ -55,7 +61,7 @@ class ControllerConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     vehicle_id: VehicleId = "blimp1"
-    initial_mode: Mode = Mode.ASSIST
+    initial_mode: Mode = DEFAULT_FLIGHT_MODE
     lockstep: bool = Field(False, description="Wait for the pilot's command for each sample.")
     lockstep_pilot_wait_s: float = Field(
         5.0,
@@ -111,7 +117,7 @@ class ControllerNode:
         self.motor_seq, self.status_seq = SequenceCounter(), SequenceCounter()
         self.pilot_cond = threading.Condition(self.lock)
         self.binding = PilotBinding(
-            PILOT_COMMAND.allowed_sources or frozenset(), params.pilot_timeout_s,
+            PILOT_COMMAND.allowed_sources or frozenset(), params.safety.pilot_timeout_s,
             check_delay=not config.lockstep)
         self.guard = ImuGuard(IMU.allowed_sources or frozenset(), config.imu_timeout_s,
                               config.imu_timeout_s)
@@ -215,8 +221,8 @@ class ControllerNode:
             if self.runtime.stop.is_set():
                 return
             params = self.core.params
-            self.binding.max_delay_s = params.pilot_timeout_s
-            verdict = self.binding.check(message, arrival, params.neutral_tolerance_norm)
+            self.binding.max_delay_s = params.safety.pilot_timeout_s
+            verdict = self.binding.check(message, arrival, params.safety.neutral_tolerance_norm)
             if not verdict.accepted:
                 self._count(f"pilot_{verdict.value}")
                 return
@@ -227,7 +233,7 @@ class ControllerNode:
             previous = self.pilot
             gap = arrival - self.pilot_arrival_s
             if (not self.config.lockstep and previous is not None and not self.imu_lost
-                    and self.imu is not None and gap > params.pilot_timeout_s
+                    and self.imu is not None and gap > params.safety.pilot_timeout_s
                     and self.core.mode in FLIGHT_MODES):
                 # Nothing heard for longer than the timeout, and no step judged it yet (the IMU
                 # may have stalled with it): the failsafe first, then this command.
@@ -308,7 +314,7 @@ class ControllerNode:
                     return self._param_reply(
                         False, f"parameters may be set only by: {', '.join(sorted(allowed))}")
                 try:
-                    _strict_check(self.core.params, request.values)
+                    _strict_check(request.values)
                     new = apply_param_update(self.core.params, request.values)
                 except ValueError as exc:
                     self._count("param_refused")
@@ -319,7 +325,7 @@ class ControllerNode:
         return self._param_reply(True, None)
 
     def _param_reply(self, ok: bool, error: str | None) -> bytes:
-        values = self.core.params.model_dump(mode="json")
+        values = param_values(self.core.params)
         return ParamReply(ok=ok, values=values, error=error).model_dump_json().encode()
 
     def neutral(self) -> None:
@@ -329,17 +335,32 @@ class ControllerNode:
         )
 
 
-def _strict_check(params: ControllerParams, values: dict[str, Any]) -> None:
-    """No coercion over the wire either: "5" is not a number of seconds, "on" not a boolean."""
-    known = {k: v for k, v in values.items() if k in ControllerParams.model_fields}
-    try:
-        ControllerParams.model_validate({**params.model_dump(), **known}, strict=True)
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        if first["type"].endswith("_type") or first["type"] == "finite_number":
-            loc = ".".join(str(x) for x in first["loc"])
-            raise ValueError(f"{loc}: {first['msg']}") from exc
-        # range and cross-field errors are reported by apply_param_update, in its words
+def _strict_check(values: dict[str, Any], prefix: str = "") -> None:
+    """No coercion over the wire either: "5" is not a number of seconds, "on" not a boolean.
+
+    Checks each given value's JSON type against its parameter's type (a number for a float, an
+    integer for an int, true/false for a bool); names and ranges are apply_param_update's."""
+    for key, value in values.items():
+        name = LEGACY_NAMES.get(f"{prefix}{key}", f"{prefix}{key}")
+        if isinstance(value, dict) and name in SECTIONS:
+            _strict_check(value, name + ".")
+            continue
+        section, _, field = name.partition(".")
+        section_info = ControllerParams.model_fields.get(section)
+        model = getattr(section_info, "annotation", None)
+        info = getattr(model, "model_fields", {}).get(field)
+        if info is None:
+            continue  # unknown: apply_param_update says so
+        wanted = info.annotation
+        ok = (
+            (wanted is bool and isinstance(value, bool))
+            or (wanted is int and isinstance(value, int) and not isinstance(value, bool))
+            or (wanted is float and isinstance(value, int | float) and not isinstance(value, bool))
+            or wanted not in (bool, int, float)
+        )
+        if not ok:
+            raise ValueError(f"{name}: expected {wanted.__name__}, got {type(value).__name__} "
+                             f"{json.dumps(value)}")
 
 
 def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:

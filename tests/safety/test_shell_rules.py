@@ -169,7 +169,7 @@ def test_parameters_are_set_only_by_the_ground_identity_and_never_coerced():
     assert not reply({"op": "set", "source": "ground",
                       "values": {"pid_in_stabilising_phase": "false"}}).ok
     ok = reply({"op": "set", "source": "ground", "values": {"pilot_timeout_s": 0.8}})
-    assert ok.ok and ok.values["pilot_timeout_s"] == 0.8
+    assert ok.ok and ok.values["safety.pilot_timeout_s"] == 0.8
     assert (rig.counters["param_refused"], rig.counters["param_sets"]) == (4, 1)
 
 
@@ -187,7 +187,7 @@ def test_the_parameter_queryable_of_the_running_service_answers_on_the_memory_bu
         while not replies and time.monotonic() < deadline:
             replies = ground.query(CONTROLLER_PARAMS.key("mem"), b'{"op": "get"}')
             time.sleep(0.01)
-        assert ParamReply.model_validate_json(replies[0]).values["pilot_timeout_s"] == 0.5
+        assert ParamReply.model_validate_json(replies[0]).values["safety.pilot_timeout_s"] == 0.5
         body = b'{"op": "set", "source": "ground", "values": {"window_s": 0.3}}'
         [answer] = ground.query(CONTROLLER_PARAMS.key("mem"), body)
         assert not ParamReply.model_validate_json(answer).ok  # phases no longer fill the window
