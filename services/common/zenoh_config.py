@@ -21,11 +21,13 @@ class ZenohSettings:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     config_file: Path | None = None
-    multicast_scouting: bool | None = None  # None: off whenever explicit endpoints are given
+    multicast_scouting: bool | None = None  # None: the config file's, else off
     extra_json5: dict[str, str] = field(default_factory=dict)  # raw key -> JSON5 value, last
 
 
 _MODES = ("peer", "client", "router")
+LOOPBACK_LISTEN = "tcp/127.0.0.1:0"
+"""Where a peer listens when nothing says otherwise: this machine only, any free port."""
 _ENDPOINT_PREFIXES = ("tcp/", "udp/", "tls/", "quic/", "unixsock-stream/", "ws/")
 
 
@@ -62,11 +64,17 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
             config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
         if settings.listen:
             config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+        # Safe defaults unless asked for (a flag or a config file): no multicast scouting, and a
+        # peer listens on loopback only, not on every interface (zenoh's own defaults).
         multicast = settings.multicast_scouting
-        if multicast is None and (settings.connect or settings.listen):
+        if multicast is None and (settings.config_file is None or settings.connect
+                                  or settings.listen):
             multicast = False
         if multicast is not None:
             config.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
+        if (settings.config_file is None and not settings.listen
+                and settings.mode in (None, "peer")):
+            config.insert_json5("listen/endpoints", json.dumps([LOOPBACK_LISTEN]))
         if settings.connect:
             # Reconnect quickly after a router or peer restart (default backoff resumes in 2-4 s).
             config.insert_json5(

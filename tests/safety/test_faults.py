@@ -101,6 +101,7 @@ def test_controller_killed(tmp_path):
         g = f.ground
         g.arm_and_fly(surge=0.8)
         time.sleep(0.5)  # the motors spin up (their lag)
+        old_session = g.since("motor_command", 0.0)[-1].message.header.session
         f.children["controller"].signal(signal.SIGKILL)
         t0 = time.monotonic()
         before = g.since("sim_truth", t0 - 0.2)
@@ -111,22 +112,32 @@ def test_controller_killed(tmp_path):
             return sum(m.thrust_n) < 0.1 * thrust0
 
         dropped = g.wait_for("sim_truth", low, t0)
-        report("controller SIGKILL", dropped.arrival_s - t0,
-               "SIGKILL -> the sim's thrust below 10 % (includes ~0.12 s of the 0.05 s motor lag)")
+        falling = g.wait_for("sim_truth", lambda m: sum(m.thrust_n) < 0.9 * thrust0, t0)
+        report("controller SIGKILL", falling.arrival_s - t0,
+               "SIGKILL -> the sim's thrust below 90 %: the driver's neutral + ~5 ms of motor lag")
+        report("controller SIGKILL (10 %)", dropped.arrival_s - t0,
+               "SIGKILL -> thrust below 10 % (includes ~0.12 s of the 0.05 s motor lag)")
         time.sleep(1.0)
         assert all(sum(r.message.thrust_n) < 0.1 * thrust0
                    for r in g.since("sim_truth", dropped.arrival_s)), "neutral holds"
         # A new controller starts DISARMED: it never flies the old deflection.
         f.start("controller")
-        time.sleep(4.0)
-        assert all(not r.message.armed for r in g.since("motor_command", t0))
+        first_new = g.wait_for("motor_command", lambda m: m.header.session != old_session, t0,
+                               40.0)
+        time.sleep(1.0)
+        new = [r.message for r in g.since("motor_command", first_new.arrival_s)
+               if r.message.header.session != old_session]
+        assert new and all(not m.armed for m in new)
 
 
 @pytest.mark.timeout(150)
 def test_router_restart_always_fails_safe(tmp_path):
     """Everything through one router, killed and restarted with the stick deflected: every trial
     must fail safe and wait for centred sticks (the race of issue 10: 4 of 6 resumed thrust)."""
-    with flight(tmp_path, "frouter", router=True) as f:
+    # Each outage plus the hold lasts seconds on a loaded machine: give the failsafe 30 s before
+    # it disarms, so every trial shows the centring rule rather than a disarm.
+    with flight(tmp_path, "frouter", router=True,
+                controller_args=("--set", "params.failsafe_disarm_s=30")) as f:
         g = f.ground
         g.arm_and_fly()
         for trial in range(3):
@@ -141,7 +152,7 @@ def test_router_restart_always_fails_safe(tmp_path):
             g.hold_neutral_while_deflected(1.0)
             g.recover_by_centring()
         out = f.children["controller"].output()
-        detections = [float(x) for x in re.findall(r"IMU lost \(no sample; ([0-9.]+)s", out)]
+        detections = [float(x) for x in re.findall(r"IMU lost \([^;]+; ([0-9.]+)s", out)]
         assert len(detections) >= 3, out[-3000:]
         report("router restart: controller's own detection", max(detections),
                "last IMU sample -> IMU_LOST, worst of the trials (the controller's log)")

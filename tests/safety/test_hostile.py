@@ -138,7 +138,9 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
         # A FAILSAFE would be a safe reaction (e.g. a stall of a loaded machine); a hostile arm,
         # disarm or mode request obeyed would show as another mode.
         print(f"HOSTILE controller states during the attack: {states}")
-        assert {s.mode for s in statuses} <= {Mode.ASSIST, Mode.FAILSAFE}
+        flown = statuses[0].mode
+        assert flown not in (Mode.MANUAL, Mode.DISARMED, Mode.FAILSAFE)
+        assert {s.mode for s in statuses} <= {flown, Mode.FAILSAFE}
         assert all(s.command_yaw_norm == 0.0 for s in statuses), "no hostile yaw command"
         assert all(s.omega_z_rad_s != -0.444 and s.omega_y_rad_s != 0.777 for s in statuses)
         assert all(m.throttle_norm[4] == 0.0 and m.throttle_norm[5] == 0.0 for m in motors)

@@ -60,8 +60,13 @@ def open_client(path: Path, timeout_ms: int = 10_000) -> ZenohBus:
 
 
 def refused(path: Path) -> bool:
+    return refused_settings(ZenohSettings(config_file=path,
+                                          extra_json5={"connect/timeout_ms": "2000"}))
+
+
+def refused_settings(settings: ZenohSettings) -> bool:
     try:
-        with open_client(path, timeout_ms=2000):
+        with ZenohBus(build_config(settings), VID):
             return False
     except Exception as exc:  # zenoh raises ZError (not exported as a class)
         return type(exc).__name__ == "ZError"
@@ -76,14 +81,15 @@ def certs(tmp_path_factory) -> Path:
 def test_userpass_router_refuses_no_credentials_and_a_wrong_password(certs):
     with router(certs, "userpass") as s:
         ground = s.client_configs["ground"]
-        plain = materialise("vehicle-client.json5", s.certs_dir, s.port, certs / "plain.json5")
         shipped_placeholder = materialise("client-userpass.json5", s.certs_dir, s.port,
                                           certs / "placeholder.json5")
         wrong = certs / "wrong.json5"
         wrong.write_text(ground.read_text().replace(
             s.certs_dir.joinpath("users.txt").read_text().splitlines()[1].split(":")[1],
             "0" * 32))
-        assert refused(plain), "no credentials"
+        assert refused_settings(ZenohSettings(
+            mode="client", connect=(f"tcp/127.0.0.1:{s.port}",),
+            extra_json5={"connect/timeout_ms": "2000"})), "no credentials"
         assert refused(shipped_placeholder), "the shipped placeholder password"
         assert refused(wrong), "a wrong password"
         with open_client(ground):  # the right one is let in

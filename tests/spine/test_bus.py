@@ -107,3 +107,15 @@ def test_real_zenoh_across_processes_counts_bad_payloads():
         assert got == list(range(count))
         assert stats.rejected == count // 5
         assert stats.received == count
+
+
+def test_defaults_are_loopback_only_without_multicast():
+    import json
+
+    plain = build_config(ZenohSettings())
+    assert json.loads(plain.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
+    assert json.loads(plain.get_json("scouting/multicast/enabled")) is False
+    asked = build_config(ZenohSettings(multicast_scouting=True))
+    assert json.loads(asked.get_json("scouting/multicast/enabled")) is True
+    client = build_config(ZenohSettings(mode="client", connect=("tcp/127.0.0.1:7447",)))
+    assert json.loads(client.get_json("listen/endpoints")) != ["tcp/127.0.0.1:0"]
