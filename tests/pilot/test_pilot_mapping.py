@@ -166,4 +166,5 @@ class TestButtonsAndSchema:
 
     def test_field_names_match_pilot_command(self) -> None:
         names = {f.name for f in dataclasses.fields(MappedSticks)}
-        assert names == set(PilotCommand.model_fields) - {"header"}
+        # `takeover` (safety) is not mapped from any input yet: it stays False.
+        assert names == set(PilotCommand.model_fields) - {"header", "takeover"}
