@@ -11,7 +11,11 @@ breaks it must not be stepped as if nothing happened. Verdicts:
   NaN and infinity): counted, never stepped.
 - REPEAT: the followed session's last stamp again (a lockstep re-send): answered, not stepped.
 - NEW_SESSION: another session after the followed one fell silent (a driver restart), or the
-  very first sample. Recognised at its first sample: its stamps start a new time base.
+  very first sample. Recognised at its first sample: its stamps start a new time base. A
+  session that joins late in its own life (sequence number beyond `NEW_SESSION_MAX_SEQ`, i.e. it
+  has been publishing for a while elsewhere) is FOREIGN: a restarted driver starts from 0, and
+  only its first few samples may be lost while links come up. This stops a process that waited
+  for a stall of the real driver; it is no proof (the router's access control is).
 - STALE: the followed session's stamp went backwards (a replay, a late sample) or jumped forward
   by more than `max_jump_s` (a glitch such as one sample stamped 1e6 s): counted, not stepped,
   and the session's clock is not moved by it. So one bad stamp neither freezes the controller
@@ -34,6 +38,8 @@ MAX_RATE_RAD_S = 35.0
 """About 2000 deg/s, the largest range of common MEMS gyros (BNO055, LSM6DSL, ICM-42688)."""
 MAX_SPECIFIC_FORCE_M_S2 = 16.0 * 9.81
 """16 g, the largest range of the same accelerometers."""
+NEW_SESSION_MAX_SEQ = 500
+"""A new session is followed only from one of its first samples (5 s at 100 Hz)."""
 
 
 class ImuVerdict(enum.StrEnum):
@@ -85,7 +91,8 @@ class ImuGuard:
             return ImuVerdict.IMPLAUSIBLE
         ident = (h.source, h.session)
         if ident != self._followed:
-            if self._followed is not None and arrival_s - self._last_arrival_s <= self.silence_s:
+            if self._followed is not None and (arrival_s - self._last_arrival_s <= self.silence_s
+                                               or h.seq > NEW_SESSION_MAX_SEQ):
                 return ImuVerdict.FOREIGN
             self._follow(ident, h.stamp_s, arrival_s)
             return ImuVerdict.NEW_SESSION

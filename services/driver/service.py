@@ -53,9 +53,11 @@ class MotorInbox:
     Only the controller it is bound to is obeyed: a source named in `MOTOR_COMMAND.
     allowed_sources`, and of those the first session heard. Another session is counted and
     ignored while the bound one is alive (heard within `rebind_after_s`); once it has been silent
-    that long (a controller restart; the motors went neutral on the timeout meanwhile) the next
-    session is bound instead. Within the session a sequence number going backwards is refused
-    (an equal one is the lockstep re-send of the same answer).
+    that long (a controller restart; the motors went neutral on the timeout meanwhile) another
+    session is bound, but only from a disarmed command: a starting controller always begins
+    disarmed, so a session that joins with thrust (a second controller, or one that waited for a
+    stall of the real one) is never bound. Within the session a sequence number going backwards
+    is refused (an equal one is the lockstep re-send of the same answer).
     """
 
     def __init__(self, rebind_after_s: float = 0.25,
@@ -79,7 +81,8 @@ class MotorInbox:
                 return
             ident = (h.source, h.session)
             if ident != self.bound:
-                if self.bound is not None and now - self.arrival_s <= self.rebind_after_s:
+                if self.bound is not None and (now - self.arrival_s <= self.rebind_after_s
+                                               or message.armed):
                     self.counters["motor_foreign"] += 1
                     return
                 if self.bound is not None:

@@ -211,8 +211,10 @@ def test_the_driver_obeys_only_the_controller_it_is_bound_to():
     assert inbox.command is not None and inbox.command.throttle_norm[0] == 0.1
     assert (inbox.counters["motor_not_allowed"], inbox.counters["motor_foreign"],
             inbox.counters["motor_seq_backwards"]) == (1, 1, 1)
-    inbox.arrival_s -= 1.0  # the bound controller fell silent (restart): the next one binds
-    inbox.on_message(cmd("controller", "d" * 16, 0, 0.2), "")
+    inbox.arrival_s -= 1.0  # the bound controller fell silent (restart): the next one binds,
+    inbox.on_message(MotorCommand.neutral(Header(source="controller", session="d" * 16, seq=0,
+                                                 stamp_s=0.0)), "")  # from its disarmed start
+    inbox.on_message(cmd("controller", "d" * 16, 1, 0.2), "")
     assert inbox.command.throttle_norm[0] == 0.2 and inbox.counters["motor_rebinds"] == 1
 
 
@@ -346,3 +348,29 @@ def test_a_pilot_silence_longer_than_the_timeout_fails_safe_whatever_the_imu_did
             assert rig.neutral
         rig.tick(surge=0.0)
         assert rig.motors[-1].armed
+
+
+def test_the_driver_never_binds_a_session_that_joins_with_thrust():
+    inbox = MotorInbox(rebind_after_s=0.25)
+
+    def cmd(session: str, seq: int, armed: bool) -> MotorCommand:
+        return MotorCommand(header=Header(source="controller", session=session, seq=seq,
+                                          stamp_s=0.0), armed=armed,
+                            throttle_norm=(0.3, 0.3, 0, 0, 0, 0) if armed else (0,) * 6)
+
+    inbox.on_message(cmd("c" * 16, 0, True), "")
+    inbox.arrival_s -= 1.0  # the real controller stalls
+    inbox.on_message(cmd("e" * 16, 7, True), "")  # someone waiting for that moment
+    assert inbox.bound == ("controller", "c" * 16) and inbox.counters["motor_foreign"] == 1
+    inbox.on_message(cmd("e" * 16, 0, False), "")  # a starting controller: disarmed first
+    assert inbox.bound == ("controller", "e" * 16)
+
+
+def test_a_session_that_joins_late_in_its_life_is_not_taken_for_a_restart():
+    rig = Rig()
+    rig.fly()
+    rig.t += 1.0  # the driver stalls; the watchdog declares the IMU lost
+    rig.node.check_imu_watchdog(rig.t)
+    rig.seq["imu"] = 10_000
+    rig.imu(session=DRIVER_B, gyro=(0.0, 0.0, -0.44))
+    assert rig.counters["imu_foreign"] == 1 and rig.counters["imu_new_sessions"] == 0
