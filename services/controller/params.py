@@ -28,7 +28,8 @@ _WINDOW_SUM_TOLERANCE_S = 1e-9
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    # Strict: a string is never coerced to a number or a boolean ("1.0", "on" are refused).
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class WindowParams(_Section):
@@ -56,6 +57,16 @@ class WindowParams(_Section):
         "stick is held (the human has the vehicle alone only with the sticks centred); "
         "'literal' (the paper's words) runs one window per command event, then the sticks alone "
         "until the next event, even while a stick is held.",
+    )
+    protected_s: float = Field(
+        0.1,
+        ge=0.0,
+        le=2.0,
+        description="An event in the first protected_s of a window does not restart it: inside "
+        "the balancing phase that phase executes the new command (the laws read the sticks at "
+        "every step, so nothing of it waits); after it, the next window opens when the "
+        "protection ends. 0: the paper's literal preemption; 0.1 (default): no balancing "
+        "phase is cut short. ASSIST_TURN protects its whole window (turn.protect_window).",
     )
     pid_in_stabilising_phase: bool = Field(
         True,
@@ -283,15 +294,22 @@ class TurnParams(_Section):
         le=1.0,
         description="Balancing-phase yaw torque per rad/s of (reference - omega_z), N m s/rad.",
     )
+    protect_window: bool = Field(
+        True,
+        description="No event cuts an ASSIST_TURN window short: a new command takes effect at "
+        "once through the stick map (every phase), and its window opens when the running one "
+        "ends, so every window keeps its stabilising phase. False: window.protected_s.",
+    )
     release_tail_s: float = Field(
-        1.5,
+        2.5,
         ge=0.0,
         le=5.0,
         description="After the sticks centre, windows continue this long, s: stopping 0.4 "
-        "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs about a period.",
+        "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs action over more than "
+        "a period (1.5 s left 0.28 deg of swing 3 s after a release, 2.5 s 0.19; 10 seeds).",
     )
     tail_fade_s: float = Field(
-        1.0,
+        1.5,
         ge=0.0,
         le=5.0,
         description="The last part of the tail over which the automatic action fades to zero, "

@@ -91,7 +91,7 @@ def test_every_legacy_name_maps_to_a_real_parameter():
         ),
         ({"safety.pilot_timeout_s": float("nan")}, "safety.pilot_timeout_s:"),
         ({"window.hand_back": "sometimes"}, "window.hand_back:"),
-        ({"turn.tail_fade_s": 2.0}, "turn: tail_fade_s (2) must not exceed release_tail_s"),
+        ({"turn.tail_fade_s": 3.0}, "turn: tail_fade_s (3) must not exceed release_tail_s"),
     ],
 )
 def test_invalid_set_is_refused_with_a_one_line_reason(values, reason):
@@ -108,3 +108,23 @@ def test_param_values_lists_every_dotted_name_and_round_trips():
     assert list(values) == list(dotted_names())
     assert values["stabiliser.u_fraction"] == 0.5
     assert apply_param_update(ControllerParams(), values) == p
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"window.window_s": "0.2"},
+        {"window.pid_in_stabilising_phase": "on"},
+        {"window.pid_in_stabilising_phase": 1},
+        {"safety.pilot_timeout_s": "5"},
+    ],
+)
+def test_strings_and_numbers_are_never_coerced(values):
+    with pytest.raises(ValueError, match="Input should be a valid"):
+        apply_param_update(ControllerParams(), values)
+
+
+def test_integers_are_numbers():
+    assert (
+        apply_param_update(ControllerParams(), {"turn.release_tail_s": 2}).turn.release_tail_s == 2
+    )

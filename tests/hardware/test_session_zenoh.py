@@ -36,9 +36,9 @@ def test_controller_flies_the_emulated_gondola_over_zenoh(tmp_path):
     config = DriverConfig(backend="hardware", vehicle_id=vehicle)
     result: list[int] = []
     with spawn(*BLIMP, "router", "--listen", endpoint) as router:
-        time.sleep(1.0)
         assert router.poll() is None
-        settings = ZenohSettings(mode="client", connect=(endpoint,))
+        settings = ZenohSettings(mode="client", connect=(endpoint,),  # wait for the router
+                                 extra_json5={"connect/timeout_ms": "-1"})
         with ZenohBus(build_config(settings), vehicle) as bus:
             runtime = ServiceRuntime(bus, "driver")
             backend = HardwareBackend(config, bus=gondola.bus, hardware=gondola.hw,
@@ -47,9 +47,9 @@ def test_controller_flies_the_emulated_gondola_over_zenoh(tmp_path):
                 target=lambda: result.append(service.run(config, bus, runtime, backend=backend)))
             driver.start()
             try:
-                with spawn(*BLIMP, "controller", "--vehicle-id", vehicle, "--mode", "client",
+                with spawn(*BLIMP, "controller", "--vehicle-id", vehicle, "--zenoh-mode", "client",
                            "--connect", endpoint, "--flight-mode", "assist") as controller, \
-                     spawn(*BLIMP, "pilot", "--vehicle-id", vehicle, "--mode", "client",
+                     spawn(*BLIMP, "pilot", "--vehicle-id", vehicle, "--zenoh-mode", "client",
                            "--connect", endpoint, "--input", f"script:{maneuver}",
                            "--set", "wait_for_vehicle=true") as pilot:
                     # The script arms at 0 s, flies forward 1-6 s, disarms at 7 s, ends at 8 s
