@@ -173,7 +173,7 @@ class Flight:
 
     def zenoh_args(self, name: str) -> list[str]:
         if self.router:
-            return ["--mode", "client", "--connect", f"tcp/127.0.0.1:{self.ports['router']}"]
+            return ["--zenoh-mode", "client", "--connect", f"tcp/127.0.0.1:{self.ports['router']}"]
         args = ["--listen", f"tcp/127.0.0.1:{self.ports[name]}"]
         for other in ("ground", "driver", "controller"):
             if other != name:

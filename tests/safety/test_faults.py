@@ -36,7 +36,8 @@ def test_pilot_loss(tmp_path):
         g.publishing = False
         t0 = time.monotonic()
         lost = g.wait_for("controller_status", failsafe_status(FailsafeState.PILOT_LOST), t0)
-        report("pilot loss", lost.arrival_s - t0, "last pilot command -> FAILSAFE status")
+        report("pilot loss", lost.arrival_s - t0,
+               "pilot stopped (its last command 0-20 ms before) -> FAILSAFE status")
         first_neutral = g.wait_for("motor_command", neutral, t0)
         assert first_neutral.arrival_s <= lost.arrival_s + 0.05
         g.surge = 0.6
