@@ -67,8 +67,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
+    from services.secure import SecureSetupError
 
-    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError]
+    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
+               SecureSetupError]
     return tuple(errors)
 
 
@@ -437,6 +439,7 @@ def sim(
     controller_set: Annotated[list[str] | None, typer.Option("--controller-set", help="Pass --set KEY=VALUE to the controller (repeatable).")] = None,
     pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. synthetic_seed=7.")] = None,
     telemetry_set: Annotated[list[str] | None, typer.Option("--telemetry-set", help="Pass --set KEY=VALUE to telemetry (repeatable).")] = None,
+    secure: Annotated[bool, typer.Option(help="Fly through a local router with mutual TLS and per-role access control (certificates made in runs/secure/).")] = False,
 ) -> None:
     """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
 
@@ -472,6 +475,10 @@ def sim(
                         telemetry_args=(*sinks, *telemetry_args), recording=save_path,
                         vehicle_file=vehicle_file, driver_args=driver_args,
                         controller_args=controller_args, pilot_args=pilot_args)
+        if secure:
+            from services.secure import secure_sim
+
+            secure_sim(cfg, Path("runs") / "secure")
         return run_sim(cfg)
 
     guarded(main)
@@ -665,7 +672,8 @@ def param_set(
         from services.common.config import parse_set
 
         check_vehicle_id(vehicle_id)
-        return _param_query(vehicle_id, connect, {"op": "set", "values": parse_set(assignments)})
+        return _param_query(vehicle_id, connect, {"op": "set", "source": "ground",
+                                                 "values": parse_set(assignments)})
 
     guarded(main)
 
