@@ -85,7 +85,7 @@ PILOT_COMMAND = Topic(
     "pilot",
     "Normalised sticks and buttons; 50 Hz and on change.",
     max_payload_bytes=1024,
-    allowed_sources=frozenset({"pilot"}),
+    allowed_sources=frozenset({"pilot", "mavlink"}),
 )
 IMU = Topic(
     "imu",

@@ -35,7 +35,8 @@ from schemas.topics import (
     SIM_TRUTH,
 )
 from schemas.truth import VehicleTruth
-from services.common.bus import Bus, MemoryBus, ZenohBus
+from services.common.bus import Bus, ZenohBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.controller import service as controller_service
@@ -194,14 +195,17 @@ def test_parameter_queryable_answers_get_and_set_and_refuses_a_bad_value(buses):
         assert got.ok and got.values["window.balancing_s"] == 0.1
         kp = got.values["balancing.kp_n_per_rad"]
 
-        done = query(ground, {"op": "set", "values": {"balancing.kp_n_per_rad": kp + 0.1}})
+        done = query(ground, {"op": "set", "source": "ground",
+                              "values": {"balancing.kp_n_per_rad": kp + 0.1}})
         assert done.ok and done.values["balancing.kp_n_per_rad"] == pytest.approx(kp + 0.1)
 
-        refused = query(ground, {"op": "set", "values": {"window.balancing_s": -1.0}})
+        refused = query(ground, {"op": "set", "source": "ground",
+                                 "values": {"window.balancing_s": -1.0}})
         assert not refused.ok and "window.balancing_s" in (refused.error or "")
         assert refused.values["window.balancing_s"] == 0.1, "a refused set changes nothing"
 
-        unknown = query(ground, {"op": "set", "values": {"no.such_parameter": 1}})
+        unknown = query(ground, {"op": "set", "source": "ground",
+                                 "values": {"no.such_parameter": 1}})
         assert not unknown.ok and unknown.error
 
         malformed = query(ground, b'{"op": "delete"}')
