@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from services.driver.physics.bench import run_physics_bench
+from services.bench.physics import run_physics_bench
 from services.driver.physics.plots import main, make_physics_plots
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.telemetry.bench import run_telemetry_bench
+from services.bench.telemetry import run_telemetry_bench
 
 
 def _accounted(result: dict) -> None:

@@ -1,0 +1,87 @@
+"""What the machine is and how busy it is: cores, load average, versions, and per-process
+CPU time and RSS read from /proc (Linux), so every figure can be given with the load it ran under.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+
+PACKAGES = ("eclipse-zenoh", "pydantic", "numpy", "rerun-sdk", "typer")
+_CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+_PAGE_BYTES = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
+
+
+def load_average() -> tuple[float, float, float]:
+    """The 1, 5 and 15-minute load averages (runnable processes, not a percentage)."""
+    one, five, fifteen = os.getloadavg()
+    return (round(one, 2), round(five, 2), round(fifteen, 2))
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def python_version() -> str:
+    return f"{platform.python_implementation()} {sys.version.split()[0]}"
+
+
+@dataclass(frozen=True)
+class ProcSample:
+    """One reading of a process: CPU seconds (user + system) and resident memory."""
+
+    cpu_s: float
+    rss_bytes: int
+
+
+def read_proc(pid: int) -> ProcSample | None:
+    """CPU time and RSS of `pid` from /proc, or None if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            stat = f.read()
+        with open(f"/proc/{pid}/statm") as f:
+            statm = f.read().split()
+    except OSError:
+        return None
+    # The command name (field 2) may hold spaces: split after its closing parenthesis.
+    fields = stat.rsplit(")", 1)[1].split()
+    utime, stime = int(fields[11]), int(fields[12])
+    return ProcSample(cpu_s=(utime + stime) / _CLOCK_TICKS_PER_S,
+                      rss_bytes=int(statm[1]) * _PAGE_BYTES)
+
+
+def busy_share_of_machine(interval_s: float) -> float:
+    """Share of all cores busy over the next `interval_s` (from /proc/stat); blocks that long."""
+    import time
+
+    def totals() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            parts = [int(x) for x in f.readline().split()[1:]]
+        idle = parts[3] + (parts[4] if len(parts) > 4 else 0)
+        return sum(parts), idle
+
+    total0, idle0 = totals()
+    time.sleep(interval_s)
+    total1, idle1 = totals()
+    dt = total1 - total0
+    return 0.0 if dt <= 0 else 1.0 - (idle1 - idle0) / dt

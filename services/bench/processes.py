@@ -1,0 +1,134 @@
+"""Real service processes for the benches, in the two topologies users run.
+
+- `peers`: as `blimp sim`: every process listens on its own loopback port and connects to every
+  other's, no router, multicast off.
+- `router`: as `docker compose`: a `blimp router` process, every other process a client of it.
+
+The bench's own session takes part like any other process. Children get their own process group
+and are stopped with SIGTERM (then SIGKILL after a timeout); nothing outlives the bench.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from services.bench.machine import ProcSample, read_proc
+from services.common.zenoh_config import ZenohSettings
+from services.sim import free_tcp_port
+
+Topology = Literal["peers", "router"]
+TOPOLOGIES: tuple[Topology, ...] = ("peers", "router")
+BLIMP = [sys.executable, "-m", "services.cli"]
+REPO = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class Endpoints:
+    """Who listens where, and what each participant connects to."""
+
+    topology: Topology
+    names: tuple[str, ...]
+    ports: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        listeners = ("router",) if self.topology == "router" else self.names
+        self.ports = {name: free_tcp_port() for name in listeners}
+
+    def endpoint(self, name: str) -> str:
+        return f"tcp/127.0.0.1:{self.ports[name]}"
+
+    def args(self, name: str) -> list[str]:
+        """CLI flags of participant `name` (a `blimp` service or the raw echo)."""
+        if self.topology == "router":
+            return ["--mode", "client", "--connect", self.endpoint("router")]
+        out = ["--listen", self.endpoint(name)]
+        for other in self.names:
+            if other != name:
+                out += ["--connect", self.endpoint(other)]
+        return out
+
+    def settings(self, name: str) -> ZenohSettings:
+        """The same, for a session opened in this process."""
+        if self.topology == "router":
+            return ZenohSettings(mode="client", connect=(self.endpoint("router"),))
+        return ZenohSettings(listen=(self.endpoint(name),),
+                             connect=tuple(self.endpoint(o) for o in self.names if o != name))
+
+
+class Children:
+    """Started processes, stopped in reverse order on exit."""
+
+    def __init__(self, log_dir: Path | None = None) -> None:
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._log_dir = log_dir
+        self._logs: list[object] = []
+
+    def __enter__(self) -> Children:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+    def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
+        out: object = subprocess.DEVNULL
+        if self._log_dir is not None:
+            out = open(self._log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop_all
+            self._logs.append(out)
+        proc = subprocess.Popen(
+            argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,  # type: ignore[arg-type]
+            start_new_session=True, cwd=REPO,
+            env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"})
+        self.procs[name] = proc
+        return proc
+
+    def start_blimp(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+        return self.start(name, [*BLIMP, *args])
+
+    def sample(self) -> dict[str, ProcSample]:
+        out = {}
+        for name, proc in self.procs.items():
+            reading = read_proc(proc.pid)
+            if reading is not None:
+                out[name] = reading
+        return out
+
+    def check_alive(self) -> None:
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                raise RuntimeError(f"{name} exited early with status {proc.returncode}")
+
+    def stop(self, name: str, timeout_s: float = 5.0) -> int | None:
+        proc = self.procs.pop(name)
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5.0)
+        return proc.returncode
+
+    def stop_all(self) -> None:
+        for name in reversed(list(self.procs)):
+            self.stop(name)
+        for f in self._logs:
+            f.close()  # type: ignore[attr-defined]
+        self._logs.clear()
+
+
+def wait_until(predicate: object, timeout_s: float, what: str, poll_s: float = 0.02) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():  # type: ignore[operator]
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        time.sleep(poll_s)
