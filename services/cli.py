@@ -568,19 +568,25 @@ def param_set(
 
 
 @app.command()
-def bench(quick: Annotated[bool, typer.Option(help="Shorter runs.")] = False) -> None:
-    """Measure the speed figures of the README (physics, controller, lockstep, latency)."""
+def bench(
+    group: Annotated[str, typer.Argument(
+        help="latency, loop, sim, telemetry, soak or all.")] = "all",
+    quick: Annotated[bool, typer.Option(help="Short runs (keeps the command working).")] = False,
+    json_file: Annotated[Path | None, typer.Option(
+        "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
+    minutes: Annotated[float | None, typer.Option(
+        help="Soak length, min (default 10; 0.25 with --quick).")] = None,
+) -> None:
+    """Measure every speed figure with its target: a table, and JSON with the machine and load."""
 
     def main() -> int:
-        from services.bench import run_all
+        from services.bench import BenchArgumentError
+        from services.bench import main as bench_main
 
-        results = run_all(quick=quick)
-        for group, values in results.items():
-            typer.echo(f"{group}:")
-            for key, value in values.items():
-                typer.echo(f"  {key:<32} {value:12.3f}" if isinstance(value, float)
-                           else f"  {key:<32} {value}")
-        return 0
+        try:
+            return bench_main(group, quick, json_file, minutes, echo=typer.echo)
+        except BenchArgumentError as exc:
+            raise CliError(str(exc)) from exc
 
     guarded(main)
 

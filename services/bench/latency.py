@@ -1,8 +1,8 @@
 """Latency: a pilot command event -> the motor command it causes, across the real processes.
 
 The bench process plays the pilot (it publishes `PilotCommand`s through the project's bus, as
-the pilot service does) and watches `motors/command`; a real driver (sim, real time, 200 Hz IMU)
-and a real controller (MANUAL, so a stick maps straight to the mixer and the caused command is
+the pilot service does) and watches `motors/command`; a real driver (sim, real time)
+(at its default 100 Hz IMU) and a real controller (MANUAL, so a stick maps straight to the mixer and the caused command is
 recognised by its changed throttles) run as separate processes. Beside them, in the same run
 and the same topology, a raw zenoh-python echo process (services.bench.raw_echo) answers pings
 of the same payload size: pilot events and pings alternate every `period_s`, so load on the

@@ -52,6 +52,9 @@ class ProcSample:
 
     cpu_s: float
     rss_bytes: int
+    runqueue_wait_s: float = 0.0
+    """Summed over threads (/proc/PID/task/*/schedstat): time ready to run but waiting for a
+    core, the share of a delay that is the machine's load rather than the process's work."""
 
 
 def read_proc(pid: int) -> ProcSample | None:
@@ -66,8 +69,18 @@ def read_proc(pid: int) -> ProcSample | None:
     # The command name (field 2) may hold spaces: split after its closing parenthesis.
     fields = stat.rsplit(")", 1)[1].split()
     utime, stime = int(fields[11]), int(fields[12])
+    wait_ns = 0
+    try:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            try:
+                with open(f"/proc/{pid}/task/{tid}/schedstat") as f:
+                    wait_ns += int(f.read().split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+    except OSError:
+        pass
     return ProcSample(cpu_s=(utime + stime) / _CLOCK_TICKS_PER_S,
-                      rss_bytes=int(statm[1]) * _PAGE_BYTES)
+                      rss_bytes=int(statm[1]) * _PAGE_BYTES, runqueue_wait_s=wait_ns / 1e9)
 
 
 def busy_share_of_machine(interval_s: float) -> float:

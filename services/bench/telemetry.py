@@ -3,7 +3,11 @@
 Payloads are encoded up front and injected as raw bytes, so the bench measures what the
 telemetry process itself spends: decoding and queueing on the bus's delivery thread, and logging
 on the worker. Over Zenoh (`transport="zenoh"`) a second session in this process publishes over
-loopback TCP. Run `python -m services.telemetry.bench` for a report.
+loopback TCP. Run `python -m services.bench.telemetry` for a report.
+
+Lag: for every IMU sample, the time from its `put` to the return of the Rerun log call that
+recorded it (the data is then in the Rerun SDK's buffer; the SDK's flush, at most
+`flush_interval_s` later, and the viewer's own rendering are not included).
 """
 
 from __future__ import annotations
@@ -30,10 +34,22 @@ _HIGH_RATE = {IMU.name, SIM_TRUTH.name, CONTROLLER_STATUS.name, MOTOR_COMMAND.na
 
 
 def _traffic(duration_s: float, vehicles: Sequence[str], imu_rate_hz: float,
-             status_rate_hz: float, with_truth: bool) -> list[tuple[float, str, bytes]]:
-    """(session time, key, payload) of a session, in time order."""
-    return [(t, key, encode(message)) for t, _, key, message in synthetic_events(
-        duration_s, tuple(vehicles), imu_rate_hz, status_rate_hz, truth=with_truth)]
+             status_rate_hz: float, with_truth: bool
+             ) -> list[tuple[float, str, bytes, tuple[str, int] | None]]:
+    """(session time, key, payload, (vehicle, seq) of an IMU sample) of a session, in order."""
+    out = []
+    for t, topic, key, message in synthetic_events(duration_s, tuple(vehicles), imu_rate_hz,
+                                                   status_rate_hz, truth=with_truth):
+        imu_id = (key.split("/")[1], message.header.seq) if topic.name == IMU.name else None
+        out.append((t, key, encode(message), imu_id))
+    return out
+
+
+def _quantile(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
 def _zenoh_pair() -> tuple[Any, Any]:
@@ -79,6 +95,19 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
         ground.__enter__()
         talker.__enter__()
     pipeline = TelemetryPipeline(rec, config, bus_stats=ground.stats)
+    put_s: dict[tuple[str, int], float] = {}
+    lags_s: list[float] = []
+    log_one = pipeline.logger.log
+
+    def timed_log(vid: str, topic: Any, message: Any, arrival: float) -> Any:
+        result = log_one(vid, topic, message, arrival)
+        if topic.name == IMU.name:
+            sent = put_s.get((vid, message.header.seq))
+            if sent is not None:
+                lags_s.append(time.perf_counter() - sent)
+        return result
+
+    pipeline.logger.log = timed_log  # type: ignore[method-assign]
     try:
         pipeline.subscribe(ground)
         if transport == "zenoh":
@@ -86,13 +115,15 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
         pipeline.start()
         cpu0, wall0 = time.process_time(), time.perf_counter()
         late = 0
-        for stamp, key, payload in traffic:
+        for stamp, key, payload, imu_id in traffic:
             if realtime:
                 ahead = stamp - (time.perf_counter() - wall0)
                 if ahead > 0.0005:
                     time.sleep(ahead)
                 elif ahead < -0.05:
                     late += 1
+            if imu_id is not None:
+                put_s[imu_id] = time.perf_counter()
             talker.put_raw(key, payload)
         published_s = time.perf_counter() - wall0
         if transport == "zenoh":
@@ -136,6 +167,11 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
             "late_publishes": late,
             "high_rate_streams": len(high_rate),
             "rrd_bytes": path.stat().st_size if path.exists() else 0,
+            "imu_lag_samples": len(lags_s),
+            "imu_lag_p50_ms": 1e3 * _quantile(lags_s, 0.5),
+            "imu_lag_p99_ms": 1e3 * _quantile(lags_s, 0.99),
+            "imu_lag_max_ms": 1e3 * max(lags_s) if lags_s else float("nan"),
+            "flush_interval_s": config.flush_interval_s,
         }
     finally:
         if transport == "zenoh":

@@ -1,0 +1,13 @@
+"""`blimp bench`: every speed figure of the project, measured side by side with its target.
+
+Modules: latency (pilot event -> motor command against a raw zenoh echo, both topologies),
+controller_step, physics, session (a watched `blimp sim`: loop jitter, CPU, RSS), telemetry
+(throughput and lag), raw_echo (the baseline process), processes (topologies), machine (/proc
+and versions), schema (the JSON report's pydantic model), runner (figures, targets, the table).
+"""
+
+from __future__ import annotations
+
+from services.bench.runner import BenchArgumentError, main, run_bench
+
+__all__ = ["BenchArgumentError", "main", "run_bench"]

@@ -1,0 +1,425 @@
+"""`blimp bench`: runs the groups, turns their raw numbers into figures with targets, prints the
+table and writes the JSON report (schema: services.bench.schema.BenchReport).
+
+Targets and where they come from:
+- latency: ours / raw zenoh echo <= 2 (issue 14), p99 <= 20 ms (a tenth of the 200 ms human
+  reaction window the assistance lives in), no event without its motor command.
+- loop: controller step median <= 50 us (a 200 Hz loop keeps >99 % of its period free); p99
+  deviation of the loop period < half a period (no sample late enough to merge with the next).
+- sim: one blimp >= 200x real time, a batch of 256 >= 5000x aggregate (the quiet-machine figures
+  the project promised); lockstep over Zenoh faster than real time (> 1x).
+- telemetry: 0 dropped at the offered rate.
+- soak: RSS growth < 5 MB per service over the session, 0 rejections, 0 drops.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from services.bench.machine import cpu_model, load_average, package_versions, python_version
+from services.bench.schema import GROUPS, BenchReport, Figure, Group, GroupResult, Machine, Target
+
+MB = 1024 * 1024
+
+
+class BenchArgumentError(ValueError):
+    """A bad group, duration or path: one line for the CLI, raised before anything runs."""
+
+
+class _Figures:
+    """Collects the figures of one group, each stamped with the load its run started under."""
+
+    def __init__(self, group: str) -> None:
+        self.group = group
+        self.items: list[Figure] = []
+        self.load_1min = load_average()[0]
+
+    def mark_load(self) -> None:
+        self.load_1min = load_average()[0]
+
+    def add(self, key: str, label: str, value: float | int, unit: str,
+            target: Target | None = None, ratio: bool = False) -> None:
+        if isinstance(value, float) and not math.isfinite(value):
+            value = float("nan")
+        met = None
+        if target is not None and not (isinstance(value, float) and math.isnan(value)):
+            met = target.met(float(value))
+        self.items.append(Figure(key=f"{self.group}.{key}", label=label, value=value, unit=unit,
+                                 target=target, met=met, ratio=ratio, load_1min=self.load_1min))
+
+
+def _le(v: float, why: str = "") -> Target:
+    return Target(op="<=", value=v, why=why)
+
+
+def _ge(v: float, why: str = "") -> Target:
+    return Target(op=">=", value=v, why=why)
+
+
+def _zero(why: str = "") -> Target:
+    return Target(op="==", value=0, why=why)
+
+
+# --- groups ------------------------------------------------------------------------------------
+
+def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+    from services.bench.latency import path_costs_us
+    from services.bench.latency import measure_topology
+    from services.bench.processes import TOPOLOGIES
+
+    samples = 40 if quick else 1000
+    for topology in TOPOLOGIES:
+        figs.mark_load()
+        r = measure_topology(topology, samples)
+        details[topology] = r
+        t = topology
+        where = "peers as `blimp sim`" if t == "peers" else "via a router as docker compose"
+        figs.add(f"{t}.ratio_p50", f"ours / raw echo, p50 ({where})", r["ratio_p50"], "x",
+                 _le(2.0, "issue 14"), ratio=True)
+        figs.add(f"{t}.ratio_p99", f"ours / raw echo, p99 ({t})", r["ratio_p99"], "x", ratio=True)
+        figs.add(f"{t}.ours_p50_ms", f"pilot event -> motor command, p50 ({t})",
+                 r["ours"]["p50_ms"], "ms")
+        figs.add(f"{t}.ours_p99_ms", f"pilot event -> motor command, p99 ({t})",
+                 r["ours"]["p99_ms"], "ms", _le(20.0, "a tenth of the 200 ms reaction window"))
+        figs.add(f"{t}.ours_max_ms", f"pilot event -> motor command, max ({t})",
+                 r["ours"]["max_ms"], "ms")
+        figs.add(f"{t}.raw_echo_p50_ms", f"raw zenoh echo, p50 ({t})", r["raw_echo"]["p50_ms"], "ms")
+        figs.add(f"{t}.raw_echo_p99_ms", f"raw zenoh echo, p99 ({t})", r["raw_echo"]["p99_ms"], "ms")
+        figs.add(f"{t}.raw_echo_max_ms", f"raw zenoh echo, max ({t})", r["raw_echo"]["max_ms"], "ms")
+        figs.add(f"{t}.raw_one_way_p50_ms", f"raw zenoh one way, p50 ({t})",
+                 r["raw_one_way"]["p50_ms"], "ms")
+        figs.add(f"{t}.raw_one_way_p99_ms", f"raw zenoh one way, p99 ({t})",
+                 r["raw_one_way"]["p99_ms"], "ms")
+        figs.add(f"{t}.events_lost", f"events with no motor command in 200 ms ({t})",
+                 int(r["lost"]["ours"]), "", _zero())
+        figs.add(f"{t}.samples", f"pilot events timed ({t})", int(r["ours"]["n"]), "")
+    costs = path_costs_us(500 if quick else 3000)
+    details["path_costs_us"] = costs
+    added_us = 1e3 * (details["peers"]["ours"]["p50_ms"] - details["peers"]["raw_echo"]["p50_ms"])
+    figs.add("python_work_us", "decode + step + encode motor and status, in process (median)",
+             costs["total_us"], "us")
+    if added_us > 0:
+        figs.add("python_work_share_of_added", "that work / (ours - raw echo) p50, peers",
+                 costs["total_us"] / added_us, "x", ratio=True)
+    notes.append(
+        f"payload {details['peers']['payload_bytes']} bytes both ways for the raw echo; the "
+        "controller runs MANUAL so the caused command is recognised by its changed throttles; "
+        "pilot events and raw pings alternate every 20 ms in the same processes.")
+
+
+def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+    from services.bench.controller_step import run_controller_bench
+    from services.bench.latency import summary_ms
+    from services.bench.session import deviation_stats_ms, run_session
+
+    step = run_controller_bench(n_steps=1000 if quick else 5000)
+    details["controller_step_us"] = step
+    for mode in ("assist", "manual", "continuous"):
+        figs.add(f"step_{mode}_p50_us", f"controller step in process, {mode}, p50",
+                 step[f"{mode}_median_us"], "us", _le(50.0, "<1 % of a 200 Hz period"))
+        figs.add(f"step_{mode}_p99_us", f"controller step in process, {mode}, p99",
+                 step[f"{mode}_p99_us"], "us")
+    seconds = 5.0 if quick else 30.0
+    for rate in (100, 200):
+        figs.mark_load()
+        rec = run_session(seconds, imu_rate_hz=rate, telemetry=True)
+        period = 1.0 / rate
+        imu = deviation_stats_ms(rec.imu_arrivals_ns, period)
+        motor = deviation_stats_ms(rec.motor_arrivals_ns, period)
+        cpu = _cpu_shares(rec)
+        inner = summary_ms([round(x * 1e9) for x in rec.step_latencies_s])
+        figs.add(f"controller_inner_{rate}hz_p50_us",
+                 f"controller: input arrival -> motor command put, p50 ({rate} Hz)",
+                 1e3 * inner["p50_ms"], "us")
+        figs.add(f"controller_inner_{rate}hz_p99_us",
+                 f"controller: input arrival -> motor command put, p99 ({rate} Hz)",
+                 1e3 * inner["p99_ms"], "us")
+        details[f"session_{rate}hz"] = {"imu_deviation": imu, "motor_deviation": motor,
+                                        "cpu_share_of_one_core": cpu, "wall_s": rec.wall_s,
+                                        "per_topic": dict(rec.per_topic),
+                                        "sim_exit": rec.returncode}
+        half = _le(500.0 * period, "half a period")
+        figs.add(f"imu_{rate}hz_dev_p50_ms", f"IMU period deviation at {rate} Hz, p50",
+                 imu["p50_ms"], "ms")
+        figs.add(f"imu_{rate}hz_dev_p99_ms", f"IMU period deviation at {rate} Hz, p99",
+                 imu["p99_ms"], "ms", half)
+        figs.add(f"control_{rate}hz_dev_p50_ms",
+                 f"control loop (motor command) period deviation at {rate} Hz, p50",
+                 motor["p50_ms"], "ms")
+        figs.add(f"control_{rate}hz_dev_p99_ms",
+                 f"control loop (motor command) period deviation at {rate} Hz, p99",
+                 motor["p99_ms"], "ms", half)
+        for name, share in cpu.items():
+            figs.add(f"cpu_{rate}hz_{name}", f"CPU of {name} at {rate} Hz IMU, % of one core",
+                     100.0 * share, "%")
+    notes.append("period deviations are |interval - period| between arrivals seen by the "
+                 "bench's own Zenoh session (its delivery jitter is included); event steps "
+                 "re-use the IMU stamp and are left out; CPU from /proc over the session.")
+
+
+def _cpu_shares(rec: Any, field: str = "cpu_s") -> dict[str, float]:
+    """Seconds of `field` (CPU, or runqueue wait) per wall second of each service, between the
+    first and the last /proc reading that saw all of them."""
+    if not rec.proc_samples:
+        return {}
+    most = max(len(x) for _, x in rec.proc_samples)
+    full = [(t, s) for t, s in rec.proc_samples if len(s) == most]
+    if len(full) < 2:
+        return {}
+    (t0, s0), (t1, s1) = full[0], full[-1]
+    return {n: (getattr(s1[n], field) - getattr(s0[n], field)) / (t1 - t0) for n in s0 if n in s1}
+
+
+def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+    from services.bench.physics import run_physics_bench
+    from services.bench.session import deviation_stats_ms, run_session
+
+    phys = (run_physics_bench(single_steps=1000, batch_steps=50, repeats=2) if quick
+            else run_physics_bench())
+    details["physics"] = phys
+    figs.add("one_blimp_rtf", "physics, one blimp in process (RK4 at 200 Hz), real-time factor",
+             phys["single_realtime_factor"], "x", _ge(200.0, "README promise, quiet machine"),
+             ratio=True)
+    figs.add("one_blimp_step_us", "physics, one blimp, per step", phys["single_step_us"], "us")
+    figs.add("batch256_rtf", "physics, batch of 256, aggregate real-time factor",
+             phys["batch_realtime_factor_aggregate"], "x", _ge(5000.0, "README promise"),
+             ratio=True)
+    figs.add("batch256_per_vehicle_us", "physics, batch of 256, per vehicle-step",
+             phys["batch_step_per_vehicle_us"], "us")
+    sim_s = 5.0 if quick else 30.0
+    figs.mark_load()
+    rec = run_session(sim_s, telemetry=False, extra_args=("--lockstep",))
+    arrivals = rec.imu_arrivals_ns
+    samples = len(arrivals)
+    steady_wall = (arrivals[-1] - arrivals[0]) / 1e9 if samples > 1 else float("nan")
+    imu_period = 0.01  # the driver's default IMU rate, 100 Hz
+    steady_sim = (samples - 1) * imu_period
+    cycle = deviation_stats_ms(arrivals, 0.0, skip=10)  # deviation from 0 = the interval itself
+    cpu = _cpu_shares(rec)
+    runq = _cpu_shares(rec, "runqueue_wait_s")
+    details["lockstep"] = {"runqueue_wait_per_wall": runq, "sim_s": sim_s, "wall_s": rec.wall_s, "imu_samples": samples,
+                           "cycle_ms": cycle, "cpu_share_of_one_core": cpu,
+                           "sim_exit": rec.returncode}
+    figs.add("lockstep_rtf", "`blimp sim --lockstep`, 3 processes over Zenoh, real-time factor "
+             "(steady)", steady_sim / steady_wall, "x", _ge(1.0, "faster than real time"),
+             ratio=True)
+    figs.add("lockstep_rtf_with_startup", "the same, start-up included", sim_s / rec.wall_s, "x",
+             ratio=True)
+    figs.add("lockstep_cycle_p50_ms", "lockstep wall time per IMU sample, p50", cycle["p50_ms"], "ms")
+    figs.add("lockstep_cycle_p99_ms", "lockstep wall time per IMU sample, p99", cycle["p99_ms"], "ms")
+    busy, waiting = sum(cpu.values()), sum(runq.values())
+    figs.add("lockstep_cpu_per_wall", "lockstep: CPU seconds of its processes per wall second",
+             busy, "x", ratio=True)
+    figs.add("lockstep_runq_per_wall",
+             "lockstep: seconds its threads waited for a core, per wall second", waiting, "x",
+             ratio=True)
+    figs.add("lockstep_idle_per_wall", "lockstep: neither running nor waiting for a core, per "
+             "wall second (1 - the two above; the chain is serial)",
+             max(0.0, 1.0 - busy - waiting), "x", ratio=True)
+    bound = ("physics, Python work and transport, and the cores other load leaves it "
+             "(running or waiting for a core most of each cycle)"
+             if busy + waiting >= 0.8 else
+             "idle waits (neither running nor runnable most of each cycle: sleeps or polling)")
+    details["lockstep"]["bounded_by"] = bound
+    notes.append(f"lockstep is bounded by {bound}: the chain driver -> pilot -> controller -> "
+                 "driver is serial, so CPU per wall second near 1 means no idle gap. The waits "
+                 "in that chain are condition variables and a blocking queue (no sleeps).")
+
+
+def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
+                    notes: list[str]) -> None:
+    from services.bench.telemetry import run_telemetry_bench
+
+    seconds = 1.5 if quick else 10.0
+    for n in (1, 2, 8):
+        figs.mark_load()
+        r = run_telemetry_bench(seconds, [f"blimp{i + 1}" for i in range(n)], transport="zenoh")
+        details[f"vehicles_{n}"] = r
+        held = r["logged_msgs"] / r["elapsed_s"] if r["dropped_msgs"] == 0 else 0.0
+        figs.add(f"v{n}_offered_msg_s", f"{n} vehicle(s): offered over Zenoh", r["offered_rate_hz"],
+                 "msg/s")
+        figs.add(f"v{n}_held_msg_s", f"{n} vehicle(s): logged per second with 0 drops", held, "msg/s")
+        figs.add(f"v{n}_dropped", f"{n} vehicle(s): dropped", int(r["dropped_msgs"]), "", _zero())
+        figs.add(f"v{n}_lost_in_transport", f"{n} vehicle(s): lost in transport",
+                 int(r["lost_in_transport"]), "", _zero())
+        figs.add(f"v{n}_cpu", f"{n} vehicle(s): telemetry CPU, % of one core",
+                 100.0 * r["cpu_share_of_one_core"], "%")
+        figs.add(f"v{n}_imu_lag_p50_ms", f"{n} vehicle(s): IMU put -> logged to Rerun, p50",
+                 r["imu_lag_p50_ms"], "ms")
+        figs.add(f"v{n}_imu_lag_p99_ms", f"{n} vehicle(s): IMU put -> logged to Rerun, p99",
+                 r["imu_lag_p99_ms"], "ms")
+    notes.append("per vehicle: 200 Hz IMU + truth, 200 Hz status + motors, 50 Hz pilot, "
+                 "4 heartbeats; lag ends when the Rerun log call returns (the SDK flushes to "
+                 "the viewer at most flush_interval_s later; the viewer's rendering is not "
+                 "measured).")
+
+
+def group_soak(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str],
+               minutes: float) -> None:
+    from services.bench.session import run_session
+
+    seconds = 60.0 * minutes
+    warmup = min(30.0, 0.2 * seconds)
+    rec = run_session(seconds, telemetry=True, sample_every_s=5.0 if seconds > 120 else 1.0)
+    series = rec.proc_samples
+    start = next((s for t, s in series if t >= warmup and len(s) == 4), None)
+    end_candidates = [s for _, s in series if len(s) == 4]
+    end = end_candidates[-1] if end_candidates else None
+    rss = {n: [(round(t, 1), s[n].rss_bytes) for t, s in series if n in s]
+           for n in ("driver", "controller", "pilot", "telemetry")}
+    details.update(minutes=minutes, warmup_s=warmup, wall_s=rec.wall_s, sim_exit=rec.returncode,
+                   per_topic=dict(rec.per_topic), heartbeat_counters=rec.heartbeats,
+                   rss_series_bytes={n: v[:: max(1, len(v) // 40)] for n, v in rss.items()})
+    figs.add("minutes", "real-time session length", minutes, "min")
+    if start is None or end is None:
+        raise RuntimeError("soak: never saw all four services running after the warm-up")
+    for name in ("driver", "controller", "pilot", "telemetry"):
+        figs.add(f"{name}_rss_start_mb", f"{name} RSS after {warmup:.0f} s warm-up",
+                 start[name].rss_bytes / MB, "MB")
+        figs.add(f"{name}_rss_end_mb", f"{name} RSS at the end", end[name].rss_bytes / MB, "MB")
+        figs.add(f"{name}_rss_growth_mb", f"{name} RSS growth", (end[name].rss_bytes
+                 - start[name].rss_bytes) / MB, "MB", Target(op="<", value=5.0, why="issue 10"))
+    for topic, count in sorted(rec.per_topic.items()):
+        figs.add(f"msgs.{topic}", f"messages seen on {topic}", int(count), "")
+    rejected = sum(v for c in rec.heartbeats.values() for k, v in c.items() if k.endswith(".rejected"))
+    dropped = sum(v for c in rec.heartbeats.values() for k, v in c.items()
+                  if "drop" in k and not k.startswith("max"))
+    figs.add("rejected", "payloads rejected by any service", int(rejected), "", _zero())
+    figs.add("dropped", "messages dropped by any service", int(dropped), "", _zero())
+    notes.append("RSS from /proc/PID/statm; start is after the warm-up (imports, first "
+                 "allocations), end is the last reading with all four services up; counters "
+                 "from each service's last heartbeat; the pilot flies a repeating 20 s pattern.")
+
+
+# --- the run ---------------------------------------------------------------------------------
+
+def _git_commit() -> str | None:
+    with contextlib.suppress(Exception):
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, cwd=Path(__file__).resolve().parents[2])
+        if out.returncode == 0:
+            return out.stdout.strip()
+    return None
+
+
+def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | None = None,
+              on_group: Callable[[GroupResult], None] | None = None) -> BenchReport:
+    started = datetime.now(UTC).isoformat(timespec="seconds")
+    load_start = load_average()
+    soak_minutes = minutes if minutes is not None else (0.25 if quick else 10.0)
+    results = []
+    for group in groups:
+        figs, details, notes = _Figures(group), {}, []
+        t0, l0 = time.monotonic(), load_average()
+        error = None
+        try:
+            if group == "soak":
+                group_soak(quick, figs, details, notes, soak_minutes)
+            else:
+                {"latency": group_latency, "loop": group_loop, "sim": group_sim,
+                 "telemetry": group_telemetry}[group](quick, figs, details, notes)
+        except Exception as exc:  # noqa: BLE001 - one failed group is reported, the rest run
+            error = f"{type(exc).__name__}: {exc}"
+        result = GroupResult(group=group, wall_s=time.monotonic() - t0, load_start=l0,
+                             load_end=load_average(), figures=figs.items,
+                             details=_jsonable(details), notes=notes, error=error)
+        results.append(result)
+        if on_group is not None:
+            on_group(result)
+    machine = Machine(cores=os.cpu_count() or 1, cpu_model=cpu_model(),
+                      memory_bytes=os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"),
+                      platform=platform.platform(), python=python_version(),
+                      packages=package_versions(), load_start=load_start,
+                      load_end=load_average())
+    return BenchReport(command=shlex.join(["blimp", *sys.argv[1:]]) if sys.argv else "blimp bench",
+                       git_commit=_git_commit(), started_utc=started,
+                       finished_utc=datetime.now(UTC).isoformat(timespec="seconds"),
+                       quick=quick, machine=machine, groups=results)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# --- the table -------------------------------------------------------------------------------
+
+def format_value(value: float | int) -> str:
+    """Integers as integers; other values with three significant figures (no '256.000')."""
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if math.isnan(value):
+        return "n/a"
+    if float(value).is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    if abs(value) >= 100:
+        return f"{value:.0f}"
+    return f"{value:.3g}"
+
+
+def format_group(result: GroupResult) -> str:
+    l0, l1 = result.load_start, result.load_end
+    lines = [f"{result.group}  ({result.wall_s:.0f} s, load {l0[0]:.2f} -> {l1[0]:.2f})"]
+    if result.error:
+        lines.append(f"  error: {result.error}")
+    rows = [(f.label, format_value(f.value) + (f" {f.unit}" if f.unit else ""),
+             f.target.text() + (f" {f.unit}" if f.unit and f.unit != "x" else
+                                ("x" if f.unit == "x" else "")) if f.target else "",
+             "" if f.met is None else ("met" if f.met else "MISSED"))
+            for f in result.figures]
+    if rows:
+        w0 = max(len(r[0]) for r in rows)
+        w1 = max(len(r[1]) for r in rows)
+        w2 = max(len(r[2]) for r in rows)
+        for label, value, target, met in rows:
+            lines.append(f"  {label:<{w0}}  {value:>{w1}}  {target:<{w2}}  {met}".rstrip())
+    for note in result.notes:
+        lines.append(f"  note: {note}")
+    return "\n".join(lines)
+
+
+def main(group: str, quick: bool, json_path: Path | None, minutes: float | None,
+         echo: Callable[[str], None] = print) -> int:
+    """The `blimp bench` command; returns the exit status (1 if any group failed to run)."""
+    if group != "all" and group not in GROUPS:
+        raise BenchArgumentError(f"bench group {group!r}: use one of {', '.join(GROUPS)} or all")
+    if minutes is not None and not (0 < minutes <= 24 * 60):
+        raise BenchArgumentError(f"--minutes {minutes:g}: must be > 0 and at most 1440")
+    if json_path is not None:
+        if json_path.is_dir():
+            raise BenchArgumentError(f"--json {json_path}: is a directory")
+        try:  # fail now, not after a 15-minute run
+            json_path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BenchArgumentError(f"--json {json_path}: {exc.strerror or exc}") from exc
+    selected: list[Group] = list(GROUPS) if group == "all" else [group]  # type: ignore[list-item]
+    load = load_average()
+    echo(f"machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} "
+         f"{load[2]:.2f} at start")
+    report = run_bench(selected, quick=quick, minutes=minutes,
+                       on_group=lambda r: echo(format_group(r)))
+    end = report.machine.load_end
+    echo(f"load average at end: {end[0]:.2f} {end[1]:.2f} {end[2]:.2f}")
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(report.model_dump_json(indent=2) + "\n")
+        echo(f"wrote {json_path}")
+    return 1 if any(g.error for g in report.groups) else 0
