@@ -8,6 +8,15 @@ and versions), schema (the JSON report's pydantic model), runner (figures, targe
 
 from __future__ import annotations
 
-from services.bench.runner import BenchArgumentError, main, run_bench
+from typing import Any
 
 __all__ = ["BenchArgumentError", "main", "run_bench"]
+
+
+def __getattr__(name: str) -> Any:
+    # Lazy, so `python -m services.bench.<module>` does not import every bench first.
+    if name in __all__:
+        from services.bench import runner
+
+        return getattr(runner, name)
+    raise AttributeError(name)

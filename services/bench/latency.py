@@ -1,9 +1,9 @@
 """Latency: a pilot command event -> the motor command it causes, across the real processes.
 
 The bench process plays the pilot (it publishes `PilotCommand`s through the project's bus, as
-the pilot service does) and watches `motors/command`; a real driver (sim, real time)
-(at its default 100 Hz IMU) and a real controller (MANUAL, so a stick maps straight to the mixer and the caused command is
-recognised by its changed throttles) run as separate processes. Beside them, in the same run
+the pilot service does) and watches `motors/command`; a real driver (sim, real time, at its
+default 100 Hz IMU) and a real controller (MANUAL, so a stick maps straight to the mixer and the
+caused command is recognised by its changed throttles) run as separate processes. Beside them, in the same run
 and the same topology, a raw zenoh-python echo process (services.bench.raw_echo) answers pings
 of the same payload size: pilot events and pings alternate every `period_s`, so load on the
 machine falls on both alike. The figure to judge is the ratio ours / raw echo: both are a round
@@ -25,12 +25,13 @@ from typing import Any
 
 from schemas.codec import decode, encode
 from schemas.common import Header, Mode
+from schemas.controller import ControllerStatus
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
-from schemas.topics import MOTOR_COMMAND, PILOT_COMMAND
+from schemas.topics import CONTROLLER_STATUS, MOTOR_COMMAND, PILOT_COMMAND
 from services.bench import raw_echo
-from services.bench.processes import TOPOLOGIES, Children, Endpoints, Topology, wait_until
+from services.bench.processes import TOPOLOGIES, Children, Endpoints, Topology, wait_for_port
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import build_config
 
@@ -59,6 +60,11 @@ class _Pending:
     before: tuple[float, ...] | None = None
     reply_ns: int | None = None
     done: threading.Event = field(default_factory=threading.Event)
+    reply_stamp_s: float | None = None
+    reply_throttle: tuple[float, ...] | None = None
+    inner_s: float | None = None
+    """The controller's own step_latency_s for the caused command (from its status)."""
+    inner_done: threading.Event = field(default_factory=threading.Event)
 
 
 class _Observer:
@@ -86,7 +92,22 @@ class _Observer:
             pending = self.event
             if pending is not None and pending.reply_ns is None and throttle != pending.before:
                 pending.reply_ns = arrival
+                pending.reply_stamp_s = message.header.stamp_s
+                pending.reply_throttle = throttle
                 pending.done.set()
+
+    def on_status(self, sample: Any) -> None:
+        status = decode(ControllerStatus, sample.payload.to_bytes())
+        if not isinstance(status, ControllerStatus):
+            return
+        throttle = tuple(round(x, 6) for x in status.throttle_norm)
+        with self.lock:
+            pending = self.event
+            if (pending is not None and pending.inner_s is None
+                    and pending.reply_stamp_s == status.header.stamp_s
+                    and pending.reply_throttle == throttle):
+                pending.inner_s = status.step_latency_s
+                pending.inner_done.set()
 
     def on_pong(self, sample: Any) -> None:
         arrival = time.monotonic_ns()
@@ -115,7 +136,7 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
         if topology == "router":
             children.start_blimp("router", "router", "--vehicle-id", VEHICLE,
                                  "--listen", ends.endpoint("router"))
-            time.sleep(1.0)  # clients fail at once with no router up
+            wait_for_port(ends.ports["router"])  # clients fail at once with no router up
         children.start_blimp("driver", "driver", "--vehicle-id", VEHICLE, "--backend", "sim",
                              *ends.args("driver"))
         children.start_blimp("controller", "controller", "--vehicle-id", VEHICLE,
@@ -128,6 +149,7 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
             ping_pub = bus.session.declare_publisher(raw_echo.PING_KEY, **raw_echo.qos())
             bus.session.declare_subscriber(MOTOR_COMMAND.key(VEHICLE), observer.on_motor)
             bus.session.declare_subscriber(raw_echo.PONG_KEY, observer.on_pong)
+            bus.session.declare_subscriber(CONTROLLER_STATUS.key(VEHICLE), observer.on_status)
             seq = 0
             # Arm: released, then pressed with the sticks centred (a rising edge).
             deadline = time.monotonic() + 30.0
@@ -140,6 +162,7 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                 time.sleep(0.02)
             payload_bytes = len(encode(_pilot(seq, STICK_B, arm=True)))
             ours: list[int] = []
+            inner: list[int] = []
             raw: list[int] = []
             lost = {"ours": 0, "raw": 0}
             stick = STICK_A
@@ -163,11 +186,15 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                     ping_pub.put(pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
                     bucket, kind = raw, "raw"
                 pending.done.wait(REPLY_TIMEOUT_S)
+                if kind == "ours" and pending.reply_ns is not None:
+                    pending.inner_done.wait(REPLY_TIMEOUT_S)
                 if i // 2 >= warmup:
                     if pending.reply_ns is None:
                         lost[kind] += 1
                     else:
                         bucket.append(pending.reply_ns - pending.sent_ns)
+                        if kind == "ours" and pending.inner_s is not None:
+                            inner.append(round(pending.inner_s * 1e9))
                 rest = period_s - (time.monotonic() - tick)
                 if rest > 0:
                     time.sleep(rest)
@@ -175,6 +202,7 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
             children.check_alive()
     ours_s, raw_s, one_s = summary_ms(ours), summary_ms(raw), summary_ms(one_way)
     return {"topology": topology, "payload_bytes": payload_bytes, "ours": ours_s,
+            "controller_inner": summary_ms(inner),
             "raw_echo": raw_s, "raw_one_way": one_s, "lost": lost,
             "ratio_p50": ours_s["p50_ms"] / raw_s["p50_ms"],
             "ratio_p99": ours_s["p99_ms"] / raw_s["p99_ms"]}
@@ -186,7 +214,6 @@ def path_costs_us(n: int = 2000) -> dict[str, float]:
     Decoding + validating the pilot command, one control step, building and encoding the motor
     command and the status: what the path adds over the raw echo besides threads and locks.
     """
-    from schemas.controller import ControllerStatus
     from services.common.vehicle import VehicleParams
     from services.controller.core import HybridController
     from services.controller.params import ControllerParams

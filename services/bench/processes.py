@@ -126,6 +126,22 @@ class Children:
         self._logs.clear()
 
 
+def wait_for_port(port: int, timeout_s: float = 30.0) -> None:
+    """Until something accepts TCP connections on 127.0.0.1:port (a loaded machine may take
+    seconds to start a router; a zenoh client with no router up fails at once)."""
+    import socket
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with socket.socket() as s:
+            s.settimeout(0.5)
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"nothing listens on port {port} after {timeout_s:.0f} s")
+        time.sleep(0.05)
+
+
 def wait_until(predicate: object, timeout_s: float, what: str, poll_s: float = 0.02) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():  # type: ignore[operator]

@@ -74,11 +74,10 @@ def _zero(why: str = "") -> Target:
 # --- groups ------------------------------------------------------------------------------------
 
 def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
-    from services.bench.latency import path_costs_us
-    from services.bench.latency import measure_topology
+    from services.bench.latency import measure_topology, path_costs_us
     from services.bench.processes import TOPOLOGIES
 
-    samples = 40 if quick else 1000
+    samples = 30 if quick else 1000
     for topology in TOPOLOGIES:
         figs.mark_load()
         r = measure_topology(topology, samples)
@@ -94,9 +93,16 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
                  r["ours"]["p99_ms"], "ms", _le(20.0, "a tenth of the 200 ms reaction window"))
         figs.add(f"{t}.ours_max_ms", f"pilot event -> motor command, max ({t})",
                  r["ours"]["max_ms"], "ms")
-        figs.add(f"{t}.raw_echo_p50_ms", f"raw zenoh echo, p50 ({t})", r["raw_echo"]["p50_ms"], "ms")
-        figs.add(f"{t}.raw_echo_p99_ms", f"raw zenoh echo, p99 ({t})", r["raw_echo"]["p99_ms"], "ms")
-        figs.add(f"{t}.raw_echo_max_ms", f"raw zenoh echo, max ({t})", r["raw_echo"]["max_ms"], "ms")
+        figs.add(f"{t}.inner_p50_ms", f"of which in the controller: arrival -> motor put, p50 "
+                 f"({t})", r["controller_inner"]["p50_ms"], "ms")
+        figs.add(f"{t}.inner_p99_ms", f"of which in the controller: arrival -> motor put, p99 "
+                 f"({t})", r["controller_inner"]["p99_ms"], "ms")
+        figs.add(f"{t}.raw_echo_p50_ms", f"raw zenoh echo, p50 ({t})",
+                 r["raw_echo"]["p50_ms"], "ms")
+        figs.add(f"{t}.raw_echo_p99_ms", f"raw zenoh echo, p99 ({t})",
+                 r["raw_echo"]["p99_ms"], "ms")
+        figs.add(f"{t}.raw_echo_max_ms", f"raw zenoh echo, max ({t})",
+                 r["raw_echo"]["max_ms"], "ms")
         figs.add(f"{t}.raw_one_way_p50_ms", f"raw zenoh one way, p50 ({t})",
                  r["raw_one_way"]["p50_ms"], "ms")
         figs.add(f"{t}.raw_one_way_p99_ms", f"raw zenoh one way, p99 ({t})",
@@ -130,7 +136,7 @@ def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list
                  step[f"{mode}_median_us"], "us", _le(50.0, "<1 % of a 200 Hz period"))
         figs.add(f"step_{mode}_p99_us", f"controller step in process, {mode}, p99",
                  step[f"{mode}_p99_us"], "us")
-    seconds = 5.0 if quick else 30.0
+    seconds = 6.0 if quick else 30.0
     for rate in (100, 200):
         figs.mark_load()
         rec = run_session(seconds, imu_rate_hz=rate, telemetry=True)
@@ -183,7 +189,7 @@ def _cpu_shares(rec: Any, field: str = "cpu_s") -> dict[str, float]:
 
 def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
     from services.bench.physics import run_physics_bench
-    from services.bench.session import deviation_stats_ms, run_session
+    from services.bench.session import run_session
 
     phys = (run_physics_bench(single_steps=1000, batch_steps=50, repeats=2) if quick
             else run_physics_bench())
@@ -205,19 +211,19 @@ def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[
     steady_wall = (arrivals[-1] - arrivals[0]) / 1e9 if samples > 1 else float("nan")
     imu_period = 0.01  # the driver's default IMU rate, 100 Hz
     steady_sim = (samples - 1) * imu_period
-    cycle = deviation_stats_ms(arrivals, 0.0, skip=10)  # deviation from 0 = the interval itself
     cpu = _cpu_shares(rec)
     runq = _cpu_shares(rec, "runqueue_wait_s")
-    details["lockstep"] = {"runqueue_wait_per_wall": runq, "sim_s": sim_s, "wall_s": rec.wall_s, "imu_samples": samples,
-                           "cycle_ms": cycle, "cpu_share_of_one_core": cpu,
+    details["lockstep"] = {"runqueue_wait_per_wall": runq, "sim_s": sim_s, "wall_s": rec.wall_s,
+                           "imu_samples": samples,
+                           "cpu_share_of_one_core": cpu,
                            "sim_exit": rec.returncode}
     figs.add("lockstep_rtf", "`blimp sim --lockstep`, 3 processes over Zenoh, real-time factor "
              "(steady)", steady_sim / steady_wall, "x", _ge(1.0, "faster than real time"),
              ratio=True)
     figs.add("lockstep_rtf_with_startup", "the same, start-up included", sim_s / rec.wall_s, "x",
              ratio=True)
-    figs.add("lockstep_cycle_p50_ms", "lockstep wall time per IMU sample, p50", cycle["p50_ms"], "ms")
-    figs.add("lockstep_cycle_p99_ms", "lockstep wall time per IMU sample, p99", cycle["p99_ms"], "ms")
+    figs.add("lockstep_cycle_mean_ms", "lockstep wall time per IMU sample, mean",
+             1e3 * steady_wall / max(samples - 1, 1), "ms")
     busy, waiting = sum(cpu.values()), sum(runq.values())
     figs.add("lockstep_cpu_per_wall", "lockstep: CPU seconds of its processes per wall second",
              busy, "x", ratio=True)
@@ -246,10 +252,16 @@ def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
         figs.mark_load()
         r = run_telemetry_bench(seconds, [f"blimp{i + 1}" for i in range(n)], transport="zenoh")
         details[f"vehicles_{n}"] = r
-        held = r["logged_msgs"] / r["elapsed_s"] if r["dropped_msgs"] == 0 else 0.0
+        kept_up = (r["dropped_msgs"] == 0 and r["lost_in_transport"] == 0
+                   and r["drain_after_publish_s"] <= 1.0)
         figs.add(f"v{n}_offered_msg_s", f"{n} vehicle(s): offered over Zenoh", r["offered_rate_hz"],
                  "msg/s")
-        figs.add(f"v{n}_held_msg_s", f"{n} vehicle(s): logged per second with 0 drops", held, "msg/s")
+        figs.add(f"v{n}_held_msg_s", f"{n} vehicle(s): rate held (0 drops, 0 lost, backlog "
+                 "gone within 1 s)", r["offered_rate_hz"] if kept_up else 0.0, "msg/s")
+        figs.add(f"v{n}_logged_msg_s", f"{n} vehicle(s): logged per wall second (with drain)",
+                 r["throughput_msgs_s"], "msg/s")
+        figs.add(f"v{n}_drain_s", f"{n} vehicle(s): backlog drain after the last put",
+                 r["drain_after_publish_s"], "s")
         figs.add(f"v{n}_dropped", f"{n} vehicle(s): dropped", int(r["dropped_msgs"]), "", _zero())
         figs.add(f"v{n}_lost_in_transport", f"{n} vehicle(s): lost in transport",
                  int(r["lost_in_transport"]), "", _zero())
@@ -292,7 +304,8 @@ def group_soak(quick: bool, figs: _Figures, details: dict[str, Any], notes: list
                  - start[name].rss_bytes) / MB, "MB", Target(op="<", value=5.0, why="issue 10"))
     for topic, count in sorted(rec.per_topic.items()):
         figs.add(f"msgs.{topic}", f"messages seen on {topic}", int(count), "")
-    rejected = sum(v for c in rec.heartbeats.values() for k, v in c.items() if k.endswith(".rejected"))
+    rejected = sum(v for c in rec.heartbeats.values() for k, v in c.items()
+                   if k.endswith(".rejected"))
     dropped = sum(v for c in rec.heartbeats.values() for k, v in c.items()
                   if "drop" in k and not k.startswith("max"))
     figs.add("rejected", "payloads rejected by any service", int(rejected), "", _zero())
@@ -317,7 +330,7 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
               on_group: Callable[[GroupResult], None] | None = None) -> BenchReport:
     started = datetime.now(UTC).isoformat(timespec="seconds")
     load_start = load_average()
-    soak_minutes = minutes if minutes is not None else (0.25 if quick else 10.0)
+    soak_minutes = minutes if minutes is not None else (0.2 if quick else 10.0)
     results = []
     for group in groups:
         figs, details, notes = _Figures(group), {}, []

@@ -24,7 +24,7 @@ from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat
 from schemas.motors import MotorCommand
 from services.bench.machine import ProcSample, read_proc
-from services.bench.processes import REPO, BLIMP
+from services.bench.processes import BLIMP, REPO
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.sim import free_tcp_port
@@ -78,8 +78,9 @@ class _Watcher:
                 rec.imu_arrivals_ns.append(arrival)
         if topic == "motors/command":
             message = decode(MotorCommand, sample.payload.to_bytes())
-            if isinstance(message, MotorCommand) and message.header.stamp_s > self._last_motor_stamp:
-                self._last_motor_stamp = message.header.stamp_s
+            stamp = message.header.stamp_s if isinstance(message, MotorCommand) else -1.0
+            if stamp > self._last_motor_stamp:
+                self._last_motor_stamp = stamp
                 with self.lock:
                     rec.motor_arrivals_ns.append(arrival)
         elif topic == "controller/status":
@@ -173,7 +174,8 @@ def deviation_stats_ms(arrivals_ns: list[int], period_s: float, skip: int = 50) 
     """p50/p99/max of |interval - period| between successive arrivals, ms."""
     from services.bench.latency import percentile
 
-    intervals = [(b - a) / 1e9 for a, b in zip(arrivals_ns[skip:], arrivals_ns[skip + 1:], strict=False)]
+    kept = arrivals_ns[skip:]
+    intervals = [(b - a) / 1e9 for a, b in zip(kept, kept[1:], strict=False)]
     dev = sorted(abs(i - period_s) * 1e3 for i in intervals)
     if not dev:
         return {"n": 0, "p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan"),

@@ -1,0 +1,56 @@
+"""`blimp bench` as a user runs it: the quick run keeps the command working end to end.
+
+Nothing here asserts a time: the figures and their met/missed marks are the bench's business.
+What is checked is that every group ran, the table prints, and the JSON is a valid report.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from services.bench.schema import GROUPS, BenchReport
+from tests.helpers.procs import run_blimp
+
+
+@pytest.mark.zenoh
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_bench_all_quick_runs_every_group(tmp_path):
+    out = tmp_path / "bench.json"
+    result = run_blimp("bench", "all", "--quick", "--json", str(out), timeout_s=380)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = BenchReport.model_validate_json(out.read_text())
+    assert [g.group for g in report.groups] == list(GROUPS)
+    for group in report.groups:
+        assert group.error is None, group.error
+        assert group.figures, group.group
+    figures = report.figures()
+    # The figures the issue asks for, each present under a stable key.
+    for key in ("latency.peers.ratio_p50", "latency.router.ratio_p50",
+                "latency.peers.raw_one_way_p50_ms", "loop.step_assist_p50_us",
+                "loop.control_200hz_dev_p99_ms", "loop.cpu_100hz_controller",
+                "sim.one_blimp_rtf", "sim.batch256_rtf", "sim.lockstep_rtf",
+                "telemetry.v8_dropped", "telemetry.v1_imu_lag_p50_ms",
+                "soak.telemetry_rss_growth_mb", "soak.rejected"):
+        assert key in figures, key
+    assert all(f.met is not None for f in figures.values() if f.target is not None
+               and f.value == f.value)  # NaN has no verdict
+    assert report.machine.cores >= 1 and report.machine.packages["eclipse-zenoh"]
+    assert report.quick
+    # The table: counts as integers, targets with a verdict.
+    assert re.search(r"pilot events timed \(peers\)\s+30\b", result.stdout)
+    assert ".000" not in result.stdout
+    assert re.search(r"<= 2x\s+(met|MISSED)", result.stdout)
+    assert json.loads(out.read_text())["schema_version"] == 1
+
+
+@pytest.mark.parametrize("args", [["bogus"], ["soak", "--minutes", "0"],
+                                  ["--json", "/proc/no/such/dir/x.json"]])
+def test_bench_bad_arguments_are_one_line_errors(args):
+    result = run_blimp("bench", *args, timeout_s=30)
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
+    assert "machine:" not in result.stdout  # refused before anything ran
