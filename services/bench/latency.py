@@ -5,8 +5,8 @@ the pilot service does) and watches `motors/command`; a real driver (sim, real t
 default 100 Hz IMU) and a real controller (MANUAL, so a stick maps straight to the mixer and the
 caused command is recognised by its changed throttles) run as separate processes. Beside them,
 in the same run and the same topology, a raw zenoh-python echo process (services.bench.raw_echo)
-answers pings of the same payload size: pilot events and pings alternate every `period_s`, so load on the
-machine falls on both alike. The figure to judge is the ratio ours / raw echo: both are a round
+answers pings of the same payload size: pilot events and pings alternate every `period_s`, so
+load on the machine falls on both alike. The figure to judge is the ratio ours / raw echo: both are a round
 trip through one other process; the difference is what the project's code adds (decoding,
 validation, the control step, encoding two messages, locks and thread hand-offs).
 
