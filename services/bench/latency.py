@@ -6,9 +6,9 @@ default 100 Hz IMU) and a real controller (MANUAL, so a stick maps straight to t
 caused command is recognised by its changed throttles) run as separate processes. Beside them,
 in the same run and the same topology, a raw zenoh-python echo process (services.bench.raw_echo)
 answers pings of the same payload size: pilot events and pings alternate every `period_s`, so
-load on the machine falls on both alike. The figure to judge is the ratio ours / raw echo: both are a round
-trip through one other process; the difference is what the project's code adds (decoding,
-validation, the control step, encoding two messages, locks and thread hand-offs).
+load on the machine falls on both alike. The figure to judge is the ratio ours / raw echo: both
+are a round trip through one other process; the difference is what the project's code adds
+(decoding, validation, the control step, encoding two messages, locks and thread hand-offs).
 
 The timing starts just before `put` and stops at the first line of the subscriber callback, on
 one CLOCK_MONOTONIC (shared by all processes of the machine), so raw one-way times are exact.
