@@ -136,7 +136,7 @@ def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list
                  step[f"{mode}_median_us"], "us", _le(50.0, "<1 % of a 200 Hz period"))
         figs.add(f"step_{mode}_p99_us", f"controller step in process, {mode}, p99",
                  step[f"{mode}_p99_us"], "us")
-    seconds = 6.0 if quick else 30.0
+    seconds = 5.0 if quick else 30.0
     for rate in (100, 200):
         figs.mark_load()
         rec = run_session(seconds, imu_rate_hz=rate, telemetry=True)
@@ -176,11 +176,14 @@ def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list
 
 def _cpu_shares(rec: Any, field: str = "cpu_s") -> dict[str, float]:
     """Seconds of `field` (CPU, or runqueue wait) per wall second of each service, between the
-    first and the last /proc reading that saw all of them."""
-    if not rec.proc_samples:
+    first and the last /proc reading that saw all of them once the flight was on (start-up
+    imports left out)."""
+    flying = [(t, s) for t, s in rec.proc_samples
+              if rec.first_imu_t_s is not None and t >= rec.first_imu_t_s + 0.5]
+    if not flying:
         return {}
-    most = max(len(x) for _, x in rec.proc_samples)
-    full = [(t, s) for t, s in rec.proc_samples if len(s) == most]
+    most = max(len(x) for _, x in flying)
+    full = [(t, s) for t, s in flying if len(s) == most]
     if len(full) < 2:
         return {}
     (t0, s0), (t1, s1) = full[0], full[-1]
@@ -205,7 +208,7 @@ def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[
              phys["batch_step_per_vehicle_us"], "us")
     sim_s = 5.0 if quick else 30.0
     figs.mark_load()
-    rec = run_session(sim_s, telemetry=False, extra_args=("--lockstep",))
+    rec = run_session(sim_s, telemetry=False, lockstep=True)
     arrivals = rec.imu_arrivals_ns
     samples = len(arrivals)
     steady_wall = (arrivals[-1] - arrivals[0]) / 1e9 if samples > 1 else float("nan")
@@ -247,7 +250,7 @@ def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
                     notes: list[str]) -> None:
     from services.bench.telemetry import run_telemetry_bench
 
-    seconds = 1.5 if quick else 10.0
+    seconds = 1.0 if quick else 10.0
     for n in (1, 2, 8):
         figs.mark_load()
         r = run_telemetry_bench(seconds, [f"blimp{i + 1}" for i in range(n)], transport="zenoh")
@@ -330,7 +333,7 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
               on_group: Callable[[GroupResult], None] | None = None) -> BenchReport:
     started = datetime.now(UTC).isoformat(timespec="seconds")
     load_start = load_average()
-    soak_minutes = minutes if minutes is not None else (0.2 if quick else 10.0)
+    soak_minutes = minutes if minutes is not None else (0.15 if quick else 10.0)
     results = []
     for group in groups:
         figs, details, notes = _Figures(group), {}, []

@@ -9,6 +9,7 @@ heartbeat counters (rejections, drops). CPU time and RSS of every child come fro
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import tempfile
@@ -49,6 +50,9 @@ def soak_script(duration_s: float) -> str:
 @dataclass
 class SessionRecord:
     wall_s: float = 0.0
+    flight_wall_s: float = 0.0
+    first_imu_t_s: float | None = None
+    """When the first IMU sample was seen, s after launch (proc_samples share this origin)."""
     per_topic: Counter[str] = field(default_factory=Counter)
     imu_arrivals_ns: list[int] = field(default_factory=list)
     motor_arrivals_ns: list[int] = field(default_factory=list)
@@ -117,16 +121,22 @@ def _children(pid: int) -> dict[str, int]:
 
 
 def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle: str = "benchsim",
-                sample_every_s: float = 1.0, telemetry: bool = True,
-                extra_args: tuple[str, ...] = ()) -> SessionRecord:
-    """Run `blimp sim --duration D` (real time) and watch it; returns what was seen."""
+                sample_every_s: float = 1.0, telemetry: bool = True, lockstep: bool = False,
+                startup_timeout_s: float = 90.0) -> SessionRecord:
+    """Run `blimp sim` and watch it; returns what was seen.
+
+    Real time: the session is stopped (SIGTERM, so `blimp sim` stops its children in its safety
+    order) `duration_s` after the first IMU sample is seen, so start-up on a loaded machine does
+    not eat the measured time. Lockstep: `--duration` is vehicle time and the sim ends itself.
+    """
     port = free_tcp_port()
     watcher = _Watcher(vehicle)
     with tempfile.TemporaryDirectory(prefix="blimp-bench-") as tmp:
         script = Path(tmp) / "soak.txt"
         script.write_text(soak_script(duration_s))
-        argv = [*BLIMP, "sim", "--duration", str(duration_s), "--vehicle-id", vehicle,
-                "--pilot", f"script:{script}", "--connect", f"tcp/127.0.0.1:{port}", *extra_args]
+        argv = [*BLIMP, "sim", "--vehicle-id", vehicle, "--pilot", f"script:{script}",
+                "--connect", f"tcp/127.0.0.1:{port}"]
+        argv += ["--lockstep", "--duration", str(duration_s)] if lockstep else []
         if telemetry:
             argv += ["--save", str(Path(tmp) / "session.rrd")]
         else:
@@ -134,6 +144,7 @@ def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle:
         if imu_rate_hz is not None:
             argv += ["--driver-set", f"imu_rate_hz={imu_rate_hz:g}"]
         settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))
+        wanted = len(SERVICES) - (0 if telemetry else 1)
         with ZenohBus(build_config(settings), vehicle) as bus:
             bus.session.declare_subscriber(f"blimp/{vehicle}/**", watcher.on_sample)
             t0 = time.monotonic()
@@ -141,16 +152,27 @@ def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle:
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                     start_new_session=True)
             try:
-                deadline = t0 + duration_s + 90.0
+                first_imu_s: float | None = None
                 children: dict[str, int] = {}
                 next_sample = t0
+                stopping = False
                 while proc.poll() is None:
                     now = time.monotonic()
-                    if now > deadline:
-                        raise RuntimeError(f"blimp sim did not end within {duration_s + 90:.0f} s")
-                    if len(children) < len(SERVICES) - (0 if telemetry else 1):
+                    if first_imu_s is None:
+                        if watcher.record.imu_arrivals_ns:
+                            first_imu_s = now
+                            watcher.record.first_imu_t_s = now - t0
+                        elif now - t0 > startup_timeout_s:
+                            raise RuntimeError(f"no IMU sample within {startup_timeout_s:.0f} s")
+                    elif now - first_imu_s > duration_s + 60.0:
+                        raise RuntimeError(f"blimp sim still running {duration_s + 60:.0f} s "
+                                           "after its first sample")
+                    elif not lockstep and not stopping and now - first_imu_s >= duration_s:
+                        proc.send_signal(signal.SIGTERM)
+                        stopping = True
+                    if len(children) < wanted:
                         children = _children(proc.pid)
-                    if now >= next_sample and children:
+                    if now >= next_sample and children and not stopping:
                         readings = {n: r for n, p in children.items()
                                     if (r := read_proc(p)) is not None}
                         with watcher.lock:
@@ -161,12 +183,13 @@ def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle:
                 if proc.poll() is None:
                     proc.terminate()
                     try:
-                        proc.wait(10)
+                        proc.wait(15)
                     except subprocess.TimeoutExpired:
                         proc.kill()
                         proc.wait(5)
             watcher.record.returncode = proc.returncode
             watcher.record.wall_s = time.monotonic() - t0
+            watcher.record.flight_wall_s = (time.monotonic() - first_imu_s) if first_imu_s else 0.0
     return watcher.record
 
 
