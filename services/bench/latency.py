@@ -78,6 +78,8 @@ class _Observer:
         self.event: _Pending | None = None
         self.ping: _Pending | None = None
         self.one_way_ns: list[int] = []
+        self.mailbox_one_way_ns: list[int] = []
+        self.ping_is_mailbox = False
 
     def on_motor(self, sample: Any) -> None:
         arrival = time.monotonic_ns()
@@ -118,7 +120,8 @@ class _Observer:
             pending = self.ping
             if pending is not None and pending.sent_ns == sent and pending.reply_ns is None:
                 pending.reply_ns = arrival
-                self.one_way_ns.append(echo_arrival - sent)
+                (self.mailbox_one_way_ns if self.ping_is_mailbox else self.one_way_ns).append(
+                    echo_arrival - sent)
                 pending.done.set()
 
 
@@ -128,7 +131,7 @@ def _pilot(seq: int, surge: float, arm: bool) -> PilotCommand:
 
 
 def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
-                     warmup: int = 20) -> dict[str, Any]:
+                     warmup: int = 20, imu_rate_hz: float | None = None) -> dict[str, Any]:
     """Interleaved pilot events and raw pings through the processes of `topology`."""
     names = ("driver", "controller", "echo", "bench")
     ends = Endpoints(topology, names)
@@ -137,8 +140,9 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
             children.start_blimp("router", "router", "--vehicle-id", VEHICLE,
                                  "--listen", ends.endpoint("router"))
             wait_for_port(ends.ports["router"])  # clients fail at once with no router up
+        rate = ["--imu-rate", f"{imu_rate_hz:g}"] if imu_rate_hz is not None else []
         children.start_blimp("driver", "driver", "--vehicle-id", VEHICLE, "--backend", "sim",
-                             *ends.args("driver"))
+                             *rate, *ends.args("driver"))
         children.start_blimp("controller", "controller", "--vehicle-id", VEHICLE,
                              "--flight-mode", "manual", *ends.args("controller"))
         children.start("echo", [sys.executable, "-m", "services.bench.raw_echo",
@@ -147,6 +151,8 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
         with ZenohBus(build_config(ends.settings("bench")), VEHICLE) as bus:
             pilot_pub = bus.publisher(PILOT_COMMAND)
             ping_pub = bus.session.declare_publisher(raw_echo.PING_KEY, **raw_echo.qos())
+            mailbox_pub = bus.session.declare_publisher(raw_echo.PING_MAILBOX_KEY,
+                                                        **raw_echo.qos())
             bus.session.declare_subscriber(MOTOR_COMMAND.key(VEHICLE), observer.on_motor)
             bus.session.declare_subscriber(raw_echo.PONG_KEY, observer.on_pong)
             bus.session.declare_subscriber(CONTROLLER_STATUS.key(VEHICLE), observer.on_status)
@@ -164,11 +170,12 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
             ours: list[int] = []
             inner: list[int] = []
             raw: list[int] = []
-            lost = {"ours": 0, "raw": 0}
+            raw_mailbox: list[int] = []
+            lost = {"ours": 0, "raw": 0, "raw_mailbox": 0}
             stick = STICK_A
-            for i in range(2 * (samples + warmup)):
+            for i in range(3 * (samples + warmup)):
                 tick = time.monotonic()
-                if i % 2 == 0:
+                if i % 3 == 0:
                     stick = STICK_B if stick == STICK_A else STICK_A
                     message = _pilot(seq, stick, arm=True)
                     seq += 1
@@ -179,16 +186,19 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                     pilot_pub.put(message)
                     bucket, kind = ours, "ours"
                 else:
+                    mailbox = i % 3 == 2
                     pending = _Pending()
                     pending.sent_ns = time.monotonic_ns()
                     with observer.lock:
                         observer.ping = pending
-                    ping_pub.put(pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
-                    bucket, kind = raw, "raw"
+                        observer.ping_is_mailbox = mailbox
+                    (mailbox_pub if mailbox else ping_pub).put(
+                        pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
+                    bucket, kind = (raw_mailbox, "raw_mailbox") if mailbox else (raw, "raw")
                 pending.done.wait(REPLY_TIMEOUT_S)
                 if kind == "ours" and pending.reply_ns is not None:
                     pending.inner_done.wait(REPLY_TIMEOUT_S)
-                if i // 2 >= warmup:
+                if i // 3 >= warmup:
                     if pending.reply_ns is None:
                         lost[kind] += 1
                     else:
@@ -199,11 +209,14 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                 if rest > 0:
                     time.sleep(rest)
             one_way = observer.one_way_ns[warmup:]
+            mailbox_one_way = observer.mailbox_one_way_ns[warmup:]
             children.check_alive()
     ours_s, raw_s, one_s = summary_ms(ours), summary_ms(raw), summary_ms(one_way)
     return {"topology": topology, "payload_bytes": payload_bytes, "ours": ours_s,
             "controller_inner": summary_ms(inner),
             "raw_echo": raw_s, "raw_one_way": one_s, "lost": lost,
+            "raw_mailbox_echo": summary_ms(raw_mailbox),
+            "raw_mailbox_one_way": summary_ms(mailbox_one_way),
             "ratio_p50": ours_s["p50_ms"] / raw_s["p50_ms"],
             "ratio_p99": ours_s["p99_ms"] / raw_s["p99_ms"]}
 

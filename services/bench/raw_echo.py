@@ -5,6 +5,10 @@ PONG_KEY at once, with its own CLOCK_MONOTONIC arrival time written into bytes 8
 payload keeps its size), so the bench gets the one-way time too. Same QoS as the project's
 command topics (interactive-high priority, blocking congestion control, express).
 
+A second subscriber, on PING_MAILBOX_KEY, answers the same way through the bus's hand-off
+(services.common.mailbox: zenoh's thread only offers the bytes, a consumer thread puts the
+pong), so one run measures what that hand-off alone costs, without decoding or a control step.
+
     python -m services.bench.raw_echo [--mode client] [--listen EP] [--connect EP]...
 """
 
@@ -18,7 +22,10 @@ import time
 
 import zenoh
 
+from services.common.mailbox import Mailbox
+
 PING_KEY = "bench/raw/ping"
+PING_MAILBOX_KEY = "bench/raw/ping-mailbox"
 PONG_KEY = "bench/raw/pong"
 
 
@@ -57,8 +64,23 @@ def main() -> int:
             pong.put(data[:8] + arrival_ns.to_bytes(8, "little") + data[16:])
 
         session.declare_subscriber(PING_KEY, on_ping)
+        box = Mailbox(8)
+
+        def on_mailbox_ping(sample: zenoh.Sample) -> None:
+            box.offer((time.monotonic_ns(), sample.payload.to_bytes()))
+
+        def consume() -> None:
+            while (items := box.take_all()) is not None:
+                for arrival_ns, data in items:
+                    pong.put(data[:8] + arrival_ns.to_bytes(8, "little") + data[16:])
+
+        consumer = threading.Thread(target=consume, name="mailbox-echo", daemon=True)
+        consumer.start()
+        session.declare_subscriber(PING_MAILBOX_KEY, on_mailbox_ping)
         while not stop.wait(0.2):
             pass
+        box.close()
+        consumer.join(timeout=2.0)
     return 0
 
 

@@ -77,7 +77,7 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
     from services.bench.latency import measure_topology, path_costs_us
     from services.bench.processes import TOPOLOGIES
 
-    samples = 30 if quick else 1000
+    samples = 30 if quick else 600
     for topology in TOPOLOGIES:
         figs.mark_load()
         r = measure_topology(topology, samples)
@@ -103,6 +103,10 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
                  r["raw_echo"]["p99_ms"], "ms")
         figs.add(f"{t}.raw_echo_max_ms", f"raw zenoh echo, max ({t})",
                  r["raw_echo"]["max_ms"], "ms")
+        figs.add(f"{t}.raw_mailbox_echo_p50_ms", f"raw zenoh echo through the bus's mailbox "
+                 f"hand-off, p50 ({t})", r["raw_mailbox_echo"]["p50_ms"], "ms")
+        figs.add(f"{t}.raw_mailbox_echo_p99_ms", f"raw zenoh echo through the bus's mailbox "
+                 f"hand-off, p99 ({t})", r["raw_mailbox_echo"]["p99_ms"], "ms")
         figs.add(f"{t}.raw_one_way_p50_ms", f"raw zenoh one way, p50 ({t})",
                  r["raw_one_way"]["p50_ms"], "ms")
         figs.add(f"{t}.raw_one_way_p99_ms", f"raw zenoh one way, p99 ({t})",
@@ -112,16 +116,29 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
         figs.add(f"{t}.samples", f"pilot events timed ({t})", int(r["ours"]["n"]), "")
     costs = path_costs_us(500 if quick else 3000)
     details["path_costs_us"] = costs
-    added_us = 1e3 * (details["peers"]["ours"]["p50_ms"] - details["peers"]["raw_echo"]["p50_ms"])
-    figs.add("python_work_us", "decode + step + encode motor and status, in process (median)",
-             costs["total_us"], "us")
-    if added_us > 0:
-        figs.add("python_work_share_of_added", "that work / (ours - raw echo) p50, peers",
-                 costs["total_us"] / added_us, "x", ratio=True)
+    before_put_us = costs["decode_pilot_us"] + costs["control_step_us"] + costs["encode_motor_us"]
+    figs.add("python_work_us", "decode pilot + step + build/encode motor command, in process "
+             "(median)", before_put_us, "us")
+    for t in TOPOLOGIES:
+        r = details[t]
+        added_ms = r["ours"]["p50_ms"] - r["raw_echo"]["p50_ms"]
+        if added_ms <= 0:
+            continue
+        handoff_ms = r["raw_mailbox_echo"]["p50_ms"] - r["raw_echo"]["p50_ms"]
+        inner_ms = r["controller_inner"]["p50_ms"]
+        figs.add(f"{t}.added_ms", f"added over raw echo, p50 ({t})", added_ms, "ms")
+        figs.add(f"{t}.share_handoff", f"share of it: mailbox hand-off ({t})",
+                 handoff_ms / added_ms, "x", ratio=True)
+        figs.add(f"{t}.share_inner", f"share of it: controller arrival -> motor put ({t})",
+                 inner_ms / added_ms, "x", ratio=True)
+        figs.add(f"{t}.share_python", f"share of it: Python work before the put ({t})",
+                 before_put_us / 1e3 / added_ms, "x", ratio=True)
     notes.append(
         f"payload {details['peers']['payload_bytes']} bytes both ways for the raw echo; the "
         "controller runs MANUAL so the caused command is recognised by its changed throttles; "
-        "pilot events and raw pings alternate every 20 ms in the same processes.")
+        "pilot events, raw pings and mailbox pings take turns every 20 ms in the same "
+        "processes. Shares are of medians, so they need not sum to 1; what is left is thread "
+        "wake-ups and the GIL in the controller process (its IMU path runs alongside).")
 
 
 def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
