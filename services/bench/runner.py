@@ -73,7 +73,8 @@ def _zero(why: str = "") -> Target:
 
 # --- groups ------------------------------------------------------------------------------------
 
-def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str],
+                  context: dict[str, Any]) -> None:
     from services.bench.latency import measure_topology, path_costs_us
     from services.bench.processes import TOPOLOGIES
 
@@ -114,6 +115,7 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
         figs.add(f"{t}.events_lost", f"events with no motor command in 200 ms ({t})",
                  int(r["lost"]["ours"]), "", _zero())
         figs.add(f"{t}.samples", f"pilot events timed ({t})", int(r["ours"]["n"]), "")
+    context["peers_hop_ms"] = details["peers"]["raw_mailbox_echo"]["p50_ms"] / 2.0
     costs = path_costs_us(500 if quick else 3000)
     details["path_costs_us"] = costs
     before_put_us = costs["decode_pilot_us"] + costs["control_step_us"] + costs["encode_motor_us"]
@@ -141,7 +143,8 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
         "wake-ups and the GIL in the controller process (its IMU path runs alongside).")
 
 
-def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str],
+               context: dict[str, Any]) -> None:
     from services.bench.controller_step import run_controller_bench
     from services.bench.latency import summary_ms
     from services.bench.session import deviation_stats_ms, run_session
@@ -207,7 +210,8 @@ def _cpu_shares(rec: Any, field: str = "cpu_s") -> dict[str, float]:
     return {n: (getattr(s1[n], field) - getattr(s0[n], field)) / (t1 - t0) for n in s0 if n in s1}
 
 
-def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str]) -> None:
+def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str],
+              context: dict[str, Any]) -> None:
     from services.bench.physics import run_physics_bench
     from services.bench.session import run_session
 
@@ -223,9 +227,9 @@ def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[
              ratio=True)
     figs.add("batch256_per_vehicle_us", "physics, batch of 256, per vehicle-step",
              phys["batch_step_per_vehicle_us"], "us")
-    sim_s = 5.0 if quick else 30.0
+    sim_s = 8.0 if quick else 60.0
     figs.mark_load()
-    rec = run_session(sim_s, telemetry=False, lockstep=True)
+    rec = run_session(sim_s, telemetry=False, lockstep=True, sample_every_s=0.2)
     arrivals = rec.imu_arrivals_ns
     samples = len(arrivals)
     steady_wall = (arrivals[-1] - arrivals[0]) / 1e9 if samples > 1 else float("nan")
@@ -244,27 +248,48 @@ def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[
              ratio=True)
     figs.add("lockstep_cycle_mean_ms", "lockstep wall time per IMU sample, mean",
              1e3 * steady_wall / max(samples - 1, 1), "ms")
-    busy, waiting = sum(cpu.values()), sum(runq.values())
+    busy = sum(cpu.values())
+    cycle_ms = 1e3 * steady_wall / max(samples - 1, 1)
     figs.add("lockstep_cpu_per_wall", "lockstep: CPU seconds of its processes per wall second",
              busy, "x", ratio=True)
-    figs.add("lockstep_runq_per_wall",
-             "lockstep: seconds its threads waited for a core, per wall second", waiting, "x",
+    if "peers_hop_ms" not in context:  # `blimp bench sim` alone: measure the hop here
+        from services.bench.latency import measure_topology
+
+        r = measure_topology("peers", 60)
+        context["peers_hop_ms"] = r["raw_mailbox_echo"]["p50_ms"] / 2.0
+    hop_ms = context["peers_hop_ms"]
+    # Serial chain per sample: driver -> pilot (truth), pilot -> controller (command),
+    # controller -> driver (motors); the IMU to the controller travels beside the truth.
+    expected_ms = 3 * hop_ms + busy * cycle_ms
+    runq_ms = sum(runq.values()) * cycle_ms
+    figs.add("lockstep_hop_ms", "one hop: raw zenoh one way + the bus's hand-off (from the "
+             "mailbox echo, p50)", hop_ms, "ms")
+    figs.add("lockstep_cpu_ms_per_cycle", "CPU of all lockstep processes per IMU sample",
+             busy * cycle_ms, "ms")
+    figs.add("lockstep_runq_ms_per_cycle", "their threads' wait for a core per IMU sample "
+             "(/proc schedstat)", runq_ms, "ms")
+    figs.add("lockstep_cycle_over_work", "cycle / (3 hops + CPU per sample)",
+             cycle_ms / expected_ms, "x", _le(1.5, "no hidden waits on a quiet machine"),
              ratio=True)
-    figs.add("lockstep_idle_per_wall", "lockstep: neither running nor waiting for a core, per "
-             "wall second (1 - the two above; the chain is serial)",
-             max(0.0, 1.0 - busy - waiting), "x", ratio=True)
-    bound = ("physics, Python work and transport, and the cores other load leaves it "
-             "(running or waiting for a core most of each cycle)"
-             if busy + waiting >= 0.8 else
-             "idle waits (neither running nor runnable most of each cycle: sleeps or polling)")
+    figs.add("lockstep_cycle_over_work_and_load", "cycle / (3 hops + CPU + wait for a core)",
+             cycle_ms / (expected_ms + runq_ms), "x", _le(1.5, "no hidden waits"), ratio=True)
+    if cycle_ms <= 1.5 * expected_ms:
+        bound = ("physics, Python work and transport: a cycle costs what its three hops and "
+                 "its CPU work add up to")
+    elif cycle_ms <= 1.5 * (expected_ms + runq_ms):
+        bound = ("physics, Python work and transport, stretched by waiting for a core (other "
+                 "load): hops + CPU + run-queue wait account for a cycle")
+    else:
+        bound = ("waits that are neither transport, work nor run-queue (sleeps or polling): a "
+                 "cycle costs more than all of those add up to")
     details["lockstep"]["bounded_by"] = bound
-    notes.append(f"lockstep is bounded by {bound}: the chain driver -> pilot -> controller -> "
-                 "driver is serial, so CPU per wall second near 1 means no idle gap. The waits "
-                 "in that chain are condition variables and a blocking queue (no sleeps).")
+    notes.append(f"lockstep is bounded by {bound}. In the code every wait in the chain is a "
+                 "condition variable or mailbox woken by the message itself (no sleeps, no "
+                 "polling).")
 
 
 def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
-                    notes: list[str]) -> None:
+                    notes: list[str], context: dict[str, Any]) -> None:
     from services.bench.telemetry import run_telemetry_bench
 
     seconds = 1.0 if quick else 10.0
@@ -352,6 +377,7 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
     load_start = load_average()
     soak_minutes = minutes if minutes is not None else (0.15 if quick else 10.0)
     results = []
+    context: dict[str, Any] = {}  # figures one group hands to a later one (same run)
     for group in groups:
         figs, details, notes = _Figures(group), {}, []
         t0, l0 = time.monotonic(), load_average()
@@ -361,7 +387,7 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
                 group_soak(quick, figs, details, notes, soak_minutes)
             else:
                 {"latency": group_latency, "loop": group_loop, "sim": group_sim,
-                 "telemetry": group_telemetry}[group](quick, figs, details, notes)
+                 "telemetry": group_telemetry}[group](quick, figs, details, notes, context)
         except Exception as exc:  # noqa: BLE001 - one failed group is reported, the rest run
             error = f"{type(exc).__name__}: {exc}"
         result = GroupResult(group=group, wall_s=time.monotonic() - t0, load_start=l0,
