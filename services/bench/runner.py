@@ -48,12 +48,12 @@ class _Figures:
     def mark_load(self) -> None:
         self.load_1min = load_average()[0]
 
-    def add(self, key: str, label: str, value: float | int, unit: str,
+    def add(self, key: str, label: str, value: float | int | None, unit: str,
             target: Target | None = None, ratio: bool = False) -> None:
         if isinstance(value, float) and not math.isfinite(value):
-            value = float("nan")
+            value = None  # not measured (e.g. no samples): no number, no verdict
         met = None
-        if target is not None and not (isinstance(value, float) and math.isnan(value)):
+        if target is not None and value is not None:
             met = target.met(float(value))
         self.items.append(Figure(key=f"{self.group}.{key}", label=label, value=value, unit=unit,
                                  target=target, met=met, ratio=ratio, load_1min=self.load_1min))
@@ -419,8 +419,10 @@ def _jsonable(value: Any) -> Any:
 
 # --- the table -------------------------------------------------------------------------------
 
-def format_value(value: float | int) -> str:
+def format_value(value: float | int | None) -> str:
     """Integers as integers; other values with three significant figures (no '256.000')."""
+    if value is None:
+        return "n/a"
     if isinstance(value, bool):
         return str(value)
     if isinstance(value, int):

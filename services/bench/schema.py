@@ -41,7 +41,8 @@ class Figure(BaseModel):
 
     key: str = Field(description="Stable id, e.g. 'latency.peers.ours_p50_ms'.")
     label: str = Field(description="What was measured, for the table.")
-    value: float | int = Field(description="The figure (ints stay ints: counts, bytes).")
+    value: float | int | None = Field(description="The figure (ints stay ints: counts, bytes); "
+                                      "null when it could not be measured in this run.")
     unit: str = Field(description="Unit of value; 'x' for a ratio, '' for a count.")
     target: Target | None = None
     met: bool | None = Field(None, description="value meets target; null when no target.")

@@ -36,8 +36,8 @@ def test_bench_all_quick_runs_every_group(tmp_path):
                 "telemetry.v8_dropped", "telemetry.v1_imu_lag_p50_ms",
                 "soak.telemetry_rss_growth_mb", "soak.rejected"):
         assert key in figures, key
-    assert all(f.met is not None for f in figures.values() if f.target is not None
-               and f.value == f.value)  # NaN has no verdict
+    assert all(f.met is not None for f in figures.values()
+               if f.target is not None and f.value is not None)
     assert report.machine.cores >= 1 and report.machine.packages["eclipse-zenoh"]
     assert report.quick
     # The table: counts as integers, targets with a verdict.

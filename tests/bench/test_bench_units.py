@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize(("value", "text"), [
     (256, "256"), (256.0, "256"), (0, "0"), (0.6185, "0.619"), (22.43, "22.4"),
-    (221.3, "221"), (5280.7, "5281"), (float("nan"), "n/a"), (-1.5, "-1.5"),
+    (221.3, "221"), (5280.7, "5281"), (float("nan"), "n/a"), (None, "n/a"), (-1.5, "-1.5"),
 ])
 def test_integers_print_as_integers(value, text):
     assert format_value(value) == text
@@ -40,7 +40,7 @@ def test_every_figure_carries_its_load():
     figs.add("b", "b", float("inf"), "ms", Target(op="<=", value=1))
     a, b = figs.items
     assert a.key == "latency.a" and a.met is False and a.load_1min == figs.load_1min
-    assert b.met is None  # a value that is not a number meets nothing
+    assert b.value is None and b.met is None  # not a number: not measured, no verdict
 
 
 def test_percentiles_and_summaries():
