@@ -235,6 +235,8 @@ def path_costs_us(n: int = 2000) -> dict[str, float]:
     imu = ImuSample(header=Header(source="driver", seq=1, stamp_s=1.0), gyro_rad_s=(0.0, 0.0, 0.0),
                     accel_m_s2=(0.0, 0.0, -9.81), attitude=(1.0, 0.0, 0.0, 0.0))
     core = HybridController(VehicleParams(), ControllerParams(), initial_mode=Mode.MANUAL)
+    for k, arm in enumerate((False, True)):  # arm on a rising edge, sticks centred
+        core.step(0.5 + 0.005 * k, imu, _pilot(k, 0.0, arm=arm), 0.0)
     timings: dict[str, list[float]] = {k: [] for k in ("decode_pilot", "control_step",
                                                        "encode_motor", "encode_status")}
     for k in range(n):
@@ -243,6 +245,8 @@ def path_costs_us(n: int = 2000) -> dict[str, float]:
         t1 = time.perf_counter_ns()
         assert isinstance(pilot, PilotCommand)
         step = core.step(1.0 + 0.005 * k, imu, pilot, 0.0)
+        if not step.armed:
+            raise RuntimeError("path cost bench must fly armed")
         t2 = time.perf_counter_ns()
         motor = MotorCommand(header=Header(source="controller", seq=k, stamp_s=1.0),
                              armed=step.armed, throttle_norm=tuple(step.throttle_norm))
