@@ -24,6 +24,7 @@ from schemas.codec import decode
 from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat
 from schemas.motors import MotorCommand
+from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, MOTOR_COMMAND, ROOT, topic_for_key
 from services.bench.machine import ProcSample, read_proc
 from services.bench.processes import BLIMP, REPO
 from services.common.bus import ZenohBus
@@ -66,7 +67,6 @@ class SessionRecord:
 
 class _Watcher:
     def __init__(self, vehicle: str) -> None:
-        self.prefix = f"blimp/{vehicle}/"
         self.lock = threading.Lock()
         self.record = SessionRecord()
         self._last_motor_stamp = -1.0
@@ -74,25 +74,26 @@ class _Watcher:
     def on_sample(self, sample: Any) -> None:
         arrival = time.monotonic_ns()
         key = str(sample.key_expr)
-        topic = key[len(self.prefix):] if key.startswith(self.prefix) else key
+        topic = topic_for_key(key)
+        name = topic.suffix.replace("{service}", key.rsplit("/", 1)[-1]) if topic else key
         rec = self.record
         with self.lock:
-            rec.per_topic[topic] += 1
-            if topic == "imu":
+            rec.per_topic[name] += 1
+            if topic is IMU:
                 rec.imu_arrivals_ns.append(arrival)
-        if topic == "motors/command":
+        if topic is MOTOR_COMMAND:
             message = decode(MotorCommand, sample.payload.to_bytes())
             stamp = message.header.stamp_s if isinstance(message, MotorCommand) else -1.0
             if stamp > self._last_motor_stamp:
                 self._last_motor_stamp = stamp
                 with self.lock:
                     rec.motor_arrivals_ns.append(arrival)
-        elif topic == "controller/status":
+        elif topic is CONTROLLER_STATUS:
             status = decode(ControllerStatus, sample.payload.to_bytes())
             if isinstance(status, ControllerStatus) and status.step_latency_s is not None:
                 with self.lock:
                     rec.step_latencies_s.append(status.step_latency_s)
-        elif topic.startswith("health/"):
+        elif topic is HEARTBEAT:
             beat = decode(Heartbeat, sample.payload.to_bytes())
             if isinstance(beat, Heartbeat):
                 with self.lock:
@@ -146,7 +147,7 @@ def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle:
         settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))
         wanted = len(SERVICES) - (0 if telemetry else 1)
         with ZenohBus(build_config(settings), vehicle) as bus:
-            bus.session.declare_subscriber(f"blimp/{vehicle}/**", watcher.on_sample)
+            bus.session.declare_subscriber(f"{ROOT}/{vehicle}/**", watcher.on_sample)
             t0 = time.monotonic()
             proc = subprocess.Popen(argv, cwd=REPO, stdin=subprocess.DEVNULL,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
