@@ -312,12 +312,15 @@ def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
                  int(r["lost_in_transport"]), "", _zero())
         figs.add(f"v{n}_cpu", f"{n} vehicle(s): telemetry CPU, % of one core",
                  100.0 * r["cpu_share_of_one_core"], "%")
+        figs.add(f"v{n}_sender_late_p99_ms", f"{n} vehicle(s): sender's lateness behind "
+                 "schedule, p99 (in the lag)", r.get("sender", {}).get("late_p99_ms"), "ms")
         figs.add(f"v{n}_imu_lag_p50_ms", f"{n} vehicle(s): IMU put -> logged to Rerun, p50",
                  r["imu_lag_p50_ms"], "ms")
         figs.add(f"v{n}_imu_lag_p99_ms", f"{n} vehicle(s): IMU put -> logged to Rerun, p99",
                  r["imu_lag_p99_ms"], "ms")
     notes.append("per vehicle: 200 Hz IMU + truth, 200 Hz status + motors, 50 Hz pilot, "
-                 "4 heartbeats; lag ends when the Rerun log call returns (the SDK flushes to "
+                 "4 heartbeats, published by a separate process; lag runs from a sample's "
+                 "scheduled put and ends when the Rerun log call returns (the SDK flushes to "
                  "the viewer at most flush_interval_s later; the viewer's rendering is not "
                  "measured).")
 

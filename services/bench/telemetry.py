@@ -2,8 +2,9 @@
 
 Payloads are encoded up front and injected as raw bytes, so the bench measures what the
 telemetry process itself spends: decoding and queueing on the bus's delivery thread, and logging
-on the worker. Over Zenoh (`transport="zenoh"`) a second session in this process publishes over
-loopback TCP. Run `python -m services.bench.telemetry` for a report.
+on the worker. Over Zenoh (`transport="zenoh"`) a separate sender process
+(services.bench.telemetry_sender) publishes over loopback TCP, so it does not share this
+interpreter with the pipeline it measures. Run `python -m services.bench.telemetry` for a report.
 
 Lag: for every IMU sample, the time from its `put` to the return of the Rerun log call that
 recorded it (the data is then in the Rerun SDK's buffer; the SDK's flush, at most
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import tempfile
 import time
 from collections import defaultdict
@@ -23,26 +26,15 @@ from typing import Any
 
 import rerun as rr
 
-from schemas.codec import encode
 from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, SIM_TRUTH
-from services.common.bus import MemoryBus
+from services.bench.telemetry_sender import traffic as make_traffic
+from services.common.bus import MemoryBus, ZenohBus
+from services.common.zenoh_config import ZenohSettings, build_config
+from services.sim import free_tcp_port
 from services.telemetry.config import TelemetryConfig
 from services.telemetry.service import TelemetryPipeline
-from services.telemetry.synthetic import synthetic_events
 
 _HIGH_RATE = {IMU.name, SIM_TRUTH.name, CONTROLLER_STATUS.name, MOTOR_COMMAND.name}
-
-
-def _traffic(duration_s: float, vehicles: Sequence[str], imu_rate_hz: float,
-             status_rate_hz: float, with_truth: bool
-             ) -> list[tuple[float, str, bytes, tuple[str, int] | None]]:
-    """(session time, key, payload, (vehicle, seq) of an IMU sample) of a session, in order."""
-    out = []
-    for t, topic, key, message in synthetic_events(duration_s, tuple(vehicles), imu_rate_hz,
-                                                   status_rate_hz, truth=with_truth):
-        imu_id = (key.split("/")[1], message.header.seq) if topic.name == IMU.name else None
-        out.append((t, key, encode(message), imu_id))
-    return out
 
 
 def _quantile(values: list[float], q: float) -> float:
@@ -52,19 +44,15 @@ def _quantile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
-def _zenoh_pair() -> tuple[Any, Any]:
-    import socket
-
-    from services.common.bus import ZenohBus
-    from services.common.zenoh_config import ZenohSettings, build_config
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    endpoint = f"tcp/127.0.0.1:{port}"
-    listener = ZenohBus(build_config(ZenohSettings(listen=(endpoint,))), "ground")
-    talker = ZenohBus(build_config(ZenohSettings(connect=(endpoint,))), "bench")
-    return listener, talker
+def _sender(endpoint: str, duration_s: float, vehicles: Sequence[str], imu_rate_hz: float,
+            status_rate_hz: float, with_truth: bool, realtime: bool) -> subprocess.Popen[str]:
+    argv = [sys.executable, "-m", "services.bench.telemetry_sender", "--connect", endpoint,
+            "--duration", str(duration_s), "--vehicles", ",".join(vehicles),
+            "--imu-rate", str(imu_rate_hz), "--status-rate", str(status_rate_hz)]
+    argv += [] if with_truth else ["--no-truth"]
+    argv += [] if realtime else ["--max"]
+    return subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[2])
 
 
 def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("blimp1", "blimp2"),
@@ -80,20 +68,20 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
     """
     if transport not in ("memory", "zenoh"):
         raise ValueError("transport: memory or zenoh")
-    traffic = _traffic(duration_s, vehicles, imu_rate_hz, status_rate_hz, with_truth)
+    traffic = make_traffic(duration_s, vehicles, imu_rate_hz, status_rate_hz, with_truth)
     tmp = tempfile.TemporaryDirectory(prefix="telemetry-bench-")
     path = Path(save_path) if save_path else Path(tmp.name) / "bench.rrd"
     rec = rr.RecordingStream("blimp-bench")
     rec.set_sinks(rr.FileSink(str(path)))
     config = TelemetryConfig(vehicle_id="ground", queue_size=queue_size)
+    sender: subprocess.Popen[str] | None = None
     if transport == "memory":
         hub: dict[str, list[Any]] = defaultdict(list)
         ground: Any = MemoryBus("ground", hub)
-        talker: Any = ground
     else:
-        ground, talker = _zenoh_pair()
+        endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        ground = ZenohBus(build_config(ZenohSettings(listen=(endpoint,))), "ground")
         ground.__enter__()
-        talker.__enter__()
     pipeline = TelemetryPipeline(rec, config, bus_stats=ground.stats)
     put_s: dict[tuple[str, int], float] = {}
     lags_s: list[float] = []
@@ -104,37 +92,52 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
         if topic.name == IMU.name:
             sent = put_s.get((vid, message.header.seq))
             if sent is not None:
-                lags_s.append(time.perf_counter() - sent)
+                lags_s.append(time.monotonic() - sent)
         return result
 
     pipeline.logger.log = timed_log  # type: ignore[method-assign]
     try:
         pipeline.subscribe(ground)
-        if transport == "zenoh":
-            time.sleep(1.0)  # let the subscription reach the talker
         pipeline.start()
-        cpu0, wall0 = time.process_time(), time.perf_counter()
+        sender_report: dict[str, Any] = {}
         late = 0
-        for stamp, key, payload, imu_id in traffic:
-            if realtime:
-                ahead = stamp - (time.perf_counter() - wall0)
-                if ahead > 0.0005:
-                    time.sleep(ahead)
-                elif ahead < -0.05:
-                    late += 1
-            if imu_id is not None:
-                put_s[imu_id] = time.perf_counter()
-            talker.put_raw(key, payload)
-        published_s = time.perf_counter() - wall0
         if transport == "zenoh":
+            sender = _sender(endpoint, duration_s, vehicles, imu_rate_hz, status_rate_hz,
+                             with_truth, realtime)
+            assert sender.stdin is not None and sender.stdout is not None
+            if sender.stdout.readline().strip() != "ready":
+                raise RuntimeError("telemetry bench sender did not start")
+            time.sleep(1.0)  # let the subscriptions reach the sender
+            cpu0, wall0 = time.process_time(), time.monotonic()
+            for stamp, _, _, imu_id in traffic:
+                if imu_id is not None:  # its scheduled put time (the sender reports lateness)
+                    put_s[imu_id] = wall0 + stamp
+            sender.stdin.write(f"{wall0!r}\n")
+            sender.stdin.flush()
+            out, _ = sender.communicate(timeout=duration_s + 120.0)
+            sender_report = json.loads(out.strip().splitlines()[-1])
+            published_s = time.monotonic() - wall0
             deadline = time.monotonic() + 10.0
             while (sum(pipeline.received.values()) < len(traffic)
                    and time.monotonic() < deadline):
                 time.sleep(0.01)
+        else:
+            cpu0, wall0 = time.process_time(), time.monotonic()
+            for stamp, key, payload, imu_id in traffic:
+                if realtime:
+                    ahead = stamp - (time.monotonic() - wall0)
+                    if ahead > 0.0005:
+                        time.sleep(ahead)
+                    elif ahead < -0.05:
+                        late += 1
+                if imu_id is not None:
+                    put_s[imu_id] = time.monotonic()
+                ground.put_raw(key, payload)
+            published_s = time.monotonic() - wall0
         drained = pipeline.drain(timeout_s=60.0)
-        drain_s = time.perf_counter() - wall0 - published_s
+        drain_s = time.monotonic() - wall0 - published_s
         pipeline.stop()
-        elapsed = time.perf_counter() - wall0
+        elapsed = time.monotonic() - wall0
         cpu = time.process_time() - cpu0
         rec.flush()
         rec.disconnect()
@@ -165,6 +168,7 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
             "max_queue_depth": pipeline.max_queue_depth,
             "scalar_rows_sent": pipeline.logger.rows_logged,
             "late_publishes": late,
+            "sender": sender_report,
             "high_rate_streams": len(high_rate),
             "rrd_bytes": path.stat().st_size if path.exists() else 0,
             "imu_lag_samples": len(lags_s),
@@ -174,8 +178,10 @@ def run_telemetry_bench(duration_s: float = 5.0, vehicles: Sequence[str] = ("bli
             "flush_interval_s": config.flush_interval_s,
         }
     finally:
+        if sender is not None and sender.poll() is None:
+            sender.kill()
+            sender.wait(5)
         if transport == "zenoh":
-            talker.__exit__(None, None, None)
             ground.__exit__(None, None, None)
         tmp.cleanup()
 
