@@ -31,6 +31,9 @@ from services.bench.machine import cpu_model, load_average, package_versions, py
 from services.bench.schema import GROUPS, BenchReport, Figure, Group, GroupResult, Machine, Target
 
 MB = 1024 * 1024
+HELD_LAG_MS = 250.0
+"""Telemetry keeps up with a rate when nothing is dropped or lost and the IMU lag's p99 stays
+under this: a quarter of a second behind is where a live view stops feeling live."""
 
 
 class BenchArgumentError(ValueError):
@@ -297,12 +300,13 @@ def group_telemetry(quick: bool, figs: _Figures, details: dict[str, Any],
         figs.mark_load()
         r = run_telemetry_bench(seconds, [f"blimp{i + 1}" for i in range(n)], transport="zenoh")
         details[f"vehicles_{n}"] = r
+        lag_p99 = r["imu_lag_p99_ms"]
         kept_up = (r["dropped_msgs"] == 0 and r["lost_in_transport"] == 0
-                   and r["drain_after_publish_s"] <= 1.0)
+                   and lag_p99 == lag_p99 and lag_p99 <= HELD_LAG_MS)
         figs.add(f"v{n}_offered_msg_s", f"{n} vehicle(s): offered over Zenoh", r["offered_rate_hz"],
                  "msg/s")
-        figs.add(f"v{n}_held_msg_s", f"{n} vehicle(s): rate held (0 drops, 0 lost, backlog "
-                 "gone within 1 s)", r["offered_rate_hz"] if kept_up else 0.0, "msg/s")
+        figs.add(f"v{n}_held_msg_s", f"{n} vehicle(s): rate held (0 drops, 0 lost, lag p99 "
+                 f"<= {HELD_LAG_MS:.0f} ms)", r["offered_rate_hz"] if kept_up else 0.0, "msg/s")
         figs.add(f"v{n}_logged_msg_s", f"{n} vehicle(s): logged per wall second (with drain)",
                  r["throughput_msgs_s"], "msg/s")
         figs.add(f"v{n}_drain_s", f"{n} vehicle(s): backlog drain after the last put",
