@@ -66,6 +66,14 @@ def guarded(fn: Callable[[], int | None]) -> None:
         code = fn()
     except _user_errors() as exc:
         fail(str(exc))
+    except ModuleNotFoundError as exc:  # a module of an extra not installed here: say which
+        from services.common.extras import missing_extra_message
+
+        words = [a for a in sys.argv[1:2] if not a.startswith("-")]  # the subcommand's name
+        message = missing_extra_message(exc, words[0] if words else None)
+        if message is None:
+            raise
+        fail(message)
     except OSError as exc:  # a path that cannot be written or read: one line, no traceback
         where = f"{exc.filename}: " if exc.filename else ""
         fail(f"{where}{exc.strerror or exc}")
@@ -125,6 +133,7 @@ def driver(
     seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
     wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Hardware: list the I2C devices found and what the driver would do, then exit.")] = False,
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
 
@@ -139,9 +148,19 @@ def driver(
             "motor_latency_s": motor_latency, "duration_s": duration, "seed": seed,
             "vehicle_file": vehicle_file, "wait_for": tuple(wait_for) if wait_for else None},
             parse_set(set_))
-        if cfg.backend != "sim":
-            raise CliError("only --backend sim is available: the hardware backend needs the "
-                           "vehicle's IMU and ESC drivers (not in this repository yet)")
+        if cfg.backend == "hardware":
+            from services.driver.hardware.dryrun import check_hardware_options, dry_run_report
+
+            try:
+                check_hardware_options(cfg)  # lockstep, a bad [hardware] table: one line
+            except ValueError as exc:
+                raise CliError(str(exc)) from None
+            if dry_run:
+                report, ok = dry_run_report(cfg)
+                typer.echo(report)
+                return 0 if ok else 1
+        elif dry_run:
+            raise CliError("--dry-run checks the hardware: use it with --backend hardware")
         settings = zenoh_settings(mode, connect, listen, zenoh_config)
         return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
 
@@ -153,7 +172,7 @@ def controller(
     vehicle_id: ServiceVehicleOpt = None, mode: ModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
-    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate or continuous.")] = None,
+    flight_mode: Annotated[str | None, typer.Option(help="Initial flight mode after arming: manual, assist, assist_rate, assist_turn or continuous.")] = None,
     lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
     vehicle_file: Annotated[Path | None, typer.Option(help="Vehicle TOML (deploy/vehicles/).")] = None,
 ) -> None:
@@ -164,9 +183,9 @@ def controller(
         from services.controller import service
 
         if flight_mode is not None and flight_mode not in (
-                "manual", "assist", "assist_rate", "continuous"):
-            raise CliError(
-                f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate or continuous")
+                "manual", "assist", "assist_rate", "assist_turn", "continuous"):
+            raise CliError(f"--flight-mode {flight_mode!r}: use manual, assist, assist_rate, "
+                           "assist_turn or continuous")
         cfg = load_layered(service.ControllerConfig, config, {
             "vehicle_id": vehicle_id, "initial_mode": flight_mode,
             "lockstep": True if lockstep else None, "vehicle_file": vehicle_file},
@@ -339,7 +358,7 @@ def sim(
     duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default until Ctrl-C.")] = None,
     vehicle_id: VehicleOpt = "blimp1",
     pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic.")] = "script:default",
-    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist, manual, assist_rate or continuous.")] = "assist",
+    flight_mode: Annotated[str, typer.Option("--mode", help="Flight mode: assist_turn (the default), assist, manual, assist_rate or continuous.")] = "assist_turn",
     lockstep: Annotated[bool, typer.Option(help="Deterministic lockstep sim, as fast as the processes allow.")] = False,
     seed: Annotated[int, typer.Option(help="Noise seed of the sim.")] = 0,
     connect: ConnectOpt = None,
@@ -359,8 +378,9 @@ def sim(
         from services.sim import SimConfig, resolve_pilot, run_sim
 
         _check_vehicle_id(vehicle_id)
-        if flight_mode not in ("assist", "manual", "assist_rate", "continuous"):
-            raise CliError(f"--mode {flight_mode!r}: use assist, manual, assist_rate or continuous")
+        if flight_mode not in ("assist", "manual", "assist_rate", "assist_turn", "continuous"):
+            raise CliError(f"--mode {flight_mode!r}: use assist_turn, assist, manual, assist_rate "
+                           "or continuous")
         if duration is not None and duration <= 0:
             raise CliError("--duration must be positive")
         pilot_spec = resolve_pilot(pilot_, DEPLOY / "maneuvers")
