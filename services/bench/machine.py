@@ -81,20 +81,3 @@ def read_proc(pid: int) -> ProcSample | None:
         pass
     return ProcSample(cpu_s=(utime + stime) / _CLOCK_TICKS_PER_S,
                       rss_bytes=int(statm[1]) * _PAGE_BYTES, runqueue_wait_s=wait_ns / 1e9)
-
-
-def busy_share_of_machine(interval_s: float) -> float:
-    """Share of all cores busy over the next `interval_s` (from /proc/stat); blocks that long."""
-    import time
-
-    def totals() -> tuple[int, int]:
-        with open("/proc/stat") as f:
-            parts = [int(x) for x in f.readline().split()[1:]]
-        idle = parts[3] + (parts[4] if len(parts) > 4 else 0)
-        return sum(parts), idle
-
-    total0, idle0 = totals()
-    time.sleep(interval_s)
-    total1, idle1 = totals()
-    dt = total1 - total0
-    return 0.0 if dt <= 0 else 1.0 - (idle1 - idle0) / dt

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from services.bench.machine import ProcSample, read_proc
 from services.common.zenoh_config import ZenohSettings
 from services.sim import free_tcp_port
 
@@ -92,14 +91,6 @@ class Children:
     def start_blimp(self, name: str, *args: str) -> subprocess.Popen[bytes]:
         return self.start(name, [*BLIMP, *args])
 
-    def sample(self) -> dict[str, ProcSample]:
-        out = {}
-        for name, proc in self.procs.items():
-            reading = read_proc(proc.pid)
-            if reading is not None:
-                out[name] = reading
-        return out
-
     def check_alive(self) -> None:
         for name, proc in self.procs.items():
             if proc.poll() is not None:
@@ -140,11 +131,3 @@ def wait_for_port(port: int, timeout_s: float = 30.0) -> None:
         if time.monotonic() > deadline:
             raise RuntimeError(f"nothing listens on port {port} after {timeout_s:.0f} s")
         time.sleep(0.05)
-
-
-def wait_until(predicate: object, timeout_s: float, what: str, poll_s: float = 0.02) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():  # type: ignore[operator]
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-        time.sleep(poll_s)
