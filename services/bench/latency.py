@@ -16,6 +16,7 @@ one CLOCK_MONOTONIC (shared by all processes of the machine), so raw one-way tim
 
 from __future__ import annotations
 
+import collections
 import statistics
 import sys
 import threading
@@ -36,8 +37,11 @@ from services.common.bus import ZenohBus
 from services.common.zenoh_config import build_config
 
 VEHICLE = "benchlat"
-STICK_A, STICK_B = 0.0, 0.5
+STICK_A, STICK_B = -0.5, 0.5
 REPLY_TIMEOUT_S = 0.2
+SLOTS_PER_EVENT = 10
+"""An event every 10 slots (0.25 s): longer than the controller's movement settle time (0.15 s),
+so every step of the stick starts a new movement, an event acted on at once."""
 
 
 def percentile(sorted_values: list[float], q: float) -> float:
@@ -73,6 +77,7 @@ class _Observer:
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.last_throttle: tuple[float, ...] | None = None
+        self.last_stamp_s: float | None = None
         self.armed = False
         self.motor_commands = 0
         self.event: _Pending | None = None
@@ -80,6 +85,9 @@ class _Observer:
         self.one_way_ns: list[int] = []
         self.mailbox_one_way_ns: list[int] = []
         self.ping_is_mailbox = False
+        self.warming = True
+        self.recent_status: collections.deque[tuple[float, tuple[float, ...], float | None]] = (
+            collections.deque(maxlen=16))
 
     def on_motor(self, sample: Any) -> None:
         arrival = time.monotonic_ns()
@@ -90,13 +98,20 @@ class _Observer:
             self.motor_commands += 1
             self.armed = message.armed
             throttle = tuple(round(x, 6) for x in message.throttle_norm)
-            self.last_throttle = throttle
+            # An event step re-uses the stamp of the IMU sample before it: that is how the
+            # command caused by the pilot's event is told from the 100 Hz IMU steps around it.
+            event_step = message.header.stamp_s == self.last_stamp_s
+            self.last_throttle, self.last_stamp_s = throttle, message.header.stamp_s
             pending = self.event
-            if pending is not None and pending.reply_ns is None and throttle != pending.before:
+            if pending is not None and pending.reply_ns is None and event_step:
                 pending.reply_ns = arrival
                 pending.reply_stamp_s = message.header.stamp_s
                 pending.reply_throttle = throttle
                 pending.done.set()
+                for stamp, status_throttle, latency in self.recent_status:
+                    if stamp == pending.reply_stamp_s and status_throttle == throttle:
+                        pending.inner_s = latency  # the status overtook its motor command
+                        pending.inner_done.set()
 
     def on_status(self, sample: Any) -> None:
         status = decode(ControllerStatus, sample.payload.to_bytes())
@@ -104,6 +119,7 @@ class _Observer:
             return
         throttle = tuple(round(x, 6) for x in status.throttle_norm)
         with self.lock:
+            self.recent_status.append((status.header.stamp_s, throttle, status.step_latency_s))
             pending = self.event
             if (pending is not None and pending.inner_s is None
                     and pending.reply_stamp_s == status.header.stamp_s
@@ -120,8 +136,9 @@ class _Observer:
             pending = self.ping
             if pending is not None and pending.sent_ns == sent and pending.reply_ns is None:
                 pending.reply_ns = arrival
-                (self.mailbox_one_way_ns if self.ping_is_mailbox else self.one_way_ns).append(
-                    echo_arrival - sent)
+                if not self.warming:
+                    (self.mailbox_one_way_ns if self.ping_is_mailbox else self.one_way_ns).append(
+                        echo_arrival - sent)
                 pending.done.set()
 
 
@@ -130,9 +147,10 @@ def _pilot(seq: int, surge: float, arm: bool) -> PilotCommand:
                         surge_norm=surge, arm=arm)
 
 
-def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
-                     warmup: int = 20, imu_rate_hz: float | None = None) -> dict[str, Any]:
-    """Interleaved pilot events and raw pings through the processes of `topology`."""
+def measure_topology(topology: Topology, samples: int, period_s: float = 0.025,
+                     warmup: int = 4, imu_rate_hz: float | None = None) -> dict[str, Any]:
+    """`samples` pilot events with raw and mailbox pings between them, through the processes
+    of `topology`."""
     names = ("driver", "controller", "echo", "bench")
     ends = Endpoints(topology, names)
     with Children() as children:
@@ -173,9 +191,14 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
             raw_mailbox: list[int] = []
             lost = {"ours": 0, "raw": 0, "raw_mailbox": 0}
             stick = STICK_A
-            for i in range(3 * (samples + warmup)):
+            pings = 0
+            # Slots of `period_s`: every SLOTS_PER_EVENT-th a stick event (-0.5 <-> 0.5, from rest,
+            # so each is a movement onset the controller acts on at once), raw and mailbox pings
+            # taking turns in the slots between.
+            for i in range(SLOTS_PER_EVENT * (samples + warmup)):
                 tick = time.monotonic()
-                if i % 3 == 0:
+                counted = i // SLOTS_PER_EVENT >= warmup
+                if i % SLOTS_PER_EVENT == 0:
                     stick = STICK_B if stick == STICK_A else STICK_A
                     message = _pilot(seq, stick, arm=True)
                     seq += 1
@@ -186,19 +209,21 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                     pilot_pub.put(message)
                     bucket, kind = ours, "ours"
                 else:
-                    mailbox = i % 3 == 2
+                    mailbox = pings % 2 == 1
+                    pings += 1
                     pending = _Pending()
                     pending.sent_ns = time.monotonic_ns()
                     with observer.lock:
                         observer.ping = pending
                         observer.ping_is_mailbox = mailbox
+                        observer.warming = not counted
                     (mailbox_pub if mailbox else ping_pub).put(
                         pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
                     bucket, kind = (raw_mailbox, "raw_mailbox") if mailbox else (raw, "raw")
                 pending.done.wait(REPLY_TIMEOUT_S)
                 if kind == "ours" and pending.reply_ns is not None:
                     pending.inner_done.wait(REPLY_TIMEOUT_S)
-                if i // 3 >= warmup:
+                if counted:
                     if pending.reply_ns is None:
                         lost[kind] += 1
                     else:
@@ -208,8 +233,8 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.02,
                 rest = period_s - (time.monotonic() - tick)
                 if rest > 0:
                     time.sleep(rest)
-            one_way = observer.one_way_ns[warmup:]
-            mailbox_one_way = observer.mailbox_one_way_ns[warmup:]
+            one_way = observer.one_way_ns
+            mailbox_one_way = observer.mailbox_one_way_ns
             children.check_alive()
     ours_s, raw_s, one_s = summary_ms(ours), summary_ms(raw), summary_ms(one_way)
     return {"topology": topology, "payload_bytes": payload_bytes, "ours": ours_s,

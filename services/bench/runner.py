@@ -81,7 +81,7 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
     from services.bench.latency import measure_topology, path_costs_us
     from services.bench.processes import TOPOLOGIES
 
-    samples = 30 if quick else 600
+    samples = 24 if quick else 300
     for topology in TOPOLOGIES:
         figs.mark_load()
         r = measure_topology(topology, samples)
@@ -115,7 +115,7 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
                  r["raw_one_way"]["p50_ms"], "ms")
         figs.add(f"{t}.raw_one_way_p99_ms", f"raw zenoh one way, p99 ({t})",
                  r["raw_one_way"]["p99_ms"], "ms")
-        figs.add(f"{t}.events_lost", f"events with no motor command in 200 ms ({t})",
+        figs.add(f"{t}.events_lost", f"events not acted on at once (no event step in 200 ms, {t})",
                  int(r["lost"]["ours"]), "", _zero())
         figs.add(f"{t}.samples", f"pilot events timed ({t})", int(r["ours"]["n"]), "")
     context["peers_hop_ms"] = details["peers"]["raw_mailbox_echo"]["p50_ms"] / 2.0
@@ -140,10 +140,11 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
                  before_put_us / 1e3 / added_ms, "x", ratio=True)
     notes.append(
         f"payload {details['peers']['payload_bytes']} bytes both ways for the raw echo; the "
-        "controller runs MANUAL so the caused command is recognised by its changed throttles; "
-        "pilot events, raw pings and mailbox pings take turns every 20 ms in the same "
-        "processes. Shares are of medians, so they need not sum to 1; what is left is thread "
-        "wake-ups and the GIL in the controller process (its IMU path runs alongside).")
+        "controller runs MANUAL; a stick event (-0.5 <-> +0.5 from rest) every 0.25 s, raw and "
+        "mailbox pings taking turns every 25 ms between them, in the same processes; the caused "
+        "command is the event step's (it re-uses the previous IMU stamp). Shares are of "
+        "medians, so they need not sum to 1; what is left is thread wake-ups and the GIL in the "
+        "controller process (its IMU path runs alongside).")
 
 
 def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[str],
