@@ -595,7 +595,7 @@ def bench(
     json_file: Annotated[Path | None, typer.Option(
         "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
     minutes: Annotated[float | None, typer.Option(
-        help="Soak length, min (default 10; 0.15 with --quick).")] = None,
+        help="Soak length, min (default 10; 0.1 with --quick).")] = None,
 ) -> None:
     """Measure every speed figure with its target: a table, and JSON with the machine and load."""
 

@@ -81,7 +81,7 @@ def group_latency(quick: bool, figs: _Figures, details: dict[str, Any], notes: l
     from services.bench.latency import measure_topology, path_costs_us
     from services.bench.processes import TOPOLOGIES
 
-    samples = 24 if quick else 300
+    samples = 16 if quick else 300
     for topology in TOPOLOGIES:
         figs.mark_load()
         r = measure_topology(topology, samples)
@@ -160,7 +160,7 @@ def group_loop(quick: bool, figs: _Figures, details: dict[str, Any], notes: list
                  step[f"{mode}_median_us"], "us", _le(50.0, "<1 % of a 200 Hz period"))
         figs.add(f"step_{mode}_p99_us", f"controller step in process, {mode}, p99",
                  step[f"{mode}_p99_us"], "us")
-    seconds = 5.0 if quick else 30.0
+    seconds = 4.0 if quick else 30.0
     for rate in (100, 200):
         figs.mark_load()
         rec = run_session(seconds, imu_rate_hz=rate, telemetry=True)
@@ -231,7 +231,7 @@ def group_sim(quick: bool, figs: _Figures, details: dict[str, Any], notes: list[
              ratio=True)
     figs.add("batch256_per_vehicle_us", "physics, batch of 256, per vehicle-step",
              phys["batch_step_per_vehicle_us"], "us")
-    sim_s = 8.0 if quick else 60.0
+    sim_s = 5.0 if quick else 60.0
     figs.mark_load()
     rec = run_session(sim_s, telemetry=False, lockstep=True, sample_every_s=0.2)
     arrivals = rec.imu_arrivals_ns
@@ -383,7 +383,7 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
               on_group: Callable[[GroupResult], None] | None = None) -> BenchReport:
     started = datetime.now(UTC).isoformat(timespec="seconds")
     load_start = load_average()
-    soak_minutes = minutes if minutes is not None else (0.15 if quick else 10.0)
+    soak_minutes = minutes if minutes is not None else (0.1 if quick else 10.0)
     results = []
     context: dict[str, Any] = {}  # figures one group hands to a later one (same run)
     for group in groups:

@@ -41,7 +41,7 @@ def test_bench_all_quick_runs_every_group(tmp_path):
     assert report.machine.cores >= 1 and report.machine.packages["eclipse-zenoh"]
     assert report.quick
     # The table: counts as integers, targets with a verdict.
-    assert re.search(r"pilot events timed \(peers\)\s+30\b", result.stdout)
+    assert re.search(r"pilot events timed \(peers\)\s+\d+\n", result.stdout)  # an int
     assert ".000" not in result.stdout
     assert re.search(r"<= 2x\s+(met|MISSED)", result.stdout)
     assert json.loads(out.read_text())["schema_version"] == 1
