@@ -148,7 +148,7 @@ def test_ground_link_cut_keeps_the_onboard_loop_and_fires_the_failsafe(tmp_path)
             vehicle, str(probe_s), str(probe_out)))
         probe_started = time.monotonic()
         procs["pilot"] = stack.enter_context(spawn(
-            py, "-m", "services.cli", "pilot", "--vehicle-id", vehicle, "--mode", "client",
+            py, "-m", "services.cli", "pilot", "--vehicle-id", vehicle, "--zenoh-mode", "client",
             "--connect", ground_endpoint, "--input", f"script:{maneuver}",
             "--set", "wait_for_vehicle=true"))
 
