@@ -164,7 +164,7 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.025,
         children.start_blimp("controller", "controller", "--vehicle-id", VEHICLE,
                              "--flight-mode", "manual", *ends.args("controller"))
         children.start("echo", [sys.executable, "-m", "services.bench.raw_echo",
-                                *ends.args("echo")])
+                                *ends.args("echo", mode_flag="--mode")])
         observer = _Observer()
         with ZenohBus(build_config(ends.settings("bench")), VEHICLE) as bus:
             pilot_pub = bus.publisher(PILOT_COMMAND)

@@ -15,10 +15,11 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from services.common.zenoh_config import ZenohSettings
 from services.sim import free_tcp_port
@@ -44,10 +45,11 @@ class Endpoints:
     def endpoint(self, name: str) -> str:
         return f"tcp/127.0.0.1:{self.ports[name]}"
 
-    def args(self, name: str) -> list[str]:
-        """CLI flags of participant `name` (a `blimp` service or the raw echo)."""
+    def args(self, name: str, mode_flag: str = "--zenoh-mode") -> list[str]:
+        """CLI flags of participant `name`: a `blimp` service, or the raw echo
+        (`mode_flag="--mode"`)."""
         if self.topology == "router":
-            return ["--mode", "client", "--connect", self.endpoint("router")]
+            return [mode_flag, "client", "--connect", self.endpoint("router")]
         out = ["--listen", self.endpoint(name)]
         for other in self.names:
             if other != name:
@@ -65,10 +67,10 @@ class Endpoints:
 class Children:
     """Started processes, stopped in reverse order on exit."""
 
-    def __init__(self, log_dir: Path | None = None) -> None:
+    def __init__(self) -> None:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
-        self._log_dir = log_dir
-        self._logs: list[object] = []
+        self._logs: list[Any] = []
+        self._outputs: dict[str, Any] = {}
 
     def __enter__(self) -> Children:
         return self
@@ -77,10 +79,9 @@ class Children:
         self.stop_all()
 
     def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
-        out: object = subprocess.DEVNULL
-        if self._log_dir is not None:
-            out = open(self._log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop_all
-            self._logs.append(out)
+        out = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop_all
+        self._logs.append(out)
+        self._outputs[name] = out
         proc = subprocess.Popen(
             argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,  # type: ignore[arg-type]
             start_new_session=True, cwd=REPO,
@@ -94,7 +95,17 @@ class Children:
     def check_alive(self) -> None:
         for name, proc in self.procs.items():
             if proc.poll() is not None:
-                raise RuntimeError(f"{name} exited early with status {proc.returncode}")
+                raise RuntimeError(f"{name} exited early with status {proc.returncode}: "
+                                   f"{self.last_line(name)}")
+
+    def last_line(self, name: str) -> str:
+        """The child's last line of output (its error, when it failed)."""
+        out = self._outputs.get(name)
+        if out is None:
+            return ""
+        out.seek(0)
+        lines = out.read().decode(errors="replace").strip().splitlines()
+        return lines[-1][:300] if lines else "(no output)"
 
     def stop(self, name: str, timeout_s: float = 5.0) -> int | None:
         proc = self.procs.pop(name)
@@ -113,7 +124,7 @@ class Children:
         for name in reversed(list(self.procs)):
             self.stop(name)
         for f in self._logs:
-            f.close()  # type: ignore[attr-defined]
+            f.close()
         self._logs.clear()
 
 
