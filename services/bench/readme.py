@@ -23,6 +23,7 @@ QUOTED = (
     "latency.router.ours_p50_ms", "latency.router.raw_echo_p50_ms",
     "latency.router.raw_mailbox_echo_p50_ms", "latency.router.raw_one_way_p50_ms",
     "latency.router.inner_p50_ms", "latency.router.ratio_p99",
+    "latency.peers.added_ms", "latency.router.added_ms",
     "latency.peers.share_handoff", "latency.peers.share_inner", "latency.peers.share_python",
     "latency.python_work_us",
     "loop.step_assist_p99_us", "loop.controller_inner_100hz_p50_us",
