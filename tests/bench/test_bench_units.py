@@ -84,3 +84,16 @@ def test_schema_file_matches_the_model():
     assert path.read_text() == json_schema_text(), (
         "regenerate: python -m services.bench.schema > docs/bench/bench.schema.json")
     assert json.loads(path.read_text())["title"] == BenchReport.__name__
+
+
+def test_readme_tables_are_generated_from_the_committed_report():
+    from services.bench.readme import END, START, replace_between_markers, section
+
+    report = BenchReport.model_validate_json((REPO / "docs" / "bench" / "bench.json").read_text())
+    readme = (REPO / "README.md").read_text()
+    assert replace_between_markers(readme, section(report)) == readme, (
+        "regenerate: python -m services.bench.readme docs/bench/bench.json README.md")
+    with pytest.raises(ValueError):
+        replace_between_markers("no markers here", "x")
+    assert START in readme and END in readme
+    assert "| ours / raw echo, p50 (peers as `blimp sim`) |" in section(report)
