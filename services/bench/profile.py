@@ -40,8 +40,6 @@ main()
 
 
 def segments(n: int = 3000) -> dict[str, float]:
-    import zenoh
-
     from schemas.common import Header, Mode
     from schemas.imu import ImuSample
     from schemas.pilot import PilotCommand
@@ -54,9 +52,9 @@ def segments(n: int = 3000) -> dict[str, float]:
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with ZenohBus(build_config(ZenohSettings(listen=(endpoint,))), "prof") as bus, \
-            zenoh.open(build_config(ZenohSettings(connect=(endpoint,)))) as other:
-        other.declare_subscriber(MOTOR_COMMAND.key("prof"), lambda _s: None)
-        other.declare_subscriber(CONTROLLER_STATUS.key("prof"), lambda _s: None)
+            ZenohBus(build_config(ZenohSettings(connect=(endpoint,))), "prof") as other:
+        other.subscribe(MOTOR_COMMAND, lambda _m, _k: None)
+        other.subscribe(CONTROLLER_STATUS, lambda _m, _k: None)
         node = ControllerNode(ControllerConfig(vehicle_id="prof", initial_mode=Mode.MANUAL), bus,
                               ServiceRuntime(bus, "controller"))
         time.sleep(1.0)

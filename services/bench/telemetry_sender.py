@@ -15,10 +15,9 @@ import sys
 import time
 from collections.abc import Sequence
 
-import zenoh
-
 from schemas.codec import encode
 from schemas.topics import IMU
+from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.telemetry.synthetic import synthetic_events
 
@@ -49,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                        args.status_rate, not args.no_truth)
     config = build_config(ZenohSettings(connect=(args.connect,)))
     late_s: list[float] = []
-    with zenoh.open(config) as session:
+    with ZenohBus(config, "bench") as bus:
         print("ready", flush=True)
         t0 = float(sys.stdin.readline())
         for stamp, key, payload, _ in messages:
@@ -58,7 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if ahead > 0.0005:
                     time.sleep(ahead)
                 late_s.append(max(0.0, time.monotonic() - (t0 + stamp)))
-            session.put(key, payload)
+            bus.put_raw(key, payload)
         time.sleep(0.3)  # zenoh has no flush: let the last samples leave before closing
     late_s.sort()
 
