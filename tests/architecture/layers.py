@@ -44,8 +44,6 @@ PURE = (
 )
 NOT_PURE = (
     "services/controller/service.py",  # the controller's shell
-    "services/controller/bench.py",  # measures wall time by design
-    "services/driver/physics/bench.py",  # measures wall time by design
     "services/driver/physics/plots.py",  # a script (argv, matplotlib files) for docs/img
 )
 PURE_FORBIDDEN = frozenset({
@@ -67,11 +65,12 @@ one of them is fixed and still listed here, so the list only shrinks."""
 ZENOH_ALLOWED = (
     "services/common/bus.py",  # the one transport: ZenohBus implements the Bus protocol
     "services/common/zenoh_config.py",  # builds zenoh.Config from the layered settings
+    "services/bench/raw_echo.py",  # the raw zenoh baseline the bench compares the bus with
 )
 RERUN_ALLOWED = (
     "dashboards/*.py",  # the blueprint, the entity map, recording, export, screenshots
     "services/telemetry/service.py",  # the one process that streams to a viewer
-    "services/telemetry/bench.py",  # measures the telemetry's logging cost
+    "services/bench/telemetry.py",  # measures the telemetry's logging cost
     "services/experiment/report.py",  # writes an experiment's flights as a .rrd
 )
 DASHBOARDS_MAY_USE = ("services.common.vehicle",)  # the motor geometry drawn in 3D
