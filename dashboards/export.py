@@ -10,6 +10,7 @@ components (trail, arrows, bar charts) are left out of the tables.
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -38,8 +39,14 @@ def _norm(entity: str) -> str:
 
 
 def load_chunks(path: str | Path) -> list[Chunk]:
-    """Every chunk of the first recording in the file (entity paths have a leading slash)."""
-    return list(RrdReader(str(path)).stream().to_chunks())
+    """Every chunk of the first recording in the file (entity paths have a leading slash).
+
+    Telemetry writes files without a footer (see `dashboards.recording`); the reader then scans
+    the whole file, which is what a full read does anyway, so its warning about that is muted.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        return list(RrdReader(str(path)).stream().to_chunks())
 
 
 @dataclass

@@ -62,8 +62,9 @@ class ViewerOptions:
     save_dir: Path = Path("recordings")
     """Where the headless default (no display, nothing else asked for) records."""
     spawn_port: int = 9876
-    server_memory_limit: str = "1GiB"
-    """Memory the gRPC server (web mode) keeps for viewers that connect late."""
+    server_memory_limit: str = "256MiB"
+    """Memory the gRPC server (web mode) keeps for viewers that connect late (the newest data
+    is kept; at ~0.7 MB/s per simulated vehicle that is the last few minutes)."""
 
 
 @dataclass
@@ -76,9 +77,10 @@ class LiveRecording:
     grpc_url: str | None = None
     web_url: str | None = None
 
-    def close(self) -> None:
-        """Flush everything (the file gets its footer) and disconnect every sink."""
-        self.rec.flush()
+    def close(self, timeout_s: float = 1.0) -> None:
+        """Flush (for at most `timeout_s`: a stalled viewer must not hold the exit) and
+        disconnect every sink."""
+        self.rec.flush(timeout_sec=timeout_s)
         self.rec.disconnect()
 
 
@@ -103,7 +105,9 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
     if save_path is not None:
         save_path = Path(save_path)
         save_path.parent.mkdir(parents=True, exist_ok=True)
-        sinks.append(rr.FileSink(str(save_path)))
+        # No footer: a footer's chunk manifest is kept in memory for the whole session and
+        # grew telemetry by ~60 MB/min; the file stays a valid, streamable RRD.
+        sinks.append(rr.FileSink(str(save_path), write_footer=False))
         live.save_path = save_path
         live.sinks.append(f"file {save_path}")
     if options.connect_url:
@@ -117,8 +121,10 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
         live.sinks.append(f"native viewer on port {options.spawn_port}")
     server = None
     if options.web:
+        # newest_first: a viewer that joins late gets the recent past first, then the older.
         server = rr.GrpcServerSink(options.bind_ip, options.grpc_port,
-                                   server_memory_limit=options.server_memory_limit)
+                                   server_memory_limit=options.server_memory_limit,
+                                   newest_first=True)
         sinks.append(server)
     rec.set_sinks(*sinks, default_blueprint=blueprint)  # type: ignore[arg-type]
     if server is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator
 
 from schemas.common import VehicleId
 
@@ -32,6 +32,15 @@ class TelemetryConfig(BaseModel):
         ("*",), min_length=1,
         description="Vehicles to record: ids, or '*' for every vehicle (found as they appear).",
     )
+
+    @field_validator("vehicles")
+    @classmethod
+    def _valid_selectors(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        for vid in value:
+            if vid != "*":
+                TypeAdapter(VehicleId).validate_python(vid)  # one key chunk, as the schemas say
+        return value
+
     # Where the recording goes (any combination; see dashboards.recording.open_recording).
     spawn: bool | None = Field(None, description="Native viewer; None: when a display exists.")
     web: bool = Field(False, description="Serve the web viewer and print its URL.")
@@ -44,8 +53,13 @@ class TelemetryConfig(BaseModel):
     # Pipeline.
     queue_size: int = Field(20000, ge=100, le=1_000_000,
                             description="Messages buffered between the bus and the logger.")
-    flush_interval_s: float = Field(0.2, gt=0, le=5,
-                                    description="Rows reach the viewer this often.")
+    flush_interval_s: float = Field(
+        0.25, gt=0, le=5, description="Rows reach the viewer this often (one Rerun chunk per "
+        "entity per flush: fewer chunks are less work for a web viewer).")
+    max_vehicles: int = Field(16, ge=1, le=256,
+                              description="Vehicles tracked at most; later ones are counted.")
+    stop_drain_s: float = Field(0.3, gt=0, le=5,
+                                description="On stop, queued messages are logged this long.")
     health_period_s: float = Field(1.0, gt=0, le=60, description="Health summary period.")
     stale_after_s: float = Field(3.0, gt=0, description="A heartbeat older than this is stale.")
     rings: tuple[RingConfig, ...] = ()

@@ -6,6 +6,12 @@ thread takes from the queue and logs through `dashboards.entities.EntityLogger`,
 the high-rate series. Every `health_period_s` the worker also logs telemetry's own view of each
 vehicle (receive rates, drops, rejections, a summary table). The service reports DEGRADED in its
 heartbeat while it is dropping.
+
+Bounded whatever the peers send: a key's vehicle chunk must be a valid vehicle id (a wildcard
+`*` or an upper-case id is rejected and counted, never a phantom vehicle), at most
+`max_vehicles` vehicles are tracked (later ones are counted as `foreign_vehicles`), and on stop
+the worker logs what is queued for at most `stop_drain_s`, then drops the rest, so SIGTERM ends
+the service in well under 2 s under any load.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import queue
+import re
 import threading
 import time
 from collections import defaultdict
@@ -35,10 +42,30 @@ log = logging.getLogger("telemetry")
 _Item = tuple[float, str, Topic, Any]
 
 
+def _vehicle_id_pattern() -> re.Pattern[str]:
+    """The schemas' own VehicleId pattern (one definition of what a vehicle id is)."""
+    from typing import get_args
+
+    from schemas.common import VehicleId
+
+    for meta in get_args(VehicleId)[1:]:
+        for item in getattr(meta, "metadata", ()):
+            pattern = getattr(item, "pattern", None)
+            if pattern:
+                return re.compile(pattern)
+    raise RuntimeError("schemas.common.VehicleId has no pattern")
+
+
+_VEHICLE_ID = _vehicle_id_pattern()
+
+
 def vehicle_of(key: str) -> str | None:
-    """The vehicle id chunk of a key `blimp/<vehicle_id>/...`, or None for a foreign key."""
+    """The vehicle id chunk of a key `blimp/<vehicle_id>/...`; None for a foreign key or a
+    chunk that is not a valid vehicle id (a wildcard put, say)."""
     parts = key.split("/", 2)
-    return parts[1] if len(parts) >= 2 and parts[0] == ROOT else None
+    if len(parts) < 2 or parts[0] != ROOT:
+        return None
+    return parts[1] if _VEHICLE_ID.fullmatch(parts[1]) else None
 
 
 def viewer_options(config: TelemetryConfig) -> ViewerOptions:
@@ -72,7 +99,12 @@ class TelemetryPipeline:
         self.dropping = False
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._stop_deadline = float("inf")
         self._known: list[str] = [v for v in config.vehicles if v != "*"]
+        self._accepted: set[str] = set(self._known)
+        self.rejected_keys = 0
+        self.foreign_vehicles = 0
+        self.dropped_on_stop = 0
         self._blueprint_vehicles: list[str] = []
         self._last_health = 0.0
         self._last_received: dict[tuple[str, str], int] = {}
@@ -95,7 +127,9 @@ class TelemetryPipeline:
 
     def offer(self, topic: Topic, message: Any, key: str, arrival_s: float | None = None) -> bool:
         """Queue one message; False (and counted) if the queue is full."""
-        vid = vehicle_of(key)
+        if self._stop.is_set():
+            return False  # stopping: a flood must not compete with the shutdown
+        vid = self._accept(key)
         if vid is None:
             return False
         cell = (vid, topic.name)
@@ -112,20 +146,41 @@ class TelemetryPipeline:
             self.received[cell] += 1
         return True
 
+    def _accept(self, key: str) -> str | None:
+        """The vehicle of `key` if it is valid and tracked (bounded by `max_vehicles`)."""
+        vid = key.split("/", 2)[1] if key.count("/") >= 1 else None
+        if vid is not None and vid in self._accepted:  # the fast path: a known vehicle
+            return vid
+        vid = vehicle_of(key)
+        if vid is None:
+            with self._lock:
+                self.rejected_keys += 1
+            return None
+        with self._lock:
+            if vid in self._accepted:
+                return vid
+            if len(self._accepted) >= self.config.max_vehicles:
+                self.foreign_vehicles += 1
+                return None
+            self._accepted.add(vid)
+        return vid
+
     # -- worker -----------------------------------------------------------------------------------
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._work, name="telemetry-logger", daemon=True)
         self._thread.start()
 
-    def stop(self, timeout_s: float = 10.0) -> None:
-        """Log what is queued, flush, and end the worker."""
+    def stop(self, timeout_s: float | None = None) -> None:
+        """Log what is queued (for at most `stop_drain_s`; the rest is dropped and counted),
+        flush, and end the worker."""
         if self._thread is None:
             return
+        self._stop_deadline = time.monotonic() + self.config.stop_drain_s
         self._stop.set()
         with contextlib.suppress(queue.Full):
-            self._queue.put(None, timeout=1.0)
-        self._thread.join(timeout_s)
+            self._queue.put_nowait(None)
+        self._thread.join(self.config.stop_drain_s + 1.0 if timeout_s is None else timeout_s)
         self._thread = None
 
     def drain(self, timeout_s: float = 10.0) -> bool:
@@ -153,6 +208,10 @@ class TelemetryPipeline:
                     if self._stop.is_set() and self._queue.empty():
                         break
                     continue
+                if self._stop.is_set() and time.monotonic() > self._stop_deadline:
+                    self._queue.task_done()
+                    self.dropped_on_stop += 1 + self._discard_queue()
+                    break
                 try:
                     self._log(item)
                 finally:
@@ -163,6 +222,16 @@ class TelemetryPipeline:
             self._housekeeping()
         self._housekeeping(force_health=True)
         self._safe(self.logger.flush)
+
+    def _discard_queue(self) -> int:
+        n = 0
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return n
+            self._queue.task_done()
+            n += item is not None  # the stop sentinel is no message
 
     def _log(self, item: _Item) -> None:
         arrival, vid, topic, message = item
@@ -229,7 +298,10 @@ class TelemetryPipeline:
         out: dict[str, int] = {"queue_depth": self._queue.qsize(),
                                "max_queue_depth": self.max_queue_depth,
                                "log_errors": self.log_errors,
-                               "vehicles": len(self._known)}
+                               "vehicles": len(self._known),
+                               "rejected_keys": self.rejected_keys,
+                               "foreign_vehicles": self.foreign_vehicles,
+                               "dropped_on_stop": self.dropped_on_stop}
         for kind, table in cells.items():
             for (_, name), n in table.items():
                 key = f"{name}.{kind}"
@@ -271,9 +343,13 @@ def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
                 runtime.set_state(wanted)
         return 0
     finally:
+        t0 = time.monotonic()
         runtime.shutdown()  # the STOPPING heartbeat still reaches our own recording
-        time.sleep(min(config.flush_interval_s, 0.2))
+        t1 = time.monotonic()
         pipeline.stop()
-        live.close()
+        t2 = time.monotonic()
+        live.close(timeout_s=0.5)
+        log.info("stopped: heartbeat %.2f s, logger %.2f s, sinks %.2f s (dropped on stop: %d)",
+                 t1 - t0, t2 - t1, time.monotonic() - t2, pipeline.dropped_on_stop)
         if live.save_path is not None:
             announce(f"recorded {live.save_path}; view it with: blimp replay {live.save_path}")

@@ -1,4 +1,4 @@
-"""`blimp sim --flight-mode assist|assist_rate|manual|continuous` flies each mode end to end over Zenoh."""
+"""`blimp sim --flight-mode MODE` flies each flight mode end to end over Zenoh."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("mode", ["assist", "assist_rate", "manual", "continuous"])
 def test_each_mode_flies(mode):
-    rec = record_sim("modes", "--lockstep", "--duration", "9", "--flight-mode", mode, "--no-telemetry")
+    rec = record_sim("modes", "--lockstep", "--duration", "9", "--flight-mode", mode,
+                     "--no-telemetry")
     statuses, truths = rec.get("controller_status"), rec.get("sim_truth")
     armed = [s for s in statuses if s.armed]
     assert armed and {s.mode.value for s in armed} == {mode}
