@@ -1,8 +1,13 @@
 """Dashboard blueprints: the viewer layout as a function of the vehicle ids only, never of data.
 
 Layout: the 3D scene (blimps, trails, rings) and a health panel on the left; one tab per vehicle
-on the right with attitude, body rates, pitch against its target, the window-phase lanes (with
-mode, failsafe and arming), sticks and motors. Entity paths are those of `dashboards.entities`.
+on the right with attitude, body rates, pitch against its target with a marker at each window
+opening, and the windows: a lane of the last few seconds (individual preemption windows are
+readable at any session length) beside the whole-session lanes of mode, failsafe and arming,
+and the window counter; then sticks and motors. Plots scroll: each shows the last
+`PLOT_WINDOW_S` before the time cursor. Legends are off (they covered the curves); each view's
+title says how to read it, and hovering a curve names it. Entity paths are those of
+`dashboards.paths`.
 """
 
 from __future__ import annotations
@@ -11,24 +16,21 @@ from collections.abc import Sequence
 
 import rerun.blueprint as rrb
 
-from dashboards.entities import (
+from dashboards.paths import (
     RINGS_ROOT,
     VEHICLE_TIME,
     body_path,
     entity_path,
+    health_root,
     vehicle_path,
 )
-from schemas.topics import (
-    CONTROLLER_STATUS,
-    HEARTBEAT,
-    IMU,
-    MOTOR_COMMAND,
-    PILOT_COMMAND,
-    SIM_TRUTH,
-)
+from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
 
 PLOT_WINDOW_S = 20.0
 """Time-series views show the last this-many seconds before the time cursor."""
+WINDOW_LANE_S = 3.0
+"""The close-up window lane shows the last this-many seconds: single windows (0.2-0.4 s) read."""
+_NO_LEGEND = rrb.PlotLegend(visible=False)
 
 
 def _window(seconds: float = PLOT_WINDOW_S) -> rrb.VisibleTimeRange:
@@ -37,6 +39,11 @@ def _window(seconds: float = PLOT_WINDOW_S) -> rrb.VisibleTimeRange:
         start=rrb.TimeRangeBoundary.cursor_relative(seconds=-seconds),
         end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
     )
+
+
+def _plot(name: str, contents: list[str], seconds: float = PLOT_WINDOW_S) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(name=name, origin="/", contents=contents, time_ranges=[
+        _window(seconds)], plot_legend=_NO_LEGEND)
 
 
 def scene_view(vehicle_ids: Sequence[str]) -> rrb.Spatial3DView:
@@ -52,68 +59,71 @@ def scene_view(vehicle_ids: Sequence[str]) -> rrb.Spatial3DView:
 
 
 def attitude_view(vid: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        name=f"{vid}: attitude (rad)", origin="/",
-        contents=[f"+ {entity_path(SIM_TRUTH, vid, 'attitude')}/**",
-                  f"+ {entity_path(IMU, vid, 'attitude')}/**"],
-        time_ranges=[_window()],
-    )
+    return _plot(f"{vid}: attitude rad (roll red, pitch green, yaw blue; dark truth, light IMU)",
+                 [f"+ {entity_path(SIM_TRUTH, vid, 'attitude')}/**",
+                  f"+ {entity_path(IMU, vid, 'attitude')}/**"])
 
 
 def rates_view(vid: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        name=f"{vid}: body rates omega_x/y/z (rad/s)", origin="/",
-        contents=[f"+ {entity_path(IMU, vid, 'gyro')}/**"], time_ranges=[_window()],
-    )
+    return _plot(f"{vid}: body rates rad/s (x red, y green, z blue; dark truth, light IMU)",
+                 [f"+ {entity_path(IMU, vid, 'gyro')}/**",
+                  f"+ {entity_path(SIM_TRUTH, vid, 'rate')}/**"])
 
 
 def pitch_view(vid: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        name=f"{vid}: pitch vs target (rad)", origin="/",
-        contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_rad')}",
-                  f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_target_rad')}"],
-        time_ranges=[_window()],
-    )
+    return _plot(f"{vid}: pitch vs target rad; dots = window opened",
+                 [f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_rad')}",
+                  f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_target_rad')}",
+                  f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_opened')}"])
 
 
-def phase_view(vid: str) -> rrb.StateTimelineView:
-    """Window phase lanes, with mode, failsafe and arming beneath."""
+def window_lane_view(vid: str) -> rrb.StateTimelineView:
+    """The last few seconds of the window phase: every preemption window on its own."""
     return rrb.StateTimelineView(
-        name=f"{vid}: window phase / mode / failsafe", origin="/",
-        contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, name)}"
-                  for name in ("window_phase", "mode", "failsafe", "armed")],
-        time_ranges=[_window()],
+        name=f"{vid}: windows, last {WINDOW_LANE_S:g} s (idle grey, balancing orange, "
+             "stabilising blue)", origin="/",
+        contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_phase')}"],
+        time_ranges=[_window(WINDOW_LANE_S)],
     )
+
+
+def session_lanes_view(vid: str) -> rrb.StateTimelineView:
+    """The whole session: mode, failsafe and arming (and the window phase, for the big picture)."""
+    return rrb.StateTimelineView(
+        name=f"{vid}: whole session: mode / failsafe / armed / window phase", origin="/",
+        contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, name)}"
+                  for name in ("mode", "failsafe", "armed", "window_phase")],
+    )
+
+
+def window_count_view(vid: str) -> rrb.TimeSeriesView:
+    return _plot(f"{vid}: windows opened (count) and time in window s",
+                 [f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_count')}",
+                  f"+ {entity_path(CONTROLLER_STATUS, vid, 'time_in_window_s')}"])
 
 
 def sticks_view(vid: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        name=f"{vid}: sticks", origin="/",
-        contents=[f"+ {entity_path(PILOT_COMMAND, vid, axis)}"
-                  for axis in ("surge", "sway", "heave", "yaw")],
-        time_ranges=[_window()],
-    )
+    return _plot(f"{vid}: sticks (surge red, sway green, heave blue, yaw purple)",
+                 [f"+ {entity_path(PILOT_COMMAND, vid, axis)}"
+                  for axis in ("surge", "sway", "heave", "yaw")])
 
 
 def motors_view(vid: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(
-        name=f"{vid}: motors (normalised)", origin="/",
-        contents=[f"+ {MOTOR_COMMAND.key(vid)}/**",
-                  f"- {entity_path(MOTOR_COMMAND, vid, 'armed')}"],
-        time_ranges=[_window()],
-    )
+    return _plot(f"{vid}: motors, normalised (hover a curve for its name)",
+                 [f"+ {MOTOR_COMMAND.key(vid)}/**",
+                  f"- {entity_path(MOTOR_COMMAND, vid, 'armed')}"])
+
+
+def windows_panel(vid: str) -> rrb.Container:
+    return rrb.Vertical(window_lane_view(vid), session_lanes_view(vid), window_count_view(vid),
+                        row_shares=[1, 2, 2], name=f"{vid}: windows")
 
 
 def vehicle_tab(vid: str) -> rrb.Container:
     return rrb.Grid(
-        attitude_view(vid), rates_view(vid), pitch_view(vid), phase_view(vid), sticks_view(vid),
-        motors_view(vid), grid_columns=2, name=vid,
+        attitude_view(vid), rates_view(vid), pitch_view(vid), windows_panel(vid),
+        sticks_view(vid), motors_view(vid), grid_columns=2, name=vid,
     )
-
-
-def _health_root(vid: str) -> str:
-    """`blimp/<id>/health`: the parent of every service's heartbeat entities."""
-    return HEARTBEAT.key(vid, service="").rstrip("/")
 
 
 def health_panel(vehicle_ids: Sequence[str]) -> rrb.Container:
@@ -124,15 +134,13 @@ def health_panel(vehicle_ids: Sequence[str]) -> rrb.Container:
     events = rrb.TextLogView(
         name="events", origin="/", contents=[f"+ {vehicle_path(vid)}/**" for vid in vehicle_ids],
     )
-    rates = rrb.TimeSeriesView(
-        name="message rates (Hz) and step latency (s)", origin="/",
-        contents=[f"+ {vehicle_path(vid, 'telemetry', 'rate_hz')}/**" for vid in vehicle_ids]
-        + [f"+ {entity_path(CONTROLLER_STATUS, vid, 'step_latency_s')}" for vid in vehicle_ids],
-        time_ranges=[_window(60.0)],
-    )
+    rates = _plot("message rates (Hz) and step latency (s)",
+                  [f"+ {vehicle_path(vid, 'telemetry', 'rate_hz')}/**" for vid in vehicle_ids]
+                  + [f"+ {entity_path(CONTROLLER_STATUS, vid, 'step_latency_s')}"
+                     for vid in vehicle_ids], seconds=60.0)
     services = rrb.StateTimelineView(
         name="services", origin="/",
-        contents=[f"+ {_health_root(vid)}/**" for vid in vehicle_ids],
+        contents=[f"+ {health_root(vid)}/**" for vid in vehicle_ids],
         time_ranges=[_window(60.0)],
     )
     return rrb.Tabs(*summaries, events, rates, services, name="health")

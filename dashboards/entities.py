@@ -1,12 +1,9 @@
 """The message-to-entity logging map: every message becomes Rerun entities under its own key.
 
-Entity paths mirror the key expressions of `schemas.topics` (the path of a message's entities is
-its key, `Topic.key()`, plus a field path), so `blimp/<id>/imu` carries
-`blimp/<id>/imu/gyro/omega_z`, `blimp/<id>/controller/status` carries
-`blimp/<id>/controller/status/window_phase`, and so on; `ENTITY_TABLE` lists them all. A few
-entities are not messages and live beside the keys: the blimp's body pose and geometry
-(`blimp/<id>/body/...`), its trail (`blimp/<id>/trail`), what telemetry itself measured
-(`blimp/<id>/telemetry/...`) and world-fixed geometry such as target rings (`world/rings/<name>`).
+Paths and timelines are in `dashboards.paths` (entity paths mirror the key expressions),
+batching in `dashboards.columns`, colours in `dashboards.colours`, static geometry in
+`dashboards.geometry`, and where rows go (file at full rate, live viewers thinned and never
+blocking) in `dashboards.sinks`. This module decides what each message becomes.
 
 Time: a vehicle message is logged on its own sample stamp, timeline `vehicle_time` (the IMU
 clock: sim time or vehicle monotonic time), plus `arrival_time` (ground wall clock when telemetry
@@ -15,30 +12,59 @@ received it). Pilot commands are stamped on the ground clock: they are logged on
 so the sticks line up with the attitude in the default view. Heartbeats and telemetry's own
 health rows go on `arrival_time` and the vehicle's latest `vehicle_time`.
 
-Cost: `rr.log` costs ~40-100 us per call, too much for 200 Hz IMU + 200 Hz status of several
-vehicles, so `EntityLogger` buffers rows per message stream and sends them as columns
-(`send_columns`, one call per entity per flush, whatever the number of rows); states and text
-events are sent only when they change; 3D extras (trail, thrust arrows) are throttled.
+ControllerStatus: its enum fields become state lanes and its numeric fields scalars, both read
+from the schema (`STATUS_STATE_FIELDS`, `STATUS_SCALAR_FIELDS`), so a field added to the schema
+is plotted with no change here. Each window opening is also a marker (`window_opened` = 1).
 
-Frames: world NED (logged as `ViewCoordinates.FRD` at the root: x north, y east, z down), body FRD.
 Our quaternions are (w, x, y, z) body to world; Rerun's are (x, y, z, w).
 """
 
 from __future__ import annotations
 
-import math
+import enum
 import time
+import types
+import typing
 import weakref
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import rerun as rr
 
+from dashboards import geometry
+from dashboards.batching import BatchingLogger, LoggerOptions
+from dashboards.colours import (
+    ARMED_COLORS,
+    AXIS_COLORS,
+    ENUM_COLORS,
+    IMU_AXIS_COLORS,
+    MODE_COLORS,
+    MOTOR_COLORS,
+    SERVICE_STATE_COLORS,
+    STATUS_COLORS,
+    VEHICLE_COLORS,
+    rgba,
+)
+from dashboards.columns import Times
 from dashboards.frames import euler_from_quat, quat_wxyz_to_xyzw
-from schemas.common import FailsafeState, Mode, WindowPhase
+from dashboards.geometry import log_ring
+from dashboards.paths import (
+    ARRIVAL_TIME,
+    ENTITY_TABLE,
+    LOGGED_TOPICS,
+    PILOT_TIME,
+    RINGS_ROOT,
+    VEHICLE_TIME,
+    WORLD_ROOT,
+    body_path,
+    entity_path,
+    health_root,
+    ring_path,
+    vehicle_path,
+)
 from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
@@ -50,187 +76,50 @@ from schemas.topics import (
     IMU,
     MOTOR_COMMAND,
     PILOT_COMMAND,
-    ROOT,
     SIM_TRUTH,
     Topic,
 )
 from schemas.truth import VehicleTruth
 from services.common.vehicle import (
     MOTOR_NAMES,
-    VehicleParams,
     thruster_directions,
     thruster_positions_m,
 )
 
-VEHICLE_TIME = "vehicle_time"
-"""Duration timeline: the message's own sample stamp on the vehicle clock, s."""
-PILOT_TIME = "pilot_time"
-"""Duration timeline: a pilot command's own stamp on the ground station's monotonic clock, s."""
-ARRIVAL_TIME = "arrival_time"
-"""Timestamp timeline: ground wall clock when telemetry received the message."""
-
-WORLD_ROOT = "world"
-RINGS_ROOT = f"{WORLD_ROOT}/rings"
-
-# Lane colours of the state timelines (RGBA).
-WINDOW_PHASE_COLORS: dict[str, int] = {
-    WindowPhase.IDLE.value: 0x9E9E9EFF,
-    WindowPhase.BALANCING.value: 0xFFA726FF,
-    WindowPhase.STABILISING.value: 0x42A5F5FF,
-}
-MODE_COLORS: dict[str, int] = {
-    Mode.DISARMED.value: 0x757575FF,
-    Mode.MANUAL.value: 0xAB47BCFF,
-    Mode.ASSIST.value: 0x66BB6AFF,
-    Mode.ASSIST_RATE.value: 0x9CCC65FF,
-    Mode.CONTINUOUS.value: 0x26A69AFF,
-    Mode.FAILSAFE.value: 0xEF5350FF,
-}
-FAILSAFE_COLORS: dict[str, int] = {
-    FailsafeState.OK.value: 0x66BB6AFF,
-    FailsafeState.PILOT_LOST.value: 0xFFA726FF,
-    FailsafeState.IMU_LOST.value: 0xEF5350FF,
-    FailsafeState.SHUTDOWN.value: 0x757575FF,
-}
-ARMED_COLORS: dict[str, int] = {"armed": 0xEF5350FF, "disarmed": 0x757575FF}
-SERVICE_STATE_COLORS: dict[str, int] = {
-    ServiceState.STARTING.value: 0x42A5F5FF,
-    ServiceState.RUNNING.value: 0x66BB6AFF,
-    ServiceState.DEGRADED.value: 0xFFA726FF,
-    ServiceState.STOPPING.value: 0x757575FF,
-}
-_AXIS_COLORS = (0xE53935FF, 0x43A047FF, 0x1E88E5FF)
-_MOTOR_COLORS = (0xE53935FF, 0xFB8C00FF, 0xFDD835FF, 0x43A047FF, 0x1E88E5FF, 0x8E24AAFF)
-_VEHICLE_COLORS = (0x26C6DAFF, 0xFF7043FF, 0x9CCC65FF, 0xAB47BCFF, 0xFFCA28FF, 0x5C6BC0FF)
+__all__ = [
+    "ARRIVAL_TIME", "ENTITY_TABLE", "LOGGED_TOPICS", "PILOT_TIME", "RINGS_ROOT", "VEHICLE_TIME",
+    "WORLD_ROOT", "EntityLogger", "LoggerOptions", "STATUS_SCALAR_FIELDS", "STATUS_STATE_FIELDS",
+    "body_path", "entity_path", "health_root", "log_message", "log_ring", "logger_for",
+    "ring_path", "vehicle_path",
+]
 
 
-# --- Paths ---------------------------------------------------------------------------------------
+# --- ControllerStatus fields, from the schema ----------------------------------------------------
 
-def entity_path(topic: Topic, vehicle_id: str, *parts: str, **fill: str) -> str:
-    """`<key expression of topic>/<parts...>`: the entity of one field of one message."""
-    return "/".join((topic.key(vehicle_id, **fill), *parts))
-
-
-def vehicle_path(vehicle_id: str, *parts: str) -> str:
-    """An entity beside the keys of one vehicle (body, trail, telemetry)."""
-    return "/".join((ROOT, vehicle_id, *parts))
-
-
-def body_path(vehicle_id: str) -> str:
-    """The blimp's body frame: Transform3D body FRD -> world NED, geometry as its children."""
-    return vehicle_path(vehicle_id, "body")
-
-
-def ring_path(name: str) -> str:
-    return f"{RINGS_ROOT}/{rr.escape_entity_path_part(name)}"
-
-
-LOGGED_TOPICS: tuple[Topic, ...] = (
-    PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
-)
-"""The topics with an entity mapping (parameters and presence are not messages to plot)."""
-
-# What each message becomes: (topic, field path under its key, what it is). For the README and
-# for tests; the code below is the authority.
-ENTITY_TABLE: tuple[tuple[Topic, str, str], ...] = (
-    (IMU, "gyro/omega_x|omega_y|omega_z", "Scalars, body rates p q r, rad/s"),
-    (IMU, "accel/x|y|z", "Scalars, specific force in body FRD, m/s^2"),
-    (IMU, "attitude/roll|pitch|yaw", "Scalars from the fused attitude, rad"),
-    (SIM_TRUTH, "attitude/roll|pitch|yaw", "Scalars, true attitude, rad"),
-    (SIM_TRUTH, "position/n|e|d", "Scalars, CB position in world NED, m"),
-    (SIM_TRUTH, "velocity/u|v|w", "Scalars, CB velocity in body axes, m/s"),
-    (SIM_TRUTH, "rate/omega_x|omega_y|omega_z", "Scalars, true body rates, rad/s"),
-    (SIM_TRUTH, "thrust/<motor name>", "Scalars, thrust after lag and saturation, N"),
-    (CONTROLLER_STATUS, "window_phase|mode|failsafe|armed", "StateChange lanes (on change)"),
-    (CONTROLLER_STATUS, "<numeric field name>", "Scalars: pitch_rad, pitch_target_rad, ..."),
-    (CONTROLLER_STATUS, "events", "TextLog: mode, failsafe, arming, windows opened"),
-    (MOTOR_COMMAND, "<motor name>", "Scalars, normalised command"),
-    (MOTOR_COMMAND, "armed", "StateChange (on change)"),
-    (PILOT_COMMAND, "surge|sway|heave|yaw|arm|disarm", "Scalars, normalised sticks, buttons 0/1"),
-    (PILOT_COMMAND, "mode_request", "StateChange (on change)"),
-    (PILOT_COMMAND, "events", "TextLog: button presses, mode requests"),
-    (HEARTBEAT, "state", "StateChange of each service (on change)"),
-    (HEARTBEAT, "uptime_s | counters/<name>", "Scalars (counter 'a.b' -> counters/a/b)"),
-    (HEARTBEAT, "events", "TextLog: service state changes"),
-)
+def _status_fields() -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """(enum fields, always-present numbers, optional numbers) of ControllerStatus."""
+    states, numbers, optional = [], [], []
+    for name, info in ControllerStatus.model_fields.items():
+        annotation = info.annotation
+        args = typing.get_args(annotation)
+        is_optional = typing.get_origin(annotation) in (typing.Union, types.UnionType) and \
+            type(None) in args
+        base = next((a for a in args if a is not type(None)), annotation) if is_optional \
+            else annotation
+        if typing.get_origin(base) is typing.Annotated:
+            base = typing.get_args(base)[0]
+        if name in _LANE_ONLY:
+            continue
+        if isinstance(base, type) and issubclass(base, enum.Enum):
+            states.append(name)
+        elif base in (float, int, bool):
+            (optional if is_optional else numbers).append(name)
+    return tuple(states), tuple(numbers), tuple(optional)
 
 
-# --- Column buffers ------------------------------------------------------------------------------
-
-Times = tuple[tuple[str, float], ...]
-"""((timeline, value), ...): duration timelines in s, ARRIVAL_TIME in s since the Unix epoch."""
-
-
-def _time_columns(timelines: tuple[str, ...], columns: list[list[float]]) -> list[rr.TimeColumn]:
-    out = []
-    for name, values in zip(timelines, columns, strict=True):
-        # Round to whole nanoseconds (a plain cast truncates 2.11 s to 2.109999999 s).
-        nanos = np.rint(np.asarray(values, dtype=np.float64) * 1e9).astype(np.int64)
-        if name == ARRIVAL_TIME:
-            out.append(rr.TimeColumn(name, timestamp=nanos.astype("datetime64[ns]")))
-        else:
-            out.append(rr.TimeColumn(name, duration=nanos.astype("timedelta64[ns]")))
-    return out
-
-
-@dataclass
-class _ScalarStream:
-    """Rows of one message stream: the same entities and timelines in every row."""
-
-    entities: tuple[str, ...]
-    timelines: tuple[str, ...]
-    times: list[list[float]] = field(default_factory=list)
-    rows: list[tuple[float, ...]] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        self.times = [[] for _ in self.timelines]
-
-    def append(self, times: Times, values: tuple[float, ...]) -> None:
-        for column, (_, value) in zip(self.times, times, strict=True):
-            column.append(value)
-        self.rows.append(values)
-
-    def flush(self, rec: rr.RecordingStream) -> int:
-        if not self.rows:
-            return 0
-        indexes = _time_columns(self.timelines, self.times)
-        values = np.asarray(self.rows, dtype=np.float64)
-        descriptor = rr.Scalars.descriptor_scalars()
-        for i, entity in enumerate(self.entities):
-            column = rr.ComponentColumn(descriptor, rr.components.ScalarBatch(values[:, i]))
-            rec.send_columns(entity, indexes=indexes, columns=[column])
-        n = len(self.rows)
-        self.rows.clear()
-        for column in self.times:
-            column.clear()
-        return n * len(self.entities)
-
-
-@dataclass
-class _EventStream:
-    """Sparse rows of one entity (state changes, text events, poses)."""
-
-    timelines: tuple[str, ...]
-    times: list[list[float]] = field(default_factory=list)
-    values: list[Any] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        self.times = [[] for _ in self.timelines]
-
-    def append(self, times: Times, value: Any) -> None:
-        for column, (_, t) in zip(self.times, times, strict=True):
-            column.append(t)
-        self.values.append(value)
-
-    def take(self) -> tuple[list[rr.TimeColumn], list[Any]] | None:
-        if not self.values:
-            return None
-        indexes = _time_columns(self.timelines, self.times)
-        values = list(self.values)
-        self.values.clear()
-        for column in self.times:
-            column.clear()
-        return indexes, values
+_LANE_ONLY = ("armed",)
+STATUS_STATE_FIELDS, STATUS_SCALAR_FIELDS, STATUS_OPTIONAL_FIELDS = _status_fields()
+"""Lanes (enums; `armed` is a lane too), scalars, and scalars that may be absent (None)."""
 
 
 @dataclass
@@ -242,57 +131,32 @@ class _VehicleState:
     has_truth: bool = False
     states: dict[str, str] = field(default_factory=dict)
     trail: deque[tuple[float, float, float]] = field(default_factory=lambda: deque(maxlen=600))
-    next_trail_s: float = -math.inf
-    next_arrows_s: float = -math.inf
+    next_trail_s: float = -float("inf")
+    next_arrows_s: float = -float("inf")
     last_window_count: int | None = None
     last_buttons: tuple[bool, bool] = (False, False)
     last_heartbeat_arrival: dict[str, float] = field(default_factory=dict)
     last_heartbeat: dict[str, Heartbeat] = field(default_factory=dict)
+    last_live_state: dict[str, str] = field(default_factory=dict)
+    """Per service, its last state before stopping: what the health panel shows at the end."""
 
 
-@dataclass(frozen=True)
-class LoggerOptions:
-    """Tuning of EntityLogger; defaults keep up with 200 Hz IMU + 200 Hz status per vehicle."""
-
-    flush_interval_s: float = 0.2
-    """Buffered rows are sent at least this often (wall clock); the live view lags by this much."""
-    max_rows: int = 400
-    """...or when one stream has this many rows."""
-    trail_points: int = 600
-    trail_period_s: float = 0.2
-    """Vehicle time between trail updates (the trail is a whole LineStrips3D per update)."""
-    arrows_period_s: float = 0.05
-    """Vehicle time between thrust-arrow updates."""
-    arrow_length_m: float = 0.15
-    """Arrow length of a full-scale motor command."""
-    vehicle_params: VehicleParams = field(default_factory=VehicleParams)
-
-
-# --- The logger ----------------------------------------------------------------------------------
-
-class EntityLogger:
+class EntityLogger(BatchingLogger):
     """Maps messages to entities of one recording, buffering the high-rate series.
 
+    `rec` gets every row (the file); `live_rec`, if given, gets the rows thinned to
+    `live_period_s` from a queue that never blocks the caller (see `dashboards.sinks`).
     Not thread-safe: call it from one thread (telemetry's worker). `flush()` sends what is
     buffered; `maybe_flush()` does so when the interval has passed; call `flush()` before closing.
     """
 
-    def __init__(self, rec: rr.RecordingStream, options: LoggerOptions | None = None,
-                 *, wall_clock: Any = time.time) -> None:
-        self.rec = rec
-        self.options = options or LoggerOptions()
-        self._wall = wall_clock
+    def __init__(self, rec: rr.RecordingStream | None, options: LoggerOptions | None = None,
+                 *, wall_clock: Any = time.time, live_rec: rr.RecordingStream | None = None
+                 ) -> None:
+        super().__init__(rec, options, wall_clock=wall_clock, live_rec=live_rec)
         self._vehicles: dict[str, _VehicleState] = {}
-        self._scalars: dict[tuple[tuple[str, ...], tuple[str, ...]], _ScalarStream] = {}
-        self._states: dict[tuple[str, tuple[str, ...]], _EventStream] = {}
-        self._texts: dict[tuple[str, tuple[str, ...]], _EventStream] = {}
-        self._poses: dict[tuple[str, tuple[str, ...]], _EventStream] = {}
-        self._paths: dict[tuple[str, str, str], tuple[str, ...]] = {}
-        self._named: set[str] = set()
-        self._last_flush = self._wall()
-        self.rows_logged = 0
         self.messages_logged = 0
-        self._log_world()
+        geometry.log_world(self._log_static)
 
     # -- public -----------------------------------------------------------------------------------
 
@@ -325,48 +189,6 @@ class EntityLogger:
             raise TypeError(f"no entity mapping for {type(message).__name__} on {topic.name}")
         self.messages_logged += 1
 
-    def maybe_flush(self, now_s: float | None = None) -> bool:
-        now = self._wall() if now_s is None else now_s
-        full = any(len(s.rows) >= self.options.max_rows for s in self._scalars.values())
-        if full or now - self._last_flush >= self.options.flush_interval_s:
-            self.flush()
-            return True
-        return False
-
-    def flush(self) -> None:
-        """Send every buffered row."""
-        self._last_flush = self._wall()
-        for stream in self._scalars.values():
-            self.rows_logged += stream.flush(self.rec)
-        for (entity, _), stream in self._states.items():
-            taken = stream.take()
-            if taken:
-                indexes, values = taken
-                self.rec.send_columns(entity, indexes=indexes, columns=[
-                    rr.ComponentColumn(rr.StateChange.descriptor_state(),
-                                       rr.components.TextBatch(values))])
-        for (entity, _), stream in self._texts.items():
-            taken = stream.take()
-            if taken:
-                indexes, values = taken
-                self.rec.send_columns(entity, indexes=indexes, columns=[
-                    rr.ComponentColumn(rr.TextLog.descriptor_text(),
-                                       rr.components.TextBatch([v[0] for v in values])),
-                    rr.ComponentColumn(rr.TextLog.descriptor_level(),
-                                       rr.components.TextLogLevelBatch([v[1] for v in values])),
-                ])
-        for (entity, _), stream in self._poses.items():
-            taken = stream.take()
-            if taken:
-                indexes, values = taken
-                quats = rr.components.RotationQuatBatch([v[1] for v in values])
-                columns = [rr.ComponentColumn(rr.Transform3D.descriptor_quaternion(), quats)]
-                if values[0][0] is not None:  # a stream holds poses either all with or all without
-                    columns.append(rr.ComponentColumn(
-                        rr.Transform3D.descriptor_translation(),
-                        rr.components.Translation3DBatch([v[0] for v in values])))
-                self.rec.send_columns(entity, indexes=indexes, columns=columns)
-
     def log_health(self, vehicle_id: str, rates_hz: dict[str, float],
                    counts: dict[str, dict[str, int]], arrival_s: float | None = None,
                    stale_after_s: float = 3.0) -> None:
@@ -386,8 +208,8 @@ class EntityLogger:
         kinds = ("dropped", "rejected")
         cells = [(name, kind) for name in sorted(counts) for kind in kinds]
         if cells:
-            self._scalar(vehicle_id, "telemetry/count", tuple(f"{n}.{k}" for n, k in cells), times,
-                         tuple(float(counts[n].get(k, 0)) for n, k in cells),
+            self._scalar(vehicle_id, "telemetry/count", tuple(f"{n}.{k}" for n, k in cells),
+                         times, tuple(float(counts[n].get(k, 0)) for n, k in cells),
                          lambda: tuple(vehicle_path(vehicle_id, "telemetry", k, n)
                                        for n, k in cells))
         self._send_now(vehicle_path(vehicle_id, "telemetry", "summary"), times,
@@ -401,20 +223,19 @@ class EntityLogger:
 
     def _imu(self, vid: str, vehicle: _VehicleState, m: ImuSample, arrival: float) -> None:
         times = self._vehicle_times(vehicle, m.header.stamp_s, arrival)
-        self._scalar(vid, "imu/gyro", ("omega_x", "omega_y", "omega_z"), times, m.gyro_rad_s,
-                     lambda: self._leaves(IMU, vid, "gyro", ("omega_x", "omega_y", "omega_z")),
-                     labels=("omega_x (imu) rad/s", "omega_y (imu) rad/s", "omega_z (imu) rad/s"),
-                     colors=_AXIS_COLORS)
+        rates = ("omega_x", "omega_y", "omega_z")
+        self._scalar(vid, "imu/gyro", rates, times, m.gyro_rad_s,
+                     lambda: self._leaves(IMU, vid, "gyro", rates),
+                     labels=tuple(f"{r} imu rad/s" for r in rates), colors=IMU_AXIS_COLORS)
         self._scalar(vid, "imu/accel", ("x", "y", "z"), times, m.accel_m_s2,
                      lambda: self._leaves(IMU, vid, "accel", ("x", "y", "z")),
                      labels=("accel x m/s^2", "accel y m/s^2", "accel z m/s^2"),
-                     colors=_AXIS_COLORS)
+                     colors=AXIS_COLORS)
         if m.attitude is not None:
-            self._scalar(vid, "imu/attitude", ("roll", "pitch", "yaw"), times,
-                         euler_from_quat(m.attitude),
-                         lambda: self._leaves(IMU, vid, "attitude", ("roll", "pitch", "yaw")),
-                         labels=("roll (imu) rad", "pitch (imu) rad", "yaw (imu) rad"),
-                         colors=_AXIS_COLORS)
+            angles = ("roll", "pitch", "yaw")
+            self._scalar(vid, "imu/attitude", angles, times, euler_from_quat(m.attitude),
+                         lambda: self._leaves(IMU, vid, "attitude", angles),
+                         labels=tuple(f"{a} imu rad" for a in angles), colors=IMU_AXIS_COLORS)
             if not vehicle.has_truth:
                 self._pose(vid, times, None, quat_wxyz_to_xyzw(m.attitude))
 
@@ -422,67 +243,59 @@ class EntityLogger:
         vehicle.has_truth = True
         stamp = m.header.stamp_s
         times = self._vehicle_times(vehicle, stamp, arrival)
-        self._scalar(vid, "truth/attitude", ("roll", "pitch", "yaw"), times,
-                     (m.roll_rad, m.pitch_rad, m.yaw_rad),
-                     lambda: self._leaves(SIM_TRUTH, vid, "attitude", ("roll", "pitch", "yaw")),
-                     labels=("roll (truth) rad", "pitch (truth) rad", "yaw (truth) rad"),
-                     colors=_AXIS_COLORS)
+        angles, rates = ("roll", "pitch", "yaw"), ("omega_x", "omega_y", "omega_z")
+        self._scalar(vid, "truth/attitude", angles, times, (m.roll_rad, m.pitch_rad, m.yaw_rad),
+                     lambda: self._leaves(SIM_TRUTH, vid, "attitude", angles),
+                     labels=tuple(f"{a} truth rad" for a in angles), colors=AXIS_COLORS)
         self._scalar(vid, "truth/position", ("n", "e", "d"), times, m.position_m,
                      lambda: self._leaves(SIM_TRUTH, vid, "position", ("n", "e", "d")),
-                     labels=("north m", "east m", "down m"), colors=_AXIS_COLORS)
+                     labels=("north m", "east m", "down m"), colors=AXIS_COLORS)
         self._scalar(vid, "truth/velocity", ("u", "v", "w"), times, m.velocity_body_m_s,
                      lambda: self._leaves(SIM_TRUTH, vid, "velocity", ("u", "v", "w")),
-                     labels=("u m/s", "v m/s", "w m/s"), colors=_AXIS_COLORS)
-        rates = ("omega_x", "omega_y", "omega_z")
+                     labels=("u m/s", "v m/s", "w m/s"), colors=AXIS_COLORS)
         self._scalar(vid, "truth/rate", rates, times, m.rate_body_rad_s,
                      lambda: self._leaves(SIM_TRUTH, vid, "rate", rates),
-                     labels=("omega_x (truth) rad/s", "omega_y (truth) rad/s",
-                             "omega_z (truth) rad/s"), colors=_AXIS_COLORS)
+                     labels=tuple(f"{r} truth rad/s" for r in rates), colors=AXIS_COLORS)
         self._scalar(vid, "truth/thrust", MOTOR_NAMES, times, m.thrust_n,
                      lambda: self._leaves(SIM_TRUTH, vid, "thrust", MOTOR_NAMES),
-                     labels=tuple(f"{n} N" for n in MOTOR_NAMES), colors=_MOTOR_COLORS)
+                     labels=tuple(f"{n} N" for n in MOTOR_NAMES), colors=MOTOR_COLORS)
         self._pose(vid, times, m.position_m, quat_wxyz_to_xyzw(m.attitude))
         vehicle.trail.append(m.position_m)
         period = self.options.trail_period_s
         if stamp >= vehicle.next_trail_s or stamp < vehicle.next_trail_s - 10 * period:
             vehicle.next_trail_s = stamp + period
-            color = _VEHICLE_COLORS[vehicle.index % len(_VEHICLE_COLORS)]
+            color = VEHICLE_COLORS[vehicle.index % len(VEHICLE_COLORS)]
             self._send_now(vehicle_path(vid, "trail"), times,
-                           rr.LineStrips3D([list(vehicle.trail)], colors=_rgba([color]),
+                           rr.LineStrips3D([list(vehicle.trail)], colors=rgba([color]),
                                            radii=[0.005]))
-
-    _STATUS_FIELDS = (
-        "time_in_window_s", "window_count", "command_surge_norm", "command_yaw_norm", "pitch_rad",
-        "pitch_target_rad", "pitch_error_rad", "omega_z_rad_s", "omega_y_rad_s",
-        "stabiliser_torque_n_m", "stabiliser_u_n_m", "balance_force_n", "saturated",
-    )
-    _STATUS_OPTIONAL = ("pilot_age_s", "step_latency_s")
 
     def _status(self, vid: str, vehicle: _VehicleState, m: ControllerStatus,
                 arrival: float) -> None:
         times = self._vehicle_times(vehicle, m.header.stamp_s, arrival)
-        fields = self._STATUS_FIELDS
+        fields = STATUS_SCALAR_FIELDS
         self._scalar(vid, "status", fields, times, tuple(float(getattr(m, f)) for f in fields),
-                     lambda: self._leaves(CONTROLLER_STATUS, vid, None, fields))
-        for name in self._STATUS_OPTIONAL:
+                     lambda: self._leaves(CONTROLLER_STATUS, vid, None, fields),
+                     colors=STATUS_COLORS)
+        for name in STATUS_OPTIONAL_FIELDS:
             value = getattr(m, name)
             if value is not None:
                 self._scalar(vid, f"status/{name}", (name,), times, (float(value),),
                              lambda name=name: (entity_path(CONTROLLER_STATUS, vid, name),))
         events = entity_path(CONTROLLER_STATUS, vid, "events")
-        for name, value, colors in (
-            ("window_phase", m.window_phase.value, WINDOW_PHASE_COLORS),
-            ("mode", m.mode.value, MODE_COLORS),
-            ("failsafe", m.failsafe.value, FAILSAFE_COLORS),
-            ("armed", "armed" if m.armed else "disarmed", ARMED_COLORS),
-        ):
+        lanes = [(name, getattr(m, name).value, ENUM_COLORS.get(name, MODE_COLORS))
+                 for name in STATUS_STATE_FIELDS]
+        lanes.append(("armed", "armed" if m.armed else "disarmed", ARMED_COLORS))
+        for name, value, colors in lanes:
             changed, old = self._state(vehicle, entity_path(CONTROLLER_STATUS, vid, name), times,
                                        value, colors)
             if changed and old is not None and name != "window_phase":
                 alarming = (name == "failsafe" and value != "ok") or value == "failsafe"
-                level = "WARN" if alarming else "INFO"
-                self._text(events, times, f"{name}: {old} -> {value}", level)
+                self._text(events, times, f"{name}: {old} -> {value}",
+                           "WARN" if alarming else "INFO")
         if vehicle.last_window_count is not None and m.window_count > vehicle.last_window_count:
+            self._scalar(vid, "status/window_opened", ("window_opened",), times, (m.pitch_rad,),
+                         lambda: (entity_path(CONTROLLER_STATUS, vid, "window_opened"),),
+                         labels=("window opened",), colors=(0xFFFFFFFF,), points=True)
             self._text(events, times, f"window {m.window_count} opened (surge "
                        f"{m.command_surge_norm:+.2f}, yaw {m.command_yaw_norm:+.2f})", "DEBUG")
         vehicle.last_window_count = m.window_count
@@ -492,7 +305,7 @@ class EntityLogger:
         times = self._vehicle_times(vehicle, stamp, arrival)
         self._scalar(vid, "motors", MOTOR_NAMES, times, m.throttle_norm,
                      lambda: self._leaves(MOTOR_COMMAND, vid, None, MOTOR_NAMES),
-                     labels=MOTOR_NAMES, colors=_MOTOR_COLORS)
+                     labels=MOTOR_NAMES, colors=MOTOR_COLORS)
         self._state(vehicle, entity_path(MOTOR_COMMAND, vid, "armed"), times,
                     "armed" if m.armed else "disarmed", ARMED_COLORS)
         if stamp >= vehicle.next_arrows_s or stamp < vehicle.next_arrows_s - 1.0:
@@ -502,7 +315,7 @@ class EntityLogger:
             vectors = thruster_directions() * command[:, None] * self.options.arrow_length_m
             self._send_now(vehicle_path(vid, "body", "thrust"), times,
                            rr.Arrows3D(vectors=vectors, origins=thruster_positions_m(p),
-                                       colors=_rgba(_MOTOR_COLORS), radii=[0.004]))
+                                       colors=rgba(MOTOR_COLORS), radii=[0.004]))
 
     def _pilot(self, vid: str, vehicle: _VehicleState, m: PilotCommand, arrival: float) -> None:
         times = self._ground_times(vehicle, arrival, pilot_stamp_s=m.header.stamp_s)
@@ -512,7 +325,7 @@ class EntityLogger:
                       float(m.disarm)),
                      lambda: self._leaves(PILOT_COMMAND, vid, None, names),
                      labels=("surge", "sway", "heave", "yaw", "arm button", "disarm button"),
-                     colors=(*_AXIS_COLORS, 0x8E24AAFF, 0xEF5350FF, 0x757575FF))
+                     colors=(*AXIS_COLORS, 0x8E24AAFF, 0xEF5350FF, 0x757575FF))
         request = m.mode_request.value if m.mode_request is not None else "none"
         changed, _ = self._state(vehicle, entity_path(PILOT_COMMAND, vid, "mode_request"), times,
                                  request, {**MODE_COLORS, "none": 0x424242FF})
@@ -530,7 +343,10 @@ class EntityLogger:
         svc = m.service
         vehicle.last_heartbeat_arrival[svc] = arrival
         vehicle.last_heartbeat[svc] = m
-        counter_names = tuple(sorted(m.counters))
+        if m.state is not ServiceState.STOPPING:
+            vehicle.last_live_state[svc] = m.state.value
+        # At most max_counters names per service: a peer cannot grow the entity tree.
+        counter_names = tuple(sorted(m.counters))[: self.options.max_counters]
         leaves = ("uptime_s", *(f"counters/{n}" for n in counter_names))
         values = (m.uptime_s, *(float(m.counters[n]) for n in counter_names))
 
@@ -558,7 +374,8 @@ class EntityLogger:
             vehicle = _VehicleState(index=len(self._vehicles),
                                     trail=deque(maxlen=self.options.trail_points))
             self._vehicles[vid] = vehicle
-            self._log_vehicle_static(vid, vehicle.index)
+            geometry.log_vehicle(self._log_static, vid, vehicle.index,
+                                 self.options.vehicle_params)
         return vehicle
 
     @staticmethod
@@ -582,77 +399,18 @@ class EntityLogger:
         base = entity_path(topic, vid, group) if group else topic.key(vid)
         return tuple(f"{base}/{n}" for n in names)
 
-    def _scalar(self, vid: str, group: str, names: tuple[str, ...], times: Times,
-                values: Sequence[float], make_paths: Any, labels: Sequence[str] | None = None,
-                colors: Sequence[int] | None = None) -> None:
-        cache_key = (vid, group, "|".join(names))
-        paths = self._paths.get(cache_key)
-        if paths is None:
-            paths = make_paths()
-            self._paths[cache_key] = paths
-            for i, path in enumerate(paths):
-                if path not in self._named:
-                    self._named.add(path)
-                    self.rec.log(path, rr.SeriesLines(
-                        names=[labels[i] if labels else path.rsplit("/", 1)[-1]],
-                        colors=_rgba([colors[i % len(colors)]]) if colors else None), static=True)
-        timelines = tuple(name for name, _ in times)
-        key = (paths, timelines)
-        stream = self._scalars.get(key)
-        if stream is None:
-            stream = _ScalarStream(paths, timelines)
-            self._scalars[key] = stream
-        stream.append(times, tuple(values))
-
-    def _state(self, vehicle: _VehicleState, entity: str, times: Times, value: str,
-               colors: dict[str, int]) -> tuple[bool, str | None]:
-        """Record a state if it changed: (changed, previous state or None the first time)."""
-        old = vehicle.states.get(entity)
-        if old == value:
-            return False, old
-        if old is None:
-            values = list(colors)
-            self.rec.log(entity, rr.StateConfiguration(
-                values=values, colors=_rgba([colors[v] for v in values])), static=True)
-        vehicle.states[entity] = value
-        self._event(self._states, entity, times, value)
-        return True, old
-
-    def _text(self, entity: str, times: Times, text: str, level: str) -> None:
-        self._event(self._texts, entity, times, (text, level))
-
-    def _pose(self, vid: str, times: Times, translation: Sequence[float] | None,
-              quat_xyzw: Sequence[float]) -> None:
-        # Attitude-only poses (IMU) and full poses (truth) go to separate streams.
-        entity = body_path(vid)
-        kind = "pose" if translation is not None else "attitude"
-        self._event(self._poses, entity, times,
-                    (tuple(translation) if translation is not None else None, tuple(quat_xyzw)),
-                    stream_key=(entity, (*(n for n, _ in times), kind)))
-
     @staticmethod
-    def _event(store: dict[tuple[str, tuple[str, ...]], _EventStream], entity: str, times: Times,
-               value: Any, stream_key: tuple[str, tuple[str, ...]] | None = None) -> None:
-        timelines = tuple(name for name, _ in times)
-        key = stream_key or (entity, timelines)
-        stream = store.get(key)
-        if stream is None:
-            stream = _EventStream(timelines)
-            store[key] = stream
-        stream.append(times, value)
-
-    def _send_now(self, entity: str, times: Times, archetype: Any) -> None:
-        """One row, now, with explicit times (low-rate entities: trail, arrows, summaries)."""
-        indexes = _time_columns(tuple(n for n, _ in times), [[t] for _, t in times])
-        self.rec.send_columns(entity, indexes=indexes, columns=_columns_of(archetype))
-
-    def _summary(self, vehicle: _VehicleState, rates_hz: dict[str, float],
+    def _summary(vehicle: _VehicleState, rates_hz: dict[str, float],
                  counts: dict[str, dict[str, int]], arrival: float, stale_after_s: float) -> str:
         lines = ["| service | state | uptime s | last seen s ago |", "|---|---|---|---|"]
         for svc in sorted(vehicle.last_heartbeat):
             hb = vehicle.last_heartbeat[svc]
             age = arrival - vehicle.last_heartbeat_arrival[svc]
-            state = hb.state.value if age <= stale_after_s else f"**STALE** ({hb.state.value})"
+            state = hb.state.value
+            if hb.state is ServiceState.STOPPING:  # the session's end: say how it ran
+                state = f"{vehicle.last_live_state.get(svc, 'starting')}, then stopped"
+            if age > stale_after_s:
+                state = f"**STALE** ({state})"
             lines.append(f"| {svc} | {state} | {hb.uptime_s:.0f} | {age:.1f} |")
         if not vehicle.last_heartbeat:
             lines.append("| (no heartbeat yet) | | | |")
@@ -663,48 +421,6 @@ class EntityLogger:
             lines.append(f"| {name} | {rates_hz.get(name, 0.0):.1f} | {c.get('received', 0)} | "
                          f"{c.get('dropped', 0)} | {c.get('rejected', 0)} |")
         return "\n".join(lines)
-
-    # -- static -----------------------------------------------------------------------------------
-
-    def _log_world(self) -> None:
-        self.rec.log("/", rr.ViewCoordinates.FRD, static=True)  # world NED: x north, y east, z down
-
-    def _log_vehicle_static(self, vid: str, index: int) -> None:
-        p = self.options.vehicle_params
-        color = _VEHICLE_COLORS[index % len(_VEHICLE_COLORS)]
-        body = body_path(vid)
-        self.rec.log(f"{body}/envelope", rr.Ellipsoids3D(
-            half_sizes=[[p.envelope_diameter_m / 2, p.envelope_diameter_m / 2,
-                         p.envelope_height_m / 2]],
-            colors=_rgba([(color & 0xFFFFFF00) | 0x60]), fill_mode="solid", labels=[vid],
-            show_labels=True), static=True)
-        half_gondola = p.gondola_height_m / 2
-        self.rec.log(f"{body}/gondola", rr.Boxes3D(
-            centers=[[0.0, 0.0, p.r2_m - half_gondola]],
-            half_sizes=[[p.r3_m + 0.01, p.r3_m + 0.01, half_gondola]],
-            colors=_rgba([0x5D4037FF]), fill_mode="solid"), static=True)
-        self.rec.log(f"{body}/thrusters", rr.Points3D(
-            thruster_positions_m(p), colors=_rgba(_MOTOR_COLORS), radii=[0.008],
-            labels=list(MOTOR_NAMES), show_labels=False), static=True)
-        axis = p.envelope_diameter_m * 0.6
-        self.rec.log(f"{body}/axes", rr.Arrows3D(
-            vectors=[[axis, 0, 0], [0, axis, 0], [0, 0, axis]], colors=_rgba(_AXIS_COLORS),
-            labels=["forward", "right", "down"], show_labels=False, radii=[0.004]), static=True)
-
-
-def _rgba(colors: Iterable[int]) -> np.ndarray:
-    """0xRRGGBBAA integers as the unambiguous uint32 array Rerun wants."""
-    return np.asarray(list(colors), dtype=np.uint32)
-
-
-def _columns_of(archetype: Any) -> list[rr.ComponentColumn]:
-    """One-row component columns of an archetype instance, for send_columns."""
-    columns = []
-    for batch in archetype.as_component_batches():
-        arrow = batch.as_arrow_array()
-        columns.append(rr.ComponentColumn(batch.component_descriptor(), batch,
-                                          lengths=[len(arrow)]))
-    return columns
 
 
 # --- Module-level API ----------------------------------------------------------------------------
@@ -735,24 +451,3 @@ def log_message(rec: rr.RecordingStream, vehicle_id: str, topic: Topic, message:
     else:
         logger.maybe_flush()
 
-
-def log_ring(rec: rr.RecordingStream, center_ned_m: Sequence[float], radius_m: float, *,
-             normal_ned: Sequence[float] = (1.0, 0.0, 0.0), name: str = "target",
-             color: int = 0xFFD600FF, segments: int = 64) -> str:
-    """Log a world-fixed target ring (static) at `world/rings/<name>`; returns the entity path.
-
-    `normal_ned` is the direction the ring is flown through (default: north).
-    """
-    n = np.asarray(normal_ned, dtype=float)
-    n = n / np.linalg.norm(n)
-    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(n, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    angles = np.linspace(0.0, 2.0 * math.pi, segments + 1)
-    points = (np.asarray(center_ned_m, dtype=float)[None, :]
-              + radius_m * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v))
-    path = ring_path(name)
-    rec.log(path, rr.LineStrips3D([points], colors=_rgba([color]), radii=[0.02], labels=[name]),
-            static=True)
-    return path

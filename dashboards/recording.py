@@ -9,9 +9,11 @@ view it. `replay` shows a recorded file the same way.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
+import threading
 import time
 import urllib.parse
 from collections.abc import Callable, Mapping
@@ -69,19 +71,51 @@ class ViewerOptions:
 
 @dataclass
 class LiveRecording:
-    """An open recording and where it goes."""
+    """An open recording and where it goes: one stream for the file, one for live viewers.
 
-    rec: rr.RecordingStream
+    Both streams carry the same recording id. The file stream gets every row; the viewer stream
+    is meant for `EntityLogger(live_rec=...)`, which thins it and never blocks on it (a viewer
+    that lags makes Rerun's sender block: see `dashboards.sinks`).
+    """
+
+    file_rec: rr.RecordingStream | None = None
+    view_rec: rr.RecordingStream | None = None
     sinks: list[str] = field(default_factory=list)
     save_path: Path | None = None
     grpc_url: str | None = None
     web_url: str | None = None
 
-    def close(self, timeout_s: float = 1.0) -> None:
-        """Flush (for at most `timeout_s`: a stalled viewer must not hold the exit) and
-        disconnect every sink."""
-        self.rec.flush(timeout_sec=timeout_s)
-        self.rec.disconnect()
+    @property
+    def rec(self) -> rr.RecordingStream:
+        """The main stream (the file's if there is one): for code that logs directly."""
+        main = self.file_rec or self.view_rec
+        assert main is not None
+        return main
+
+    @property
+    def streams(self) -> list[rr.RecordingStream]:
+        return [r for r in (self.file_rec, self.view_rec) if r is not None]
+
+    def close(self, timeout_s: float = 1.0) -> bool:
+        """Flush and disconnect every sink; False if a live viewer did not let go in
+        `timeout_s` (Rerun's sender blocks on a stalled viewer; the file is closed first and
+        is complete either way, and the caller may then exit without waiting for the viewer)."""
+        if self.file_rec is not None:
+            self.file_rec.flush()
+            self.file_rec.disconnect()
+        if self.view_rec is None:
+            return True
+        view_rec = self.view_rec
+
+        def let_go() -> None:
+            with contextlib.suppress(RuntimeError):  # "Flush timed out": a lagging viewer
+                view_rec.flush(timeout_sec=timeout_s)
+            view_rec.disconnect()
+
+        closer = threading.Thread(target=let_go, name="viewer-close", daemon=True)
+        closer.start()
+        closer.join(timeout_s + 0.5)
+        return not closer.is_alive()
 
 
 def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_ID,
@@ -89,10 +123,12 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
                    blueprint: rrb.Blueprint | None = None,
                    env: Mapping[str, str] | None = None,
                    announce: Callable[[str], None] = print) -> LiveRecording:
-    """Open a recording stream with the sinks of `options`; `announce` gets one line per sink."""
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    live = LiveRecording(rec)
-    sinks: list[object] = []
+    """Open the recording's streams with the sinks of `options`; `announce` gets one line per
+    sink."""
+    import uuid
+
+    recording_id = recording_id or str(uuid.uuid4())
+    live = LiveRecording()
     display = has_display(env)
     spawn = options.spawn
     if spawn is None:
@@ -105,19 +141,24 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
     if save_path is not None:
         save_path = Path(save_path)
         save_path.parent.mkdir(parents=True, exist_ok=True)
+        live.file_rec = rr.RecordingStream(application_id, recording_id=recording_id)
         # No footer: a footer's chunk manifest is kept in memory for the whole session and
         # grew telemetry by ~60 MB/min; the file stays a valid, streamable RRD.
-        sinks.append(rr.FileSink(str(save_path), write_footer=False))
+        live.file_rec.set_sinks(rr.FileSink(str(save_path), write_footer=False),
+                                default_blueprint=blueprint)
         live.save_path = save_path
         live.sinks.append(f"file {save_path}")
+    viewer_sinks: list[object] = []
+    if spawn or options.web or options.connect_url:
+        live.view_rec = rr.RecordingStream(application_id, recording_id=recording_id)
     if options.connect_url:
-        sinks.append(rr.GrpcSink(options.connect_url))
+        viewer_sinks.append(rr.GrpcSink(options.connect_url))
         live.sinks.append(f"viewer at {options.connect_url}")
     if spawn:
         rr.spawn(port=options.spawn_port, connect=False, executable_path=str(rerun_executable()),
-                 recording=rec)
+                 recording=live.view_rec)
         url = f"rerun+http://127.0.0.1:{options.spawn_port}/proxy"
-        sinks.append(rr.GrpcSink(url))
+        viewer_sinks.append(rr.GrpcSink(url))
         live.sinks.append(f"native viewer on port {options.spawn_port}")
     server = None
     if options.web:
@@ -125,18 +166,20 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
         server = rr.GrpcServerSink(options.bind_ip, options.grpc_port,
                                    server_memory_limit=options.server_memory_limit,
                                    newest_first=True)
-        sinks.append(server)
-    rec.set_sinks(*sinks, default_blueprint=blueprint)  # type: ignore[arg-type]
+        viewer_sinks.append(server)
+    if live.view_rec is not None:
+        live.view_rec.set_sinks(*viewer_sinks, default_blueprint=blueprint)  # type: ignore[arg-type]
     if server is not None:
         live.grpc_url = f"rerun+http://127.0.0.1:{options.grpc_port}/proxy"
         rr.serve_web_viewer(web_port=options.web_port, open_browser=False, connect_to=live.grpc_url)
         live.web_url = web_viewer_url(options.web_port, live.grpc_url)
         live.sinks.append(f"web viewer {live.web_url}")
         announce(f"web viewer: {live.web_url}  (gRPC {live.grpc_url})")
-    if recording_name:
-        rec.send_recording_name(recording_name)
-    if blueprint is not None:
-        rec.send_blueprint(blueprint, make_active=True, make_default=True)
+    for rec in live.streams:
+        if recording_name:
+            rec.send_recording_name(recording_name)
+        if blueprint is not None:
+            rec.send_blueprint(blueprint, make_active=True, make_default=True)
     return live
 
 

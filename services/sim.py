@@ -73,8 +73,10 @@ class SimConfig:
 
 
 class Child:
-    def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False) -> None:
+    def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False,
+                 vehicle_id: str = "") -> None:
         self.name = name
+        self.vehicle_id = vehicle_id
         self.argv = argv
         self.proc = subprocess.Popen(
             argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -94,6 +96,11 @@ class Child:
         for line in self.proc.stdout:
             if TASK_DONE in line:
                 self.task_done = line.split(TASK_DONE, 1)[1].strip()
+            if line.startswith("web viewer: ") and self.vehicle_id:
+                from services.session import update_session
+
+                with contextlib.suppress(OSError, ValueError):
+                    update_session(self.vehicle_id, web_url=line.split()[2])
             print(f"[{self.name:<10}] {line.rstrip()}", file=out, flush=True)  # type: ignore[call-overload]
 
     def stop(self, timeout_s: float) -> int:
@@ -195,7 +202,8 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     try:
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
-            children[name] = Child(name, child_argv(name, config), out, terminal=keyboard)
+            children[name] = Child(name, child_argv(name, config), out, terminal=keyboard,
+                                   vehicle_id=config.vehicle_id)
         while not stop.is_set():
             for name, child in children.items():
                 code = child.proc.poll()

@@ -60,6 +60,9 @@ class TelemetryConfig(BaseModel):
                               description="Vehicles tracked at most; later ones are counted.")
     stop_drain_s: float = Field(0.3, gt=0, le=5,
                                 description="On stop, queued messages are logged this long.")
+    live_period_s: float = Field(
+        0.1, gt=0, le=1, description="Live viewers get at most one row per series per this "
+        "much vehicle time (the file gets every row): a browser on a small machine keeps up.")
     health_period_s: float = Field(1.0, gt=0, le=60, description="Health summary period.")
     stale_after_s: float = Field(3.0, gt=0, description="A heartbeat older than this is stale.")
     rings: tuple[RingConfig, ...] = ()

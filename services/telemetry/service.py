@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import queue
 import re
 import threading
@@ -77,16 +78,18 @@ def viewer_options(config: TelemetryConfig) -> ViewerOptions:
 class TelemetryPipeline:
     """Bus -> bounded queue -> worker thread -> Rerun. Start, feed (or subscribe), stop."""
 
-    def __init__(self, rec: rr.RecordingStream, config: TelemetryConfig, *,
+    def __init__(self, rec: rr.RecordingStream | None, config: TelemetryConfig, *,
                  bus_stats: Any = None, vehicle_params: VehicleParams | None = None,
-                 wall_clock: Callable[[], float] = time.time) -> None:
+                 wall_clock: Callable[[], float] = time.time,
+                 live_rec: rr.RecordingStream | None = None) -> None:
         self.rec = rec
         self.config = config
         self._wall = wall_clock
         self._queue: queue.Queue[_Item | None] = queue.Queue(maxsize=config.queue_size)
         self.logger = EntityLogger(rec, LoggerOptions(
-            flush_interval_s=config.flush_interval_s,
-            vehicle_params=vehicle_params or VehicleParams()), wall_clock=wall_clock)
+            flush_interval_s=config.flush_interval_s, live_period_s=config.live_period_s,
+            vehicle_params=vehicle_params or VehicleParams()), wall_clock=wall_clock,
+            live_rec=live_rec)
         self._bus_stats = bus_stats
         self._lock = threading.Lock()
         self.received: dict[tuple[str, str], int] = defaultdict(int)
@@ -221,7 +224,7 @@ class TelemetryPipeline:
                     self.max_queue_depth = depth
             self._housekeeping()
         self._housekeeping(force_health=True)
-        self._safe(self.logger.flush)
+        self._safe(self.logger.close)
 
     def _discard_queue(self) -> int:
         n = 0
@@ -250,7 +253,7 @@ class TelemetryPipeline:
         if self._known != self._blueprint_vehicles:
             self._blueprint_vehicles = list(self._known)
             blueprint = dashboard_blueprint(self._blueprint_vehicles)
-            self._safe(lambda: self.rec.send_blueprint(blueprint))
+            self._safe(lambda: self.logger.send_blueprint(blueprint))
         now = self._wall()
         self._safe(lambda: self.logger.maybe_flush(now))
         if force_health or now - self._last_health >= self.config.health_period_s:
@@ -301,7 +304,8 @@ class TelemetryPipeline:
                                "vehicles": len(self._known),
                                "rejected_keys": self.rejected_keys,
                                "foreign_vehicles": self.foreign_vehicles,
-                               "dropped_on_stop": self.dropped_on_stop}
+                               "dropped_on_stop": self.dropped_on_stop,
+                               "live_dropped": self.logger.live_dropped}
         for kind, table in cells.items():
             for (_, name), n in table.items():
                 key = f"{name}.{kind}"
@@ -321,10 +325,12 @@ def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
     live = open_recording(viewer_options(config), recording_id=config.recording_id,
                           recording_name=f"blimp telemetry ({', '.join(config.vehicles)})",
                           blueprint=dashboard_blueprint(concrete), announce=announce)
-    pipeline = TelemetryPipeline(live.rec, config, bus_stats=bus.stats, vehicle_params=params)
-    for ring in config.rings:
-        log_ring(live.rec, ring.center_ned_m, ring.radius_m, normal_ned=ring.normal_ned,
-                 name=ring.name)
+    pipeline = TelemetryPipeline(live.file_rec, config, bus_stats=bus.stats,
+                                 vehicle_params=params, live_rec=live.view_rec)
+    for rec in live.streams:
+        for ring in config.rings:
+            log_ring(rec, ring.center_ned_m, ring.radius_m, normal_ned=ring.normal_ned,
+                     name=ring.name)
     runtime.counter_sources.append(pipeline.counters)
     pipeline.start()
     pipeline.subscribe(bus)
@@ -348,8 +354,15 @@ def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
         t1 = time.monotonic()
         pipeline.stop()
         t2 = time.monotonic()
-        live.close(timeout_s=0.5)
-        log.info("stopped: heartbeat %.2f s, logger %.2f s, sinks %.2f s (dropped on stop: %d)",
-                 t1 - t0, t2 - t1, time.monotonic() - t2, pipeline.dropped_on_stop)
+        viewer_let_go = live.close(timeout_s=0.5)
+        log.info("stopped: heartbeat %.2f s, logger %.2f s, sinks %.2f s (dropped on stop: %d, "
+                 "live viewer dropped: %d)", t1 - t0, t2 - t1, time.monotonic() - t2,
+                 pipeline.dropped_on_stop, pipeline.logger.live_dropped)
         if live.save_path is not None:
             announce(f"recorded {live.save_path}; view it with: blimp replay {live.save_path}")
+        if not viewer_let_go:
+            # Rerun's sender is stuck on a stalled viewer and would hold the interpreter's exit
+            # (and its atexit flush) for ever; the file is complete, so leave now.
+            log.warning("a live viewer did not take its last data; exiting without it")
+            logging.shutdown()
+            os._exit(0)

@@ -5,7 +5,13 @@ from __future__ import annotations
 import rerun as rr
 import rerun.blueprint as rrb
 
-from dashboards.blueprint import dashboard_blueprint, phase_view, vehicle_tab
+from dashboards.blueprint import (
+    WINDOW_LANE_S,
+    dashboard_blueprint,
+    session_lanes_view,
+    vehicle_tab,
+    window_lane_view,
+)
 from dashboards.entities import entity_path
 from schemas.topics import CONTROLLER_STATUS
 
@@ -33,7 +39,11 @@ def test_the_same_ids_give_the_same_layout():
     assert _shape(vehicle_tab("b1")) != _shape(vehicle_tab("b2"))
 
 
-def test_the_phase_view_shows_the_window_phase_lane():
-    view = phase_view("b1")
-    assert isinstance(view, rrb.StateTimelineView)
-    assert f"+ {entity_path(CONTROLLER_STATUS, 'b1', 'window_phase')}" in view.contents
+def test_a_close_up_window_lane_sits_beside_the_whole_session_lanes():
+    lane = window_lane_view("b1")
+    assert isinstance(lane, rrb.StateTimelineView)
+    assert lane.contents == [f"+ {entity_path(CONTROLLER_STATUS, 'b1', 'window_phase')}"]
+    assert f"last {WINDOW_LANE_S:g} s" in lane.name
+    session = session_lanes_view("b1")
+    for name in ("mode", "failsafe", "armed", "window_phase"):
+        assert f"+ {entity_path(CONTROLLER_STATUS, 'b1', name)}" in session.contents

@@ -33,11 +33,11 @@ def test_web_viewer_url_carries_the_grpc_url():
 
 
 def _log_some(live, n: int = 20) -> None:
-    logger = EntityLogger(live.rec)
+    logger = EntityLogger(live.file_rec, live_rec=live.view_rec)
     v = SyntheticVehicle("b1")
     for k in range(n):
         logger.log("b1", IMU, v.imu(k * 0.01), arrival_s=1.7e9 + k * 0.01)
-    logger.flush()
+    logger.close()
 
 
 def test_headless_default_records_to_a_file_and_says_how_to_view_it(tmp_path):
@@ -69,7 +69,8 @@ def test_file_and_live_viewer_sinks_together(tmp_path):
                               env={}, announce=lambda _line: None)
         assert len(live.sinks) == 2
         _log_some(live)
-        live.rec.flush()
+        for rec in live.streams:
+            rec.flush()
         client = ViewerClient.connect(viewer.url)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not client.get_state().recordings:
