@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 DURATION ?= 30
 ARGS ?=
 
-.PHONY: sim test bench lint system-deps plots screenshot experiment schemas clean
+.PHONY: sim test bench lint system-deps plots screenshot web-lag pilot-screenshot experiment schemas clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,8 +36,13 @@ plots: $(STAMP)
 	$(BIN)/blimp sim-plots docs/img
 
 screenshot: $(STAMP) system-deps
-	$(BIN)/blimp sim --lockstep --duration 30 --pilot synthetic:1 --save runs/readme.rrd
+	$(BIN)/blimp sim --lockstep --duration 18 --pilot synthetic:1 --save runs/readme.rrd
 	$(BIN)/blimp dashboard screenshot runs/readme.rrd docs/img/dashboard.png
+
+# The browser lag measurement (Playwright + Chromium on `blimp sim --web`) and its README figure.
+web-lag: $(STAMP) system-deps
+	BLIMP_LAG_TEST=1 BLIMP_LAG_BUDGET_S=1 LAG_FIGURE=docs/img/web_lag.png \
+		$(BIN)/python -m pytest -q -s tests/dashboards/test_web_lag.py -p no:randomly
 
 experiment: $(STAMP)
 	$(BIN)/blimp experiment crossing --out docs/results/crossing

@@ -41,9 +41,16 @@ def _window(seconds: float = PLOT_WINDOW_S) -> rrb.VisibleTimeRange:
     )
 
 
+def _axis(seconds: float) -> rrb.TimeAxis:
+    """A time axis showing the last `seconds` before the cursor: the view scrolls with it."""
+    return rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-seconds),
+        end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0)))
+
+
 def _plot(name: str, contents: list[str], seconds: float = PLOT_WINDOW_S) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(name=name, origin="/", contents=contents, time_ranges=[
-        _window(seconds)], plot_legend=_NO_LEGEND)
+        _window(seconds)], axis_x=_axis(seconds), plot_legend=_NO_LEGEND)
 
 
 def scene_view(vehicle_ids: Sequence[str]) -> rrb.Spatial3DView:
@@ -59,19 +66,19 @@ def scene_view(vehicle_ids: Sequence[str]) -> rrb.Spatial3DView:
 
 
 def attitude_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: attitude rad (roll red, pitch green, yaw blue; dark truth, light IMU)",
+    return _plot(f"{vid}: attitude rad · r/p/y = red/green/blue · light = IMU",
                  [f"+ {entity_path(SIM_TRUTH, vid, 'attitude')}/**",
                   f"+ {entity_path(IMU, vid, 'attitude')}/**"])
 
 
 def rates_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: body rates rad/s (x red, y green, z blue; dark truth, light IMU)",
+    return _plot(f"{vid}: rates rad/s · x/y/z = red/green/blue · light = IMU",
                  [f"+ {entity_path(IMU, vid, 'gyro')}/**",
                   f"+ {entity_path(SIM_TRUTH, vid, 'rate')}/**"])
 
 
 def pitch_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: pitch vs target rad; dots = window opened",
+    return _plot(f"{vid}: pitch, target rad · dot = window opened",
                  [f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_rad')}",
                   f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_target_rad')}",
                   f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_opened')}"])
@@ -80,49 +87,51 @@ def pitch_view(vid: str) -> rrb.TimeSeriesView:
 def window_lane_view(vid: str) -> rrb.StateTimelineView:
     """The last few seconds of the window phase: every preemption window on its own."""
     return rrb.StateTimelineView(
-        name=f"{vid}: windows, last {WINDOW_LANE_S:g} s (idle grey, balancing orange, "
-             "stabilising blue)", origin="/",
+        name=f"{vid}: windows, last {WINDOW_LANE_S:g} s · balancing orange, stabilising blue",
+        origin="/",
         contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_phase')}"],
-        time_ranges=[_window(WINDOW_LANE_S)],
+        time_view=_axis(WINDOW_LANE_S),
     )
 
 
 def session_lanes_view(vid: str) -> rrb.StateTimelineView:
     """The whole session: mode, failsafe and arming (and the window phase, for the big picture)."""
     return rrb.StateTimelineView(
-        name=f"{vid}: whole session: mode / failsafe / armed / window phase", origin="/",
+        name=f"{vid}: whole session", origin="/",
         contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, name)}"
                   for name in ("mode", "failsafe", "armed", "window_phase")],
     )
 
 
 def window_count_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: windows opened (count) and time in window s",
-                 [f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_count')}",
-                  f"+ {entity_path(CONTROLLER_STATUS, vid, 'time_in_window_s')}"])
+    return _plot(f"{vid}: windows opened (count)",
+                 [f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_count')}"])
 
 
 def sticks_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: sticks (surge red, sway green, heave blue, yaw purple)",
+    return _plot(f"{vid}: sticks · surge/sway/heave red/green/blue",
                  [f"+ {entity_path(PILOT_COMMAND, vid, axis)}"
                   for axis in ("surge", "sway", "heave", "yaw")])
 
 
 def motors_view(vid: str) -> rrb.TimeSeriesView:
-    return _plot(f"{vid}: motors, normalised (hover a curve for its name)",
+    return _plot(f"{vid}: motors, normalised",
                  [f"+ {MOTOR_COMMAND.key(vid)}/**",
                   f"- {entity_path(MOTOR_COMMAND, vid, 'armed')}"])
 
 
 def windows_panel(vid: str) -> rrb.Container:
-    return rrb.Vertical(window_lane_view(vid), session_lanes_view(vid), window_count_view(vid),
-                        row_shares=[1, 2, 2], name=f"{vid}: windows")
+    return rrb.Vertical(window_lane_view(vid), session_lanes_view(vid), row_shares=[1, 2],
+                        name=f"{vid}: windows")
 
 
 def vehicle_tab(vid: str) -> rrb.Container:
-    return rrb.Grid(
-        attitude_view(vid), rates_view(vid), pitch_view(vid), windows_panel(vid),
-        sticks_view(vid), motors_view(vid), grid_columns=2, name=vid,
+    return rrb.Vertical(
+        rrb.Horizontal(attitude_view(vid), rates_view(vid)),
+        rrb.Horizontal(pitch_view(vid), windows_panel(vid)),
+        rrb.Horizontal(sticks_view(vid), motors_view(vid), window_count_view(vid),
+                       column_shares=[2, 2, 1]),
+        row_shares=[1, 1.3, 1], name=vid,
     )
 
 

@@ -239,9 +239,41 @@ def _flat_columns(table: pa.Table, index: dict[str, EntityInfo], parent: str
     return out
 
 
+# Units of the columns whose field name does not carry one, by the group's path ending.
+_GROUP_UNITS: dict[tuple[str, ...], str] = {
+    ("imu", "gyro"): "rad_s", ("imu", "accel"): "m_s2", ("imu", "attitude"): "rad",
+    ("truth", "attitude"): "rad", ("truth", "position"): "m", ("truth", "velocity"): "m_s",
+    ("truth", "rate"): "rad_s", ("truth", "thrust"): "n", ("motors", "command"): "norm",
+    ("pilot", "command"): "norm", ("telemetry", "rate_hz"): "hz",
+}
+_UNIT_SUFFIXES = ("_s", "_rad", "_rad_s", "_n", "_n_m", "_norm", "_m", "_m_s", "_hz", "_unix_s")
+_UNITLESS = {"window_count": "_count", "saturated": "_bool", "arm": "_bool", "disarm": "_bool",
+             "window_opened": "_rad", "uptime_s": ""}
+
+
+def with_unit(column: str, parent: str) -> str:
+    """`pitch` under .../truth/attitude -> `pitch_rad`; names that say their unit, states and
+    events stay as they are (a state has no unit: its values are names)."""
+    if column.endswith(_UNIT_SUFFIXES) or "." in column or column in (
+            "events", "state", "mode", "window_phase", "failsafe", "armed", "mode_request"):
+        return column
+    leaf = column.rsplit("/", 1)[-1]
+    if leaf in _UNITLESS:
+        return column + _UNITLESS[leaf]
+    parts = tuple(parent.strip("/").split("/"))
+    for ending, unit in _GROUP_UNITS.items():
+        if parts[-len(ending):] == ending:
+            return f"{column}_{unit}"
+    if "counters" in parts or column.startswith("counters/"):
+        return column + "_count"
+    return column
+
+
 def group_table(store: ChunkStore, index: dict[str, EntityInfo], parent: str,
                 members: list[str]) -> pa.Table | None:
-    """One flat table (time columns in seconds, one column per field) of an entity group."""
+    """One flat table (time columns in seconds, one column per field, a unit in every numeric
+    header) of an entity group, with state columns forward-filled on the sample grid (a state
+    holds until it changes, so every row says the mode, arming and window phase it was in)."""
     timeline = _group_index(index, members)
     if timeline is None:
         return None
@@ -251,7 +283,18 @@ def group_table(store: ChunkStore, index: dict[str, EntityInfo], parent: str,
     columns = _flat_columns(table, index, parent)
     if not any(not name.endswith("_s") for name, _ in columns):
         return None
-    return pa.table({name: column for name, column in columns})
+    states = {_leaf(e, parent) for e in members
+              if "StateChange:state" in index.get(e, EntityInfo()).components}
+    out: dict[str, pa.ChunkedArray] = {}
+    for name, column in columns:
+        if name in states:
+            column = pc.fill_null_forward(column)
+        out[with_unit(name, parent)] = column
+    return pa.table(out)
+
+
+def _leaf(entity: str, parent: str) -> str:
+    return entity[len(parent):].strip("/") if parent != "/" else entity.strip("/")
 
 
 def export_rrd(path: str | Path, out_dir: str | Path, fmt: str = "csv") -> list[Path]:

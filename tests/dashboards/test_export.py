@@ -23,10 +23,10 @@ def rrd(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 EXPECTED = {
-    ("blimp1", "imu", "gyro"): ["vehicle_time_s", "arrival_time_unix_s", "omega_x", "omega_y",
-                                "omega_z"],
-    ("blimp1", "sim", "truth", "attitude"): ["vehicle_time_s", "arrival_time_unix_s", "pitch",
-                                             "roll", "yaw"],
+    ("blimp1", "imu", "gyro"): ["vehicle_time_s", "arrival_time_unix_s", "omega_x_rad_s",
+                                "omega_y_rad_s", "omega_z_rad_s"],
+    ("blimp1", "sim", "truth", "attitude"): ["vehicle_time_s", "arrival_time_unix_s",
+                                             "pitch_rad", "roll_rad", "yaw_rad"],
     ("blimp1",): ["vehicle_time_s", "arrival_time_unix_s", "body.quaternion_x",
                   "body.quaternion_y", "body.quaternion_z", "body.quaternion_w",
                   "body.translation_x", "body.translation_y", "body.translation_z"],
@@ -46,13 +46,15 @@ def test_export_writes_one_table_per_stream_with_field_columns(rrd, tmp_path, fm
                    "step_latency_s", "events"):
         assert column in status
     assert len(status["vehicle_time_s"]) == N
+    for state in ("window_phase", "mode", "armed"):  # forward-filled: no blank rows
+        assert all(v not in ("", None) for v in status[state]), state
     pilot = _read(by_name[("blimp1", "pilot", "command")], fmt)
     assert list(pilot)[:3] == ["pilot_time_s", "vehicle_time_s", "arrival_time_unix_s"]
     for svc in ("driver", "controller", "pilot", "telemetry"):
         assert ("blimp1", "health", svc) in by_name
     attitude = _read(by_name[("blimp1", "sim", "truth", "attitude")], fmt)
-    assert len(attitude["pitch"]) == N
-    assert [float(v) for v in attitude["pitch"]] == pytest.approx(
+    assert len(attitude["pitch_rad"]) == N
+    assert [float(v) for v in attitude["pitch_rad"]] == pytest.approx(
         [attitude_at(float(t))[1] for t in attitude["vehicle_time_s"]], abs=1e-9)
 
 
