@@ -78,9 +78,11 @@ class Child:
         self.name = name
         self.vehicle_id = vehicle_id
         self.argv = argv
+        # The keyboard pilot owns the terminal (its UI on stdout, keys on stdin; its log goes
+        # to `out`, a file then); every other child gets no input and a pipe we prefix.
         self.proc = subprocess.Popen(
-            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            # The keyboard pilot reads the terminal; every other child gets no input.
+            argv, stdout=None if terminal else subprocess.PIPE,
+            stderr=out if terminal else subprocess.STDOUT,  # type: ignore[arg-type]
             stdin=None if terminal else subprocess.DEVNULL,
             start_new_session=True, text=True, bufsize=1,
             preexec_fn=functools.partial(_die_with_parent, os.getpid()),
@@ -92,7 +94,8 @@ class Child:
         self.reader.start()
 
     def _pump(self, out: object) -> None:
-        assert self.proc.stdout is not None
+        if self.proc.stdout is None:
+            return  # the terminal's: nothing to read
         for line in self.proc.stdout:
             if TASK_DONE in line:
                 self.task_done = line.split(TASK_DONE, 1)[1].strip()
@@ -199,6 +202,14 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     children: dict[str, Child] = {}
     failed: list[str] = []
     started = time.monotonic()
+    terminal_out = out
+    if config.pilot.startswith("keyboard"):
+        # The pilot's UI takes the terminal: the services' output goes to a log file instead.
+        log_path = (config.recording or unique_recording_path(Path("runs"), config.vehicle_id)
+                    ).with_suffix(".log")
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        out = log_path.open("a")  # noqa: SIM115 - closed when the session ends
+        _say(terminal_out, f"keyboard pilot: the services' output goes to {log_path}")
     try:
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
@@ -237,6 +248,9 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
         remove_session(config.vehicle_id)
+        if out is not terminal_out:
+            out.close()  # type: ignore[attr-defined]
+            out = terminal_out
     for line in failed:
         _say(out, f"FAILED: {line}")
     where = (f"; recording {config.recording} (view: blimp replay {config.recording})"

@@ -1,16 +1,20 @@
 """Terminal keyboard pilot: a pure key-to-sticks state machine and a raw-tty source that feeds it.
 
-Terminals send key presses (and autorepeat) but never key releases, so a pressed axis key holds
-its deflection for `first_hold_s` after a single press (longer than the terminal's autorepeat
-delay, typically 250-660 ms) and for `repeat_hold_s` once autorepeat is running; then it decays
-to neutral. Keys (see `KEY_HELP`)::
+Terminals send key presses (and autorepeat) but never key releases, so "hold to deflect, release
+to centre" cannot be done honestly in a terminal. The default is therefore **latching**: each
+press of an axis key moves that stick one `step_norm` (0.25) its way and it stays there; the
+opposite key steps it back; Shift jumps to full; space centres every stick. The terminal UI
+(`services.pilot.tui`) shows the sticks as bars, so a latched stick is never a surprise.
+`latching=False` gives the older hold mode: a press holds its deflection for `first_hold_s`
+(longer than the autorepeat delay) and `repeat_hold_s` while autorepeat runs, then decays.
+Keys (see `KEY_HELP`)::
 
     w / s   surge forward / back        (arrow up / down too)
     a / d   yaw left / right            (arrow left / right too)
     q / e   sway left / right
     r / f   heave up / down
-    Shift   full deflection instead of `level_norm`
-    space   all sticks neutral at once
+    Shift   full deflection
+    space   all sticks neutral at once (centre)
     1 2 3 4 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE
     Enter   arm          Backspace or x   disarm (also centres the sticks)
     Ctrl-D  end the session (the source returns None); Ctrl-C still raises KeyboardInterrupt
@@ -24,6 +28,7 @@ import os
 import select
 import sys
 import termios
+import time
 import tty
 from dataclasses import dataclass
 from typing import Any
@@ -34,8 +39,9 @@ from schemas.common import Mode
 from services.pilot.inputs import RawSticks
 
 KEY_HELP = (
-    "w/s surge  a/d yaw  q/e sway  r/f heave  (Shift = full)  space neutral  "
-    "1/2/3/4 manual/assist/continuous/assist_rate  Enter arm  Backspace/x disarm  Ctrl-D quit"
+    "w/s surge  a/d yaw  q/e sway  r/f heave: each press steps 0.25 and latches (Shift = full)  "
+    "space centre all  1/2/3/4 manual/assist/continuous/assist_rate  Enter arm  "
+    "Backspace/x disarm  Ctrl-D quit"
 )
 
 _AXIS_KEYS: dict[str, tuple[str, float]] = {
@@ -61,7 +67,9 @@ class KeyboardConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    level_norm: float = Field(0.5, gt=0.0, le=1.0, description="Deflection of a plain key.")
+    latching: bool = Field(True, description="Presses step and latch (else: hold and decay).")
+    step_norm: float = Field(0.25, gt=0.0, le=1.0, description="Latching step of one press.")
+    level_norm: float = Field(0.5, gt=0.0, le=1.0, description="Hold mode: a plain key.")
     full_level_norm: float = Field(1.0, gt=0.0, le=1.0, description="Deflection with Shift.")
     first_hold_s: float = Field(
         0.7, gt=0.0, description="Hold after a single press; must exceed the autorepeat delay."
@@ -104,6 +112,12 @@ class KeyboardPilot:
             name, sign = _AXIS_KEYS[lower]
             axis = self._axes[name]
             full = len(key) == 1 and key.isupper()
+            if cfg.latching:
+                stepped = sign * cfg.full_level_norm if full else axis.value_norm + sign * \
+                    cfg.step_norm
+                axis.value_norm = max(-1.0, min(1.0, round(stepped, 6)))
+                axis.key, axis.last_press_t_s, axis.release_t_s = key, t_s, float("inf")
+                return
             level = cfg.full_level_norm if full else cfg.level_norm
             repeating = axis.key == key and t_s - axis.last_press_t_s <= cfg.first_hold_s
             hold_s = cfg.repeat_hold_s if repeating else cfg.first_hold_s
@@ -214,8 +228,14 @@ class KeyboardSource:
     interpreter exit as a last resort.
     """
 
-    def __init__(self, config: KeyboardConfig | None = None, fd: int | None = None) -> None:
+    def __init__(self, config: KeyboardConfig | None = None, fd: int | None = None,
+                 display: bool | None = None) -> None:
         self._fd = sys.stdin.fileno() if fd is None else fd
+        self._status: Any = None
+        self._status_at: float | None = None
+        self._live: Any = None
+        self._next_draw = 0.0
+        self._last: RawSticks = RawSticks()
         if not os.isatty(self._fd):
             raise KeyboardUnavailableError(
                 "keyboard input needs an interactive terminal (stdin is not a tty)"
@@ -229,6 +249,25 @@ class KeyboardSource:
             self.close()
             raise
         atexit.register(self.close)
+        if display if display is not None else os.isatty(sys.stdout.fileno()):
+            from rich.live import Live
+
+            self._live = Live(auto_refresh=False, transient=False)
+            self._live.start()
+
+    def observe_status(self, status: Any) -> None:
+        """The vehicle's latest ControllerStatus, for the display (mode, arming, window, link)."""
+        self._status, self._status_at = status, time.monotonic()
+
+    def _draw(self) -> None:
+        now = time.monotonic()
+        if self._live is None or now < self._next_draw:
+            return
+        self._next_draw = now + 0.1  # 10 Hz is plenty for a person and cheap for the terminal
+        from services.pilot.tui import render
+
+        age = None if self._status_at is None else now - self._status_at
+        self._live.update(render(self._last, self._status, age, KEY_HELP), refresh=True)
 
     def __enter__(self) -> KeyboardSource:
         return self
@@ -252,13 +291,18 @@ class KeyboardSource:
                 self.pilot.press(t_s, key)
         if self.pilot.ended:
             return None
-        return self.pilot.sample(t_s)
+        self._last = self.pilot.sample(t_s)
+        self._draw()
+        return self._last
 
     def close(self) -> None:
         """Restore the terminal's original settings."""
         saved, self._saved = self._saved, None
         if saved is None:
             return
+        if self._live is not None:
+            with contextlib.suppress(Exception):
+                self._live.stop()
         atexit.unregister(self.close)
         with contextlib.suppress(termios.error):  # a terminal that is gone needs no restoring
             termios.tcsetattr(self._fd, termios.TCSADRAIN, saved)

@@ -75,7 +75,7 @@ def make_source(config: PilotConfig) -> PilotSource:
         from services.pilot.keyboard import KEY_HELP, KeyboardSource
 
         source = KeyboardSource()
-        log.info("keyboard pilot: %s", " ".join(KEY_HELP.split()))
+        log.info("keyboard pilot (latching sticks): %s", " ".join(KEY_HELP.split()))
         return source
     if kind == "joystick":
         from services.pilot.joystick import JoystickSource
@@ -173,6 +173,9 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
 
     if config.lockstep or observe is not None:
         bus.subscribe(SIM_TRUTH, on_truth)
+    observe_status = getattr(source, "observe_status", None)
+    if observe_status is not None:  # the keyboard UI shows the vehicle's mode and window phase
+        bus.subscribe(CONTROLLER_STATUS, lambda status, _key: observe_status(status))
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     start = time.monotonic()

@@ -19,12 +19,41 @@ from services.pilot.keyboard import (
     KeyDecoder,
 )
 
-CFG = KeyboardConfig(level_norm=0.5, first_hold_s=0.7, repeat_hold_s=0.15, button_hold_s=0.3)
+CFG = KeyboardConfig(latching=False, level_norm=0.5, first_hold_s=0.7, repeat_hold_s=0.15,
+                     button_hold_s=0.3)
+"""The hold mode (the older behaviour, still available); the latching default is tested below."""
 
 
 @pytest.fixture
 def pilot() -> KeyboardPilot:
     return KeyboardPilot(CFG)
+
+
+class TestLatching:
+    """The default: a press steps the stick and it stays there until stepped back or centred."""
+
+    def test_presses_step_and_latch(self) -> None:
+        pilot = KeyboardPilot()
+        pilot.press(0.0, "w")
+        pilot.press(0.1, "w")
+        assert pilot.sample(60.0).surge_norm == 0.5  # no release needed: it latched
+        pilot.press(61.0, "s")
+        assert pilot.sample(61.0).surge_norm == 0.25
+
+    def test_steps_saturate_and_shift_is_full(self) -> None:
+        pilot = KeyboardPilot()
+        for k in range(9):
+            pilot.press(k * 0.1, "d")
+        assert pilot.sample(1.0).yaw_norm == 1.0
+        pilot.press(2.0, "A")
+        assert pilot.sample(2.0).yaw_norm == -1.0
+
+    def test_space_centres_every_stick(self) -> None:
+        pilot = KeyboardPilot()
+        for key in ("w", "d", "e", "r"):
+            pilot.press(0.0, key)
+        pilot.press(1.0, "space")
+        assert pilot.sample(1.0) == RawSticks()
 
 
 class TestStateMachine:

@@ -1,0 +1,112 @@
+"""The keyboard pilot's terminal UI: sticks as bars, the vehicle's state, key help always shown.
+
+Built with `rich` (already installed with typer; its `Live` display redraws a panel in place and
+its recording console renders the same panel to text or SVG, which the tests and the README
+picture use). `render` is pure: it takes what to show and returns a renderable. The vehicle's
+mode, arming, failsafe and window phase come from its latest `ControllerStatus`; the link state
+is how long ago that status arrived (`link_age_s`, on the pilot's own clock).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console, Group
+from rich.panel import Panel
+from rich.table import Table
+from rich.text import Text
+
+from services.pilot.inputs import RawSticks
+
+BAR_CELLS = 21
+LINK_LOST_S = 0.5
+"""Status older than this reads as a lost link (the controller publishes at the IMU rate)."""
+
+
+def stick_bar(value_norm: float, cells: int = BAR_CELLS) -> Text:
+    """`[-----|###------]`: the centre mark and a fill from it to the value, in [-1, 1]."""
+    value = max(-1.0, min(1.0, value_norm))
+    half = cells // 2
+    filled = round(abs(value) * half)
+    chars = ["─"] * cells
+    chars[half] = "│"
+    for i in range(1, filled + 1):
+        chars[half + i if value > 0 else half - i] = "█"
+    style = "bold green" if value > 0 else "bold red" if value < 0 else "dim"
+    return Text("[", style="dim") + Text("".join(chars), style=style) + Text("]", style="dim")
+
+
+def _state(status: Any, name: str) -> str:
+    value = getattr(status, name, None)
+    return str(getattr(value, "value", value)) if value is not None else "?"
+
+
+def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_help: str,
+           *, title: str = "blimp keyboard pilot") -> Panel:
+    """The panel: four stick bars, buttons, the vehicle's state and link, then the key help."""
+    bars = Table.grid(padding=(0, 1))
+    for name, value in (("surge", sticks.surge_norm), ("sway", sticks.sway_norm),
+                        ("heave", sticks.heave_norm), ("yaw", sticks.yaw_norm)):
+        bars.add_row(Text(f"{name:>5}"), stick_bar(value), Text(f"{value:+.2f}"))
+    buttons = "ARM" if sticks.arm else "DISARM" if sticks.disarm else "-"
+    request = sticks.mode_request.value if sticks.mode_request is not None else "-"
+    state = Table.grid(padding=(0, 2))
+    if link_age_s is None or status is None:
+        link = Text("no vehicle status yet", style="bold yellow")
+    elif link_age_s > LINK_LOST_S:
+        link = Text(f"LINK LOST ({link_age_s:.1f} s)", style="bold red")
+    else:
+        link = Text(f"link ok ({link_age_s * 1000:.0f} ms)", style="green")
+    armed = getattr(status, "armed", None)
+    failsafe = _state(status, "failsafe")
+    state.add_row("mode", Text(_state(status, "mode"), style="bold"),
+                  "armed", Text("ARMED" if armed else "disarmed" if armed is not None else "?",
+                                style="bold red" if armed else ""))
+    state.add_row("failsafe", Text(failsafe, style="" if failsafe in ("ok", "?") else "bold red"),
+                  "window", Text(_state(status, "window_phase"), style="cyan"))
+    state.add_row("link", link, "sent", Text(f"{buttons}  mode request {request}"))
+    return Panel(Group(bars, Text(""), state, Text(""), Text(key_help, style="dim")),
+                 title=title, border_style="blue")
+
+
+def demo_panel() -> Panel:
+    """A representative panel (for the README picture)."""
+    from types import SimpleNamespace
+
+    from services.pilot.keyboard import KEY_HELP
+
+    status = SimpleNamespace(mode=SimpleNamespace(value="assist"), armed=True,
+                             failsafe=SimpleNamespace(value="ok"),
+                             window_phase=SimpleNamespace(value="balancing"))
+    return render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="Render the keyboard pilot's UI to SVG/PNG.")
+    parser.add_argument("--svg", type=Path, required=True)
+    parser.add_argument("--png", type=Path, help="Also a PNG (via headless Chromium).")
+    args = parser.parse_args()
+    with open("/dev/null", "w") as sink:
+        console = Console(record=True, width=100, file=sink)
+        console.print(demo_panel())
+    args.svg.parent.mkdir(parents=True, exist_ok=True)
+    console.save_svg(str(args.svg), title="blimp pilot --input keyboard")
+    if args.png:
+        from playwright.sync_api import sync_playwright
+
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=[
+                "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update",
+                "--disable-sync"])
+            page = browser.new_page(viewport={"width": 1000, "height": 420})
+            page.goto(args.svg.resolve().as_uri())
+            page.screenshot(path=str(args.png))
+            browser.close()
+    print(args.svg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""The keyboard pilot's terminal UI, rendered with rich's recording console (its test harness)."""
+
+from __future__ import annotations
+
+import os
+from types import SimpleNamespace
+
+from rich.console import Console
+
+from schemas.common import FailsafeState, Mode, WindowPhase
+from services.pilot.inputs import RawSticks
+from services.pilot.keyboard import KEY_HELP
+from services.pilot.tui import render, stick_bar
+
+
+def _text(panel) -> str:
+    """The panel as a person would read it on a 160-column terminal (one line per row)."""
+    with open(os.devnull, "w") as sink:
+        console = Console(record=True, width=160, file=sink)
+        console.print(panel)
+    return " ".join(console.export_text().split())
+
+
+def _status(**kw):
+    base = dict(mode=Mode.ASSIST, armed=True, failsafe=FailsafeState.OK,
+                window_phase=WindowPhase.BALANCING)
+    return SimpleNamespace(**{**base, **kw})
+
+
+def test_bars_fill_from_the_centre_towards_the_deflection():
+    assert stick_bar(0.0).plain.count("█") == 0
+    right, left = stick_bar(0.5).plain, stick_bar(-1.0).plain
+    assert right.index("█") > right.index("│") and right.count("█") == 5
+    assert left.rindex("█") < left.index("│") and left.count("█") == 10
+
+
+def test_the_panel_shows_sticks_state_link_and_the_keys():
+    text = _text(render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), _status(), 0.02, KEY_HELP))
+    for fragment in ("surge", "+0.50", "-0.25", "assist", "ARMED", "balancing", "link ok",
+                     "space centre all", "Ctrl-D quit"):
+        assert fragment in text, fragment
+
+
+def test_a_stale_status_reads_as_a_lost_link_and_failsafe_stands_out():
+    text = _text(render(RawSticks(), _status(failsafe=FailsafeState.PILOT_LOST,
+                                             mode=Mode.FAILSAFE, armed=False), 2.5, KEY_HELP))
+    assert "LINK LOST (2.5 s)" in text and "pilot_lost" in text and "failsafe" in text
+    assert "disarmed" in text
+
+
+def test_before_any_status_it_says_so():
+    assert "no vehicle status yet" in _text(render(RawSticks(), None, None, KEY_HELP))
