@@ -39,6 +39,10 @@ screenshot: $(STAMP) system-deps
 	$(BIN)/blimp sim --lockstep --duration 18 --pilot synthetic:1 --save runs/readme.rrd
 	$(BIN)/blimp dashboard screenshot runs/readme.rrd docs/img/dashboard.png
 
+# The keyboard pilot's terminal UI, as the README shows it (rich renders SVG; Chromium the PNG).
+pilot-screenshot: $(STAMP) system-deps
+	$(BIN)/python -m services.pilot.tui --svg docs/img/keyboard.svg --png docs/img/keyboard.png
+
 # The browser lag measurement (Playwright + Chromium on `blimp sim --web`) and its README figure.
 web-lag: $(STAMP) system-deps
 	BLIMP_LAG_TEST=1 BLIMP_LAG_BUDGET_S=1 LAG_FIGURE=docs/img/web_lag.png \
