@@ -78,6 +78,14 @@ def guarded(fn: Callable[[], int | None]) -> None:
         code = fn()
     except _user_errors() as exc:
         fail(str(exc))
+    except ModuleNotFoundError as exc:  # a module of an extra not installed here: say which
+        from services.common.extras import missing_extra_message
+
+        words = [a for a in sys.argv[1:2] if not a.startswith("-")]  # the subcommand's name
+        message = missing_extra_message(exc, words[0] if words else None)
+        if message is None:
+            raise
+        fail(message)
     except OSError as exc:  # a path that cannot be written or read: one line, no traceback
         where = f"{exc.filename}: " if exc.filename else ""
         fail(f"{where}{exc.strerror or exc}")
@@ -177,6 +185,7 @@ def driver(
     seed: Annotated[int | None, typer.Option(help="Noise seed.")] = None,
     vehicle_file: VehicleFileOpt = None,
     wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Hardware: list the I2C devices found and what the driver would do, then exit.")] = False,
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
 
@@ -192,9 +201,19 @@ def driver(
             "motor_latency_s": motor_latency, "duration_s": duration, "seed": seed,
             "vehicle_file": vehicle_file, "wait_for": tuple(wait_for) if wait_for else None},
             parse_set(set_))
-        if cfg.backend != "sim":
-            raise CliError("only --backend sim is available: the hardware backend needs the "
-                           "vehicle's IMU and ESC drivers (not in this repository yet)")
+        if cfg.backend == "hardware":
+            from services.driver.hardware.dryrun import check_hardware_options, dry_run_report
+
+            try:
+                check_hardware_options(cfg, need_bus=not dry_run)  # one line, before zenoh
+            except ValueError as exc:
+                raise CliError(str(exc)) from None
+            if dry_run:
+                report, ok = dry_run_report(cfg)
+                typer.echo(report)
+                return 0 if ok else 1
+        elif dry_run:
+            raise CliError("--dry-run checks the hardware: use it with --backend hardware")
         settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config)
         return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
 
@@ -454,6 +473,32 @@ def sim(
                         vehicle_file=vehicle_file, driver_args=driver_args,
                         controller_args=controller_args, pilot_args=pilot_args)
         return run_sim(cfg)
+
+    guarded(main)
+
+
+@app.command("mavlink")
+def mavlink_bridge(
+    vehicles: Annotated[list[str] | None, typer.Option("--vehicle", help="Vehicle id, or ID=SYSID for its MAVLink system id (repeatable); default blimp1=1.")] = None,
+    url: Annotated[str | None, typer.Option("--mavlink", help="MAVLink endpoint: udpout:HOST:PORT (default udpout:127.0.0.1:14550), udpin:, tcp:HOST:PORT or tcpin:HOST:PORT.")] = None,
+    identity: Annotated[str | None, typer.Option(help="blimp (ArduPilot airship, Blimp mode numbers) or copter (for QGroundControl's joystick).")] = None,
+    attitude_source: Annotated[str | None, typer.Option(help="imu or truth (the sim's ground truth).")] = None,
+    zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None, connect: ConnectOpt = None,
+    listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
+    set_: SetOpt = None,
+) -> None:
+    """MAVLink bridge: QGroundControl, Mission Planner or MAVProxy see and fly the blimp (attaches to a running blimp sim when given no endpoints)."""
+
+    def main() -> int:
+        from services.mavlink.cli import BridgeArgumentError, run_bridge
+
+        refuse_old_mode(mode)
+        try:
+            return run_bridge(vehicles, url, identity, attitude_source,
+                              lambda ids: zenoh_settings(zenoh_mode, connect, listen,
+                                                         zenoh_config, attach=ids), config, set_)
+        except BridgeArgumentError as exc:
+            raise CliError(str(exc)) from None
 
     guarded(main)
 

@@ -15,7 +15,7 @@ Keys (see `KEY_HELP`)::
     r / f   heave up / down
     Shift   full deflection
     space   all sticks neutral at once (centre)
-    1 2 3 4 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE
+    1 2 3 4 5 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE / ASSIST_TURN
     Enter   arm          Backspace or x   disarm (also centres the sticks)
     Ctrl-D  end the session (the source returns None); Ctrl-C still raises KeyboardInterrupt
 """
@@ -40,7 +40,7 @@ from services.pilot.inputs import RawSticks
 
 KEY_HELP = (
     "w/s surge  a/d yaw  q/e sway  r/f heave: each press steps 0.25 and latches (Shift = full)  "
-    "space centre all  1/2/3/4 manual/assist/continuous/assist_rate  Enter arm  "
+    "space centre all  1-5 manual/assist/continuous/assist_rate/assist_turn  Enter arm  "
     "Backspace/x disarm  Ctrl-D quit"
 )
 
@@ -58,7 +58,13 @@ _AXIS_KEYS: dict[str, tuple[str, float]] = {
     "r": ("heave", 1.0),
     "f": ("heave", -1.0),
 }
-_MODE_KEYS = {"1": Mode.MANUAL, "2": Mode.ASSIST, "3": Mode.CONTINUOUS, "4": Mode.ASSIST_RATE}
+_MODE_KEYS = {
+    "1": Mode.MANUAL,
+    "2": Mode.ASSIST,
+    "3": Mode.CONTINUOUS,
+    "4": Mode.ASSIST_RATE,
+    "5": Mode.ASSIST_TURN,
+}
 _AXES = ("surge", "sway", "heave", "yaw")
 
 
