@@ -102,6 +102,7 @@ def test_web_viewer_follows_the_session_within_the_budget(tmp_path: Path):
     output = _Output(proc)
     samples: list[tuple[float, float]] = []
     cursor_seen: list[float] = []
+    readings: list[dict[str, float | None]] = []  # every reading, for the note
     try:
         url = output.find(r"web viewer: (\S+)", time.monotonic() + 90)
         os.environ["BLIMP_RUNTIME_DIR"] = str(runtime)  # find_session reads it at call time
@@ -122,9 +123,13 @@ def test_web_viewer_follows_the_session_within_the_budget(tmp_path: Path):
                     page.goto(url, wait_until="domcontentloaded", timeout=60_000)
                     page.wait_for_function(STARTED_JS, timeout=120_000)
                     while proc.poll() is None:
+                        asked = time.monotonic()
                         state = bytes(page.evaluate(VIEWER_STATE_JS))
                         sample_t = newest["t"]
                         cursor = viewer_times(state).cursor.get("vehicle_time")
+                        readings.append({"page_answer_s": round(time.monotonic() - asked, 3),
+                                         "newest_sample_s": sample_t,
+                                         "cursor_s": None if cursor is None else cursor / 1e9})
                         if cursor is not None and sample_t == sample_t:  # not NaN
                             cursor_s = cursor / 1e9
                             cursor_seen.append(cursor_s)
@@ -140,8 +145,12 @@ def test_web_viewer_follows_the_session_within_the_budget(tmp_path: Path):
             proc.wait(10)
     out = "".join(output.lines)
     figure = os.environ.get("LAG_FIGURE")
-    if figure and samples:
-        _draw(samples, Path(figure), float(budget or 1.0))
+    if figure:
+        Path(figure).parent.mkdir(parents=True, exist_ok=True)
+        Path(figure).with_suffix(".json").write_text(json.dumps(
+            {"session_s": session_s, "readings": readings}, indent=1) + "\n")
+        if samples:
+            _draw(samples, Path(figure), float(budget or 1.0))
     assert proc.returncode == 0, out[-3000:]
     assert "FAILED" not in out
     # The view follows: many readings, the cursor moves on, and it is never ahead of the bus
@@ -154,7 +163,5 @@ def test_web_viewer_follows_the_session_within_the_budget(tmp_path: Path):
     report = {"samples": len(lags), "median_lag_s": sorted(lags)[len(lags) // 2],
               "max_lag_s": max(lags), "session_s": session_s}
     print("web viewer lag:", json.dumps(report))
-    if figure:
-        Path(figure).with_suffix(".json").write_text(json.dumps(report, indent=2) + "\n")
     if budget is not None:
         assert max(lags) <= float(budget), report
