@@ -276,7 +276,6 @@ def prepare_pilot(spec: str, maneuvers_dir: Path) -> tuple[str, list[str]]:
         from services.pilot.synthetic_source import participant_traits
 
         participant_traits(resolved.partition(":")[2])
-        return resolved, ["synthetic_end_after_pass_s=2.0"]  # the session ends after the pass
     elif kind not in ("keyboard", "joystick"):
         raise ConfigError(f"--pilot {spec!r}: use script:FILE, keyboard, joystick[:DEVICE] or "
                           "synthetic[:N]")

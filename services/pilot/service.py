@@ -84,6 +84,9 @@ def make_source(config: PilotConfig) -> PilotSource:
     if kind == "synthetic":
         from services.pilot.synthetic_source import make_synthetic_source
 
+        if config.exit_when_done and config.synthetic_end_after_pass_s is None:
+            # The session ends with the task: a little after the pass, not never.
+            config = config.model_copy(update={"synthetic_end_after_pass_s": 2.0})
         return make_synthetic_source(arg, config)
     raise ConfigError(
         f"--input {config.input!r}: use script:FILE, keyboard, joystick[:DEVICE] or synthetic[:N]")

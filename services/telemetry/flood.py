@@ -21,7 +21,7 @@ import zenoh
 
 from schemas.common import Header
 from schemas.imu import ImuSample
-from schemas.topics import HEARTBEAT
+from schemas.topics import HEARTBEAT, IMU
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.sim import free_tcp_port
 
@@ -48,10 +48,10 @@ def measure(flood_s: float = 15.0, ids: int = 3000) -> tuple[int, int, float]:
             end = time.monotonic() + flood_s
             n, sent_term = 0, None
             while proc.poll() is None and time.monotonic() < end + 10:
-                session.put(f"blimp/v{n % ids}/imu", payload.encode())
+                session.put(IMU.key(f"v{n % ids}"), payload.encode())
                 n += 1
                 if n % 10 == 0:
-                    session.put("blimp/*/imu", payload.encode())
+                    session.put(IMU.key("*"), payload.encode())  # a wildcard put
                 if sent_term is None and time.monotonic() > end - flood_s / 2:
                     proc.send_signal(signal.SIGTERM)
                     sent_term = time.monotonic()
