@@ -17,11 +17,10 @@ import threading
 import time
 from pathlib import Path
 
-import zenoh
-
 from schemas.common import Header
 from schemas.imu import ImuSample
 from schemas.topics import HEARTBEAT, IMU
+from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.sim import free_tcp_port
 
@@ -37,10 +36,10 @@ def measure(flood_s: float = 15.0, ids: int = 3000) -> tuple[int, int, float]:
         payload = ImuSample(header=Header(source="driver", seq=1, stamp_s=0.01),
                             gyro_rad_s=(0, 0, 0), accel_m_s2=(0, 0, -9.81)).model_dump_json()
         config = build_config(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)))
-        with zenoh.open(config) as session:
+        with ZenohBus(config, "flood") as session:
             up = threading.Event()
-            session.declare_subscriber(HEARTBEAT.key("blimp1", service="telemetry"),
-                                       lambda _sample: up.set())
+            session.subscribe(HEARTBEAT, lambda _m, _k: up.set(), vehicle_id="blimp1",
+                              service="telemetry")
             if not up.wait(60):
                 proc.kill()
                 raise RuntimeError("telemetry sent no heartbeat in 60 s")
@@ -48,10 +47,10 @@ def measure(flood_s: float = 15.0, ids: int = 3000) -> tuple[int, int, float]:
             end = time.monotonic() + flood_s
             n, sent_term = 0, None
             while proc.poll() is None and time.monotonic() < end + 10:
-                session.put(IMU.key(f"v{n % ids}"), payload.encode())
+                session.put_raw(IMU.key(f"v{n % ids}"), payload.encode())
                 n += 1
                 if n % 10 == 0:
-                    session.put(IMU.key("*"), payload.encode())  # a wildcard put
+                    session.put_raw(IMU.key("*"), payload.encode())  # a wildcard put
                 if sent_term is None and time.monotonic() > end - flood_s / 2:
                     proc.send_signal(signal.SIGTERM)
                     sent_term = time.monotonic()
