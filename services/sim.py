@@ -79,12 +79,16 @@ class SimConfig:
 
 
 class Child:
-    def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False) -> None:
+    def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False,
+                 vehicle_id: str = "") -> None:
         self.name = name
+        self.vehicle_id = vehicle_id
         self.argv = argv
+        # The keyboard pilot owns the terminal (its UI on stdout, keys on stdin; its log goes
+        # to `out`, a file then); every other child gets no input and a pipe we prefix.
         self.proc = subprocess.Popen(
-            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            # The keyboard pilot reads the terminal; every other child gets no input.
+            argv, stdout=None if terminal else subprocess.PIPE,
+            stderr=out if terminal else subprocess.STDOUT,  # type: ignore[arg-type]
             stdin=None if terminal else subprocess.DEVNULL,
             start_new_session=True, text=True, bufsize=1,
             preexec_fn=functools.partial(_die_with_parent, os.getpid()),
@@ -96,10 +100,16 @@ class Child:
         self.reader.start()
 
     def _pump(self, out: object) -> None:
-        assert self.proc.stdout is not None
+        if self.proc.stdout is None:
+            return  # the terminal's: nothing to read
         for line in self.proc.stdout:
             if TASK_DONE in line:
                 self.task_done = line.split(TASK_DONE, 1)[1].strip()
+            if line.startswith("web viewer: ") and self.vehicle_id:
+                from services.session import update_session
+
+                with contextlib.suppress(OSError, ValueError):
+                    update_session(self.vehicle_id, web_url=line.split()[2])
             print(f"[{self.name:<10}] {line.rstrip()}", file=out, flush=True)  # type: ignore[call-overload]
 
     def stop(self, timeout_s: float) -> int:
@@ -201,12 +211,21 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
     children: dict[str, Child] = {}
     failed: list[str] = []
     started = time.monotonic()
+    terminal_out = out
+    if config.pilot.startswith("keyboard"):
+        # The pilot's UI takes the terminal: the services' output goes to a log file instead.
+        log_path = (config.recording or unique_recording_path(Path("runs"), config.vehicle_id)
+                    ).with_suffix(".log")
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        out = log_path.open("a")  # noqa: SIM115 - closed when the session ends
+        _say(terminal_out, f"keyboard pilot: the services' output goes to {log_path}")
     try:
         if config.router_argv:
             children["router"] = Child("router", list(config.router_argv), out)
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
-            children[name] = Child(name, child_argv(name, config), out, terminal=keyboard)
+            children[name] = Child(name, child_argv(name, config), out, terminal=keyboard,
+                                   vehicle_id=config.vehicle_id)
         while not stop.is_set():
             for name, child in children.items():
                 code = child.proc.poll()
@@ -240,6 +259,9 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
         remove_session(config.vehicle_id)
+        if out is not terminal_out:
+            out.close()  # type: ignore[attr-defined]
+            out = terminal_out
     for line in failed:
         _say(out, f"FAILED: {line}")
     where = (f"; recording {config.recording} (view: blimp replay {config.recording})"
@@ -265,7 +287,6 @@ def prepare_pilot(spec: str, maneuvers_dir: Path) -> tuple[str, list[str]]:
         from services.pilot.synthetic_source import participant_traits
 
         participant_traits(resolved.partition(":")[2])
-        return resolved, ["synthetic_end_after_pass_s=2.0"]  # the session ends after the pass
     elif kind not in ("keyboard", "joystick"):
         raise ConfigError(f"--pilot {spec!r}: use script:FILE, keyboard, joystick[:DEVICE] or "
                           "synthetic[:N]")

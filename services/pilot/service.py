@@ -75,7 +75,7 @@ def make_source(config: PilotConfig) -> PilotSource:
         from services.pilot.keyboard import KEY_HELP, KeyboardSource
 
         source = KeyboardSource()
-        log.info("keyboard pilot: %s", " ".join(KEY_HELP.split()))
+        log.info("keyboard pilot (latching sticks): %s", " ".join(KEY_HELP.split()))
         return source
     if kind == "joystick":
         from services.pilot.joystick import JoystickSource
@@ -84,6 +84,9 @@ def make_source(config: PilotConfig) -> PilotSource:
     if kind == "synthetic":
         from services.pilot.synthetic_source import make_synthetic_source
 
+        if config.exit_when_done and config.synthetic_end_after_pass_s is None:
+            # The session ends with the task: a little after the pass, not never.
+            config = config.model_copy(update={"synthetic_end_after_pass_s": 2.0})
         return make_synthetic_source(arg, config)
     raise ConfigError(
         f"--input {config.input!r}: use script:FILE, keyboard, joystick[:DEVICE] or synthetic[:N]")
@@ -173,6 +176,9 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
 
     if config.lockstep or observe is not None:
         bus.subscribe(SIM_TRUTH, on_truth)
+    observe_status = getattr(source, "observe_status", None)
+    if observe_status is not None:  # the keyboard UI shows the vehicle's mode and window phase
+        bus.subscribe(CONTROLLER_STATUS, lambda status, _key: observe_status(status))
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     start = time.monotonic()
