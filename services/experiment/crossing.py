@@ -46,9 +46,9 @@ from services.controller.core import HybridController
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.plant import PlantConfig, SimPlant
 from services.pilot.inputs import RawSticks
+from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command
-from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from services.pilot.synthetic import DEFAULT_PARTICIPANTS, TargetRing
 from services.pilot.synthetic_source import make_synthetic_source
 
