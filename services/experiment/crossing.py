@@ -17,7 +17,19 @@ Two transports give the same flight:
 The plant seed is the run's seed; the pilot's seed is `pilot_seed(participant, seed)`, the
 same in both transports. A flight stops `stop_after_pass_s` after the truth trajectory passed
 through the ring, or at `max_flight_s` (the Zenoh flight runs to `max_flight_s` and is cut by
-the same rule).
+the same rule). The default 6 s leaves the sticks centred for >= 5 s after the pilot lets go
+(it lets go at its first decision that sees the pass, <= 0.76 s after it): the release.
+
+What is flown is a *variant* (services/experiment/variants.py): a label, a flight mode and
+parameters on top of `controller_params`, so one law flies under several settings.
+
+Besides the controller's own outputs each flight records two shadow controllers fed the same
+pilot stream: a MANUAL one, and one of the same variant whose IMU reads a vehicle at rest
+(level, no rotation): its output is what the law does with the sticks alone, so the difference
+is the action that depends on the measured state (services/experiment/metrics.py). And the
+pilot's own intention events (its decisions that meant something new, and its release): the
+in-process flight takes them from its pilot; the Zenoh flight replays the deterministic pilot
+on the recorded truth and checks that it gives the recorded sticks.
 """
 
 from __future__ import annotations
@@ -29,6 +41,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +59,7 @@ from services.controller.core import HybridController
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.plant import PlantConfig, SimPlant
 from services.pilot.inputs import RawSticks
+from services.experiment.variants import DEFAULT_VARIANTS, VARIANTS
 from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command
@@ -53,10 +67,8 @@ from services.pilot.synthetic import DEFAULT_PARTICIPANTS, TargetRing
 from services.pilot.synthetic_source import make_synthetic_source
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-FLIGHT_MODES: tuple[Mode, ...] = (Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS)
-"""The default modes of the experiment (the paper's comparison plus the peer)."""
-ALLOWED_MODES: tuple[Mode, ...] = (*FLIGHT_MODES, Mode.ASSIST_RATE)
-"""Modes `--modes` accepts: the defaults and the ASSIST_RATE variant."""
+FLIGHT_MODES: tuple[str, ...] = DEFAULT_VARIANTS
+"""The default variants of the experiment (the paper's comparison plus the peer)."""
 PHASE_CODE = {WindowPhase.IDLE: 0, WindowPhase.BALANCING: 1, WindowPhase.STABILISING: 2}
 PHASE_NAMES = {v: k.value for k, v in PHASE_CODE.items()}
 
@@ -76,9 +88,10 @@ class CrossingConfig(BaseModel):
     start_ned_m: Vec3 = Field((0.0, 0.0, -1.5), description="Start position (the sim's default).")
     start_yaw_rad: float = 0.0
     max_flight_s: float = Field(60.0, gt=0, le=600)
-    stop_after_pass_s: float = Field(2.0, ge=0)
+    stop_after_pass_s: float = Field(6.0, ge=0)
     participants: tuple[int, ...] = (1, 2, 3)
-    modes: tuple[Mode, ...] = FLIGHT_MODES
+    modes: tuple[str, ...] = Field(FLIGHT_MODES, description="Variant labels (variants.py).")
+    pilot_kinds: tuple[str, ...] = (DEFAULT_PILOT_KIND,)
     seeds: int = Field(3, ge=1, le=100)
     imu_rate_hz: float = 100.0
     physics_rate_hz: float = 200.0
@@ -97,12 +110,27 @@ class CrossingConfig(BaseModel):
 
     @field_validator("modes")
     @classmethod
-    def _modes(cls, v: tuple[Mode, ...]) -> tuple[Mode, ...]:
+    def _modes(cls, v: tuple[str, ...]) -> tuple[str, ...]:
         if not v:
             raise ValueError("at least one mode")
-        for m in v:
-            if m not in ALLOWED_MODES:
-                raise ValueError(f"mode {m}: use manual, assist, assist_rate or continuous")
+        out = tuple(str(m.value if isinstance(m, Mode) else m) for m in v)
+        for m in out:
+            if m not in VARIANTS:
+                raise ValueError(f"mode {m}: use {', '.join(VARIANTS)}")
+        if len(set(out)) != len(out):
+            raise ValueError("a mode is listed twice")
+        return out
+
+    @field_validator("pilot_kinds")
+    @classmethod
+    def _kinds(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if not v:
+            raise ValueError("at least one pilot kind")
+        for k in v:
+            if k not in PILOT_KINDS:
+                raise ValueError(f"pilot kind {k!r}: use {', '.join(PILOT_KINDS)}")
+        if len(set(v)) != len(v):
+            raise ValueError("a pilot kind is listed twice")
         return v
 
     def ring(self) -> TargetRing:
@@ -119,8 +147,12 @@ class CrossingConfig(BaseModel):
                            seed=seed, initial_position_m=tuple(self.start_ned_m),
                            initial_yaw_rad=self.start_yaw_rad)
 
-    def controller_params_obj(self) -> ControllerParams:
-        return apply_param_update(ControllerParams(), self.controller_params)
+    def controller_params_obj(self, label: str | None = None) -> ControllerParams:
+        """The controller parameters of a variant (`controller_params`, then the variant's)."""
+        params = apply_param_update(ControllerParams(), self.controller_params)
+        if label is not None and VARIANTS[label].params:
+            params = apply_param_update(params, dict(VARIANTS[label].params))
+        return params
 
 
 def synthetic_input(participant: int, pilot_kind: str = DEFAULT_PILOT_KIND) -> str:
@@ -165,11 +197,26 @@ class FlightLog:
     gyro: np.ndarray  # (N, 3) IMU gyro, rad/s
     passed_t_s: float | None
     ring: TargetRing
+    label: str = ""
+    """The variant flown (variants.py); the mode's name when empty."""
+    pilot_kind: str = DEFAULT_PILOT_KIND
+    pitch: np.ndarray | None = None  # (N,) truth pitch, rad
+    rest_throttle: np.ndarray | None = None
+    """(N, 6) the same variant's output with its IMU reading a vehicle at rest."""
+    pilot_events_t_s: np.ndarray | None = None
+    """The pilot's intention events (arm press, new intentions, release), s."""
+    release_t_s: float | None = None
+    """When the pilot let go of the sticks (its decision that saw the pass), s."""
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.label:
+            self.label = self.mode.value
 
     @property
     def name(self) -> str:
-        return f"p{self.participant}-{self.mode.value}-{self.seed}"
+        kind = "" if self.pilot_kind == DEFAULT_PILOT_KIND else f"{self.pilot_kind}-"
+        return f"{kind}p{self.participant}-{self.label}-{self.seed}"
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -192,31 +239,51 @@ def _stop_index(config: CrossingConfig, t: np.ndarray, pass_k: int | None) -> in
     return int(over[0]) if over.size else len(t) - 1
 
 
-def shadow_manual(vehicle: VehicleParams, params: ControllerParams,
-                  samples: list[tuple[float, ImuSample, PilotCommand]]) -> np.ndarray:
-    """The throttle a MANUAL controller gives for the same IMU and pilot stream, (N, 6)."""
-    shadow = HybridController(vehicle, params, initial_mode=Mode.MANUAL)
+def rest_imu(sample: ImuSample, g_m_s2: float) -> ImuSample:
+    """`sample` as it would read on a vehicle at rest: level, not rotating (same header)."""
+    return ImuSample.model_construct(header=sample.header, gyro_rad_s=(0.0, 0.0, 0.0),
+                                     accel_m_s2=(0.0, 0.0, -g_m_s2),
+                                     attitude=(1.0, 0.0, 0.0, 0.0)
+                                     if sample.attitude is not None else None)
+
+
+def shadow_throttle(vehicle: VehicleParams, params: ControllerParams, mode: Mode,
+                    samples: list[tuple[float, ImuSample, PilotCommand]],
+                    at_rest: bool = False) -> np.ndarray:
+    """The throttle a controller in `mode` gives for the same pilot stream, (N, 6): on the
+    same IMU stream, or (`at_rest`) on an IMU that reads a vehicle at rest throughout."""
+    shadow = HybridController(vehicle, params, initial_mode=mode)
     out = np.zeros((len(samples), 6))
     for k, (t, imu, pilot) in enumerate(samples):
-        step = shadow.step(t, imu, pilot, 0.0)
+        step = shadow.step(t, rest_imu(imu, vehicle.g_m_s2) if at_rest else imu, pilot, 0.0)
         if step.armed:
             out[k] = step.throttle_norm
     return out
 
 
-def _assemble(config: CrossingConfig, participant: int, mode: Mode, seed: int, transport: str,
+def shadow_manual(vehicle: VehicleParams, params: ControllerParams,
+                  samples: list[tuple[float, ImuSample, PilotCommand]]) -> np.ndarray:
+    """The throttle a MANUAL controller gives for the same IMU and pilot stream, (N, 6)."""
+    return shadow_throttle(vehicle, params, Mode.MANUAL, samples)
+
+
+def _assemble(config: CrossingConfig, participant: int, label: str, seed: int, transport: str,
               truths: list[VehicleTruth], imus: list[ImuSample], pilots: list[PilotCommand],
-              statuses: list[Any], vehicle: VehicleParams) -> FlightLog:
+              statuses: list[Any], vehicle: VehicleParams, pilot_kind: str,
+              pilot_events_t_s: list[float], release_t_s: float | None) -> FlightLog:
     ring = config.ring()
+    mode = VARIANTS[label].mode
     t = np.array([x.header.stamp_s for x in truths])
     position = np.array([x.position_m for x in truths])
     pass_k = find_pass(ring, t, position)
     end = _stop_index(config, t, pass_k) + 1
     truths, imus, pilots, statuses = truths[:end], imus[:end], pilots[:end], statuses[:end]
     t, position = t[:end], position[:end]
-    params = config.controller_params_obj()
-    manual = shadow_manual(vehicle, params, [(x.header.stamp_s, i, p)
-                                             for x, i, p in zip(truths, imus, pilots, strict=True)])
+    params = config.controller_params_obj(label)
+    samples = [(x.header.stamp_s, i, p) for x, i, p in zip(truths, imus, pilots, strict=True)]
+    manual = shadow_manual(vehicle, params, samples)
+    rest = shadow_throttle(vehicle, params, mode, samples, at_rest=True)
+    t_end = float(t[-1]) if len(t) else 0.0
     return FlightLog(
         participant=participant, mode=mode, seed=seed, transport=transport, t=t,
         position=position,
@@ -234,6 +301,12 @@ def _assemble(config: CrossingConfig, participant: int, mode: Mode, seed: int, t
         gyro=np.array([i.gyro_rad_s for i in imus]),
         passed_t_s=float(t[pass_k]) if pass_k is not None and pass_k < end else None,
         ring=ring,
+        label=label,
+        pilot_kind=pilot_kind,
+        pitch=np.array([x.pitch_rad for x in truths]),
+        rest_throttle=rest,
+        pilot_events_t_s=np.array([e for e in pilot_events_t_s if e <= t_end + 1e-9]),
+        release_t_s=release_t_s if release_t_s is not None and release_t_s <= t_end else None,
     )
 
 
@@ -250,61 +323,112 @@ class _Status:
     throttle_norm: tuple[float, ...]
 
 
-def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode,
-                          seed: int, pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
-    """One flight with every service's pure core called in lockstep order in this process."""
-    vehicle = VehicleParams()
-    plant = SimPlant(vehicle, config.plant_config(seed))
-    pilot_cfg = config.pilot_config(participant, seed, pilot_kind=pilot_kind)
-    source = make_synthetic_source(pilot_cfg.input.partition(":")[2], pilot_cfg)
-    mapper = StickMapper(pilot_cfg.mapping)
-    controller = HybridController(vehicle, config.controller_params_obj(), initial_mode=mode)
-    ring = config.ring()
-    truths: list[VehicleTruth] = []
-    imus: list[ImuSample] = []
-    pilots: list[PilotCommand] = []
-    statuses: list[_Status] = []
+SticksFn = Callable[[float, VehicleTruth], RawSticks | None]
+"""The pilot of a flight: the raw sticks at t given the truth at t (None: input ended)."""
+
+
+@dataclass
+class RawFlight:
+    """What an in-process flight recorded, before the stop rule and the shadows."""
+
+    truths: list[VehicleTruth]
+    imus: list[ImuSample]
+    pilots: list[PilotCommand]
+    statuses: list[_Status]
+
+
+def fly_in_process(vehicle: VehicleParams, plant_config: PlantConfig, params: ControllerParams,
+                   mode: Mode, sticks: SticksFn, mapper: StickMapper,
+                   stop: Callable[[float, list[VehicleTruth]], bool]) -> RawFlight:
+    """The plant, a pilot and the controller called in the Zenoh lockstep session's order, per
+    sample k at t = plant.time_s, until `stop(t, truths)`."""
+    plant = SimPlant(vehicle, plant_config)
+    controller = HybridController(vehicle, params, initial_mode=mode)
+    flight = RawFlight([], [], [], [])
     ended = False
-    pass_t: float | None = None
     k = 0
     while True:
         t = plant.time_s
-        truth = VehicleTruth(header=Header(source="driver", seq=k, stamp_s=t), **plant.truth())
-        source.observe(truth)
-        raw = None if ended else source.poll(t)
+        truth = VehicleTruth.model_construct(header=Header(source="driver", seq=k, stamp_s=t),
+                                             **plant.truth())
+        raw = None if ended else sticks(t, truth)
         if raw is None:
             ended = True
             raw = RawSticks.neutral()
-        mapped = mapper.apply(t, raw)
-        pilot_cmd = to_command(mapped, k, t)
+        pilot_cmd = to_command(mapper.apply(t, raw), k, t)
         reading = plant.imu_reading()
         imu = ImuSample(header=Header(source="driver", seq=k, stamp_s=t),
                         gyro_rad_s=reading.gyro_rad_s, accel_m_s2=reading.accel_m_s2,
                         attitude=reading.attitude)
         step = controller.step(t, imu, pilot_cmd, 0.0)
-        truths.append(truth)
-        imus.append(imu)
-        pilots.append(pilot_cmd)
-        statuses.append(_Status(step.armed, step.window_phase, step.window_count,
-                                step.command_yaw_norm, step.stabiliser_torque_n_m,
-                                tuple(step.throttle_norm)))
-        if pass_t is None and k > 0 and ring.crossed(tuple(truths[-2].position_m),
-                                                     tuple(truth.position_m)):
-            pass_t = t
-        if t >= config.max_flight_s - 1e-9 or (
-                pass_t is not None and t >= pass_t + config.stop_after_pass_s - 1e-9):
+        flight.truths.append(truth)
+        flight.imus.append(imu)
+        flight.pilots.append(pilot_cmd)
+        flight.statuses.append(_Status(step.armed, step.window_phase, step.window_count,
+                                       step.command_yaw_norm, step.stabiliser_torque_n_m,
+                                       tuple(step.throttle_norm)))
+        if stop(t, flight.truths):
             break
         plant.apply(step.throttle_norm if step.armed else (0.0,) * 6)
         plant.advance()
         k += 1
-    return _assemble(config, participant, mode, seed, "inprocess", truths, imus, pilots, statuses,
-                     vehicle)
+    return flight
+
+
+def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode | str,
+                          seed: int, pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
+    """One crossing flight of variant `mode` (a label or a Mode) with every service's pure core
+    called in lockstep order in this process."""
+    label = mode.value if isinstance(mode, Mode) else mode
+    vehicle = VehicleParams()
+    pilot_cfg = config.pilot_config(participant, seed, pilot_kind=pilot_kind)
+    source = make_synthetic_source(pilot_cfg.input.partition(":")[2], pilot_cfg)
+    ring = config.ring()
+    passed: list[float] = []
+
+    def sticks(t: float, truth: VehicleTruth) -> RawSticks | None:
+        source.observe(truth)
+        return source.poll(t)
+
+    def stop(t: float, truths: list[VehicleTruth]) -> bool:
+        if not passed and len(truths) > 1 and ring.crossed(tuple(truths[-2].position_m),
+                                                           tuple(truths[-1].position_m)):
+            passed.append(t)
+        return t >= config.max_flight_s - 1e-9 or bool(
+            passed and t >= passed[0] + config.stop_after_pass_s - 1e-9)
+
+    flight = fly_in_process(vehicle, config.plant_config(seed), config.controller_params_obj(label),
+                            VARIANTS[label].mode, sticks, StickMapper(pilot_cfg.mapping), stop)
+    pilot = source.pilot
+    return _assemble(config, participant, label, seed, "inprocess", flight.truths, flight.imus,
+                     flight.pilots, flight.statuses, vehicle, pilot_kind,
+                     list(pilot.intention_events_t_s), pilot.passed_t_s)
+
+
+def replay_pilot(config: CrossingConfig, participant: int, seed: int, pilot_kind: str,
+                 truths: list[VehicleTruth]) -> tuple[list[PilotCommand], list[float],
+                                                      float | None]:
+    """The deterministic pilot fed the recorded truth as the pilot service feeds it: its mapped
+    commands, intention events and release time."""
+    pilot_cfg = config.pilot_config(participant, seed, pilot_kind=pilot_kind)
+    source = make_synthetic_source(pilot_cfg.input.partition(":")[2], pilot_cfg)
+    mapper = StickMapper(pilot_cfg.mapping)
+    commands = []
+    for k, truth in enumerate(truths):
+        t = truth.header.stamp_s
+        source.observe(truth)
+        raw = source.poll(t) or RawSticks.neutral()
+        commands.append(to_command(mapper.apply(t, raw), k, t))
+    return commands, list(source.pilot.intention_events_t_s), source.pilot.passed_t_s
 
 
 # --- over Zenoh ------------------------------------------------------------------------------
-def sim_argv(config: CrossingConfig, participant: int, mode: Mode, seed: int, duration_s: float,
-             vehicle_id: str, connect: str) -> list[str]:
+def sim_argv(config: CrossingConfig, participant: int, mode: Mode | str, seed: int,
+             duration_s: float, vehicle_id: str, connect: str,
+             pilot_kind: str = DEFAULT_PILOT_KIND) -> list[str]:
     """`blimp sim --lockstep` for one flight (pilot ring, seed and controller params via --set)."""
+    label = mode.value if isinstance(mode, Mode) else mode
+    variant = VARIANTS[label]
     ring = config.ring()
     pilot_sets = [
         f"ring.centre_ned_m={json.dumps(list(ring.centre_ned_m))}",
@@ -313,12 +437,12 @@ def sim_argv(config: CrossingConfig, participant: int, mode: Mode, seed: int, du
         f"synthetic_seed={pilot_seed(participant, seed)}",
     ]
     argv = [sys.executable, "-m", "services.cli", "sim", "--lockstep", "--no-telemetry",
-            "--duration", repr(duration_s), "--mode", mode.value,
-            "--pilot", f"synthetic:{participant}", "--seed", str(seed),
+            "--duration", repr(duration_s), "--mode", variant.mode.value,
+            "--pilot", synthetic_input(participant, pilot_kind), "--seed", str(seed),
             "--vehicle-id", vehicle_id, "--connect", connect]
     for s in pilot_sets:
         argv += ["--pilot-set", s]
-    for key, value in config.controller_params.items():
+    for key, value in {**config.controller_params, **variant.params}.items():
         argv += ["--controller-set", f"params.{key}={json.dumps(value)}"]
     argv += ["--driver-set", f"imu_rate_hz={json.dumps(config.imu_rate_hz)}",
              "--driver-set", f"physics_rate_hz={json.dumps(config.physics_rate_hz)}"]
@@ -351,9 +475,11 @@ class LockstepDivergence(RuntimeError):
     """A Zenoh lockstep flight is not the deterministic flight (missing samples, stale pilot)."""
 
 
-def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed: int,
-                     log_path: Path | None = None) -> FlightLog:
+def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode | str, seed: int,
+                     log_path: Path | None = None,
+                     pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
     """The same flight over real Zenoh processes (`blimp sim --lockstep`), recorded and cut."""
+    label = mode.value if isinstance(mode, Mode) else mode
     from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, PILOT_COMMAND, SIM_TRUTH
     from services.common.bus import ZenohBus
     from services.common.zenoh_config import ZenohSettings, build_config
@@ -365,8 +491,8 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
     vehicle_id = f"xing{os.getpid() % 10000}"
     # a few samples past the limit so the last kept sample's status is surely recorded
     duration = config.max_flight_s + 0.1
-    argv = sim_argv(config, participant, mode, seed, duration, vehicle_id,
-                    f"tcp/127.0.0.1:{port}")
+    argv = sim_argv(config, participant, label, seed, duration, vehicle_id,
+                    f"tcp/127.0.0.1:{port}", pilot_kind)
     rec = _Recorder()
     settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))
     with ZenohBus(build_config(settings), vehicle_id) as bus:
@@ -383,7 +509,7 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.communicate(timeout=5)
-            raise RuntimeError(f"zenoh flight {participant}/{mode.value}/{seed} timed out "
+            raise RuntimeError(f"zenoh flight {participant}/{label}/{seed} timed out "
                                f"after {config.zenoh_timeout_s:.0f} s") from None
         finally:
             if proc.poll() is None:
@@ -397,21 +523,31 @@ def run_flight_zenoh(config: CrossingConfig, participant: int, mode: Mode, seed:
     with rec.lock:
         topics = {k: dict(v) for k, v in rec.by_topic.items()}
         heartbeats, waits = rec.controller_heartbeats, rec.lockstep_pilot_waits
-    name = f"zenoh flight {participant}/{mode.value}/{seed}"
+    name = f"zenoh flight {participant}/{label}/{seed} ({pilot_kind} pilot)"
     stamps = sorted(set(topics["truth"]) & set(topics["imu"]) & set(topics["pilot"])
                     & set(topics["status"]))
     check_zenoh_recording(name, config, stamps, heartbeats, waits)
     n_expected = int(round(duration * config.imu_rate_hz)) + 1
     first = stamps[0]
-    log = _assemble(config, participant, mode, seed, "zenoh",
-                    [topics["truth"][s] for s in stamps], [topics["imu"][s] for s in stamps],
-                    [topics["pilot"][s] for s in stamps],
-                    [topics["status"][s] for s in stamps], VehicleParams())
+    truths = [topics["truth"][s] for s in stamps]
+    pilots = [topics["pilot"][s] for s in stamps]
+    replayed, events, release = replay_pilot(config, participant, seed, pilot_kind, truths)
+    if any(_axes(a) != _axes(b) for a, b in zip(replayed, pilots, strict=True)):
+        raise LockstepDivergence(f"{name}: the pilot replayed on the recorded truth does not give "
+                                 "the recorded sticks; its intention events would not be its own")
+    log = _assemble(config, participant, label, seed, "zenoh", truths,
+                    [topics["imu"][s] for s in stamps], pilots,
+                    [topics["status"][s] for s in stamps], VehicleParams(), pilot_kind,
+                    events, release)
     check_zenoh_recording(name, config, stamps, heartbeats, waits, log.t, log.passed_t_s)
     log.extra.update(first_stamp_s=first, complete_samples=len(stamps),
                      expected_samples=n_expected, kept_samples=len(log),
                      controller_heartbeats=heartbeats, lockstep_pilot_waits=waits)
     return log
+
+
+def _axes(cmd: PilotCommand) -> tuple[float, float, float, float, bool, bool]:
+    return (cmd.surge_norm, cmd.sway_norm, cmd.heave_norm, cmd.yaw_norm, cmd.arm, cmd.disarm)
 
 
 def check_zenoh_recording(name: str, config: CrossingConfig, stamps: list[float],
@@ -452,12 +588,12 @@ def check_zenoh_recording(name: str, config: CrossingConfig, stamps: list[float]
             f"{limit:.2f} s; the samples after it are missing")
 
 
-def run_flight(config: CrossingConfig, participant: int, mode: Mode, seed: int,
-               transport: str = "inprocess") -> FlightLog:
+def run_flight(config: CrossingConfig, participant: int, mode: Mode | str, seed: int,
+               transport: str = "inprocess", pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
     if transport == "inprocess":
-        return run_flight_in_process(config, participant, mode, seed)
+        return run_flight_in_process(config, participant, mode, seed, pilot_kind)
     if transport == "zenoh":
-        return run_flight_zenoh(config, participant, mode, seed)
+        return run_flight_zenoh(config, participant, mode, seed, pilot_kind=pilot_kind)
     raise ValueError(f"transport {transport!r}: use inprocess or zenoh")
 
 

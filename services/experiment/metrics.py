@@ -1,14 +1,28 @@
 """Metrics of the crossing experiment: pure functions of a FlightLog's arrays.
 
-The analysed span of a flight runs from arming (the first armed sample) to the ring pass (or
-the end of the log when the ring was not passed): that is the piloted flight the paper's
-figures show. Every metric uses that span (window ends and automatic action included).
-omega_z and omega_y are the true body rates r and q.
+Every measure is defined from outside the controller being judged: the truth the plant
+reports, the pilot's own decisions, the logged sticks, and counterfactual controllers fed the
+same pilot stream. Only the window measures (`windows_*`) read the controller's own phase labels,
+because they are claims about its own mechanism. Every measure's limits are printed with the
+tables (report.py, `RULES`).
 
-The human window is mode-independent: the T_w after each pilot command event found from the
-logged sticks by the controller's own `CommandEventDetector` (`human_windows`). Automatic action
-is a step whose throttle differs from a shadow MANUAL controller's for the same inputs. The
-stabiliser's delivered torque is its command passed through the motors' first-order lag.
+Spans: *piloted* = arming to the ring pass (the paper's figures); *whole* = arming to the end of
+the log, which includes the release (the pilot lets go at its first decision that sees the pass
+and the sticks stay centred to the end, >= 5 s). omega_z and omega_y are the true body rates r, q.
+
+Human windows (the same for every variant, both mode-independent):
+- *pilot*: the HUMAN_WINDOW_S after each of the pilot's intention events (arm press, a decision
+  that moved some axis >= 0.1 from the last intention, the release): the synthetic pilot knows
+  when it decided, so this is ground truth of intention;
+- *sticks*: the HUMAN_WINDOW_S after each event of the experiment's own stick detector: the
+  logged (mapped) sticks' trailing 100 ms mean moving >= STICK_EVENT_NORM on some axis from its
+  value at the last event, or arming.
+
+Automatic action: at each armed step, |throttle - rest_throttle| summed over the six motors,
+where rest_throttle is the same variant's output for the same pilot stream with its IMU reading
+a vehicle at rest (level, not rotating): what the law does with the sticks alone through its
+own fixed stick map. A step acts automatically when that exceeds AUTO_ACTION_TOL; its amount is
+the sum. Shares outside a human window are given by steps and by amount.
 """
 
 from __future__ import annotations
@@ -22,13 +36,29 @@ import numpy as np
 
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
-from services.controller.events import CommandEventDetector
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams
 from services.experiment.crossing import PHASE_CODE, FlightLog, participant_name
+from services.experiment.variants import VARIANTS
 
 PERCEPTION_THRESHOLD_RAD_S = 0.05
 AUTO_ACTION_TOL = 1e-6
+HUMAN_WINDOW_S = 0.2
+"""The paper's perception-reaction window T_w, the experiment's own constant (not the
+controller's parameter, which a law may change)."""
+STICK_EVENT_NORM = 0.05
+"""A stick event: the trailing-mean stick moved this far on some axis since the last one."""
+STICK_SMOOTHING_S = 0.1
+"""Trailing mean of the sticks for the stick detector: one period of 10 Hz tremor (its 8-12 Hz
+power drops to < 6 %), while a pilot's step of 0.5 still registers within 10 ms."""
+SWING_PERIOD_S = 1.43
+"""The gondola's free swing period (0.70 Hz, docs/controller.md): the moving-average length that
+separates the oscillating part of omega_z from the commanded turn, and the interval over which
+the swing after a release is measured."""
+RELEASE_SETTLE_S = 3.0
+"""The release measures are taken this long after the pilot lets go (the issue's 3 s)."""
+FAST_TURN_RAD_S = 0.25
+"""The peak |omega_z| target's exception: samples where the stick asks for a faster turn."""
 IDLE = PHASE_CODE[WindowPhase.IDLE]
 STABILISING = PHASE_CODE[WindowPhase.STABILISING]
 _TIME_EPS_S = 1e-9
@@ -170,45 +200,122 @@ def stabiliser_outside_share(phase: np.ndarray, torque: np.ndarray) -> float | N
     return float(np.mean(np.asarray(phase)[active] != STABILISING))
 
 
-def automatic_action(throttle: np.ndarray, manual_throttle: np.ndarray,
+def automatic_action(throttle: np.ndarray, reference_throttle: np.ndarray,
                      armed: np.ndarray) -> np.ndarray:
-    """Per step: the controller's output differs from MANUAL's for the same inputs."""
-    diff = np.max(np.abs(np.asarray(throttle) - np.asarray(manual_throttle)), axis=1)
-    return (diff > AUTO_ACTION_TOL) & np.asarray(armed, dtype=bool)
+    """Per step: the controller's output differs from the reference's for the same inputs."""
+    return automatic_action_amount(throttle, reference_throttle, armed) > AUTO_ACTION_TOL
 
 
-def human_windows(t: np.ndarray, sticks: np.ndarray, armed: np.ndarray,
-                  params: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
-    """(events, in_window) per sample, from the logged sticks alone, the same for every mode.
+def automatic_action_amount(throttle: np.ndarray, reference_throttle: np.ndarray,
+                            armed: np.ndarray) -> np.ndarray:
+    """Per step: sum over the motors of |throttle - reference| (0 when disarmed)."""
+    diff = np.sum(np.abs(np.asarray(throttle) - np.asarray(reference_throttle)), axis=1)
+    return np.where(np.asarray(armed, dtype=bool), diff, 0.0)
 
-    The pilot's command events are found with the controller's own `CommandEventDetector`
-    (threshold and debounce of `params`); arming is an event too (a button, as in
-    `HybridController.is_command_event`). The human window is the T_w = `params.window_s`
-    after each event, preempted by the next one; nothing else (no back-to-back repeats, no
-    controller phase label) enters it.
-    """
+
+def windows_after(t: np.ndarray, events_t_s: np.ndarray,
+                  window_s: float = HUMAN_WINDOW_S) -> np.ndarray:
+    """Per sample: inside [e, e + window_s) of some event time e."""
     t = np.asarray(t, dtype=float)
-    sticks = np.asarray(sticks, dtype=float)
+    ev = np.sort(np.asarray(events_t_s, dtype=float))
+    if ev.size == 0:
+        return np.zeros(t.size, dtype=bool)
+    k = np.searchsorted(ev, t + _TIME_EPS_S, side="right") - 1  # the latest event at or before
+    ok = k >= 0
+    out = np.zeros(t.size, dtype=bool)
+    out[ok] = t[ok] - ev[k[ok]] + _TIME_EPS_S < window_s
+    return out
+
+
+def trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Mean of the last n samples (fewer at the start), along axis 0."""
+    x = np.asarray(x, dtype=float)
+    c = np.cumsum(np.concatenate([np.zeros((1, *x.shape[1:])), x]), axis=0)
+    k = np.arange(1, x.shape[0] + 1)
+    lo = np.maximum(k - n, 0)
+    counts = (k - lo).reshape(-1, *([1] * (x.ndim - 1)))
+    return (c[k] - c[lo]) / counts
+
+
+def centred_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Mean over a centred window of n samples (shortened at the ends)."""
+    x = np.asarray(x, dtype=float)
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    k = np.arange(x.size)
+    lo = np.maximum(k - n // 2, 0)
+    hi = np.minimum(k + (n - n // 2), x.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def oscillating_part(x: np.ndarray, rate_hz: float, period_s: float = SWING_PERIOD_S) -> np.ndarray:
+    """x minus its centred moving average over one period: what is not the slow trend."""
+    n = max(1, int(round(period_s * rate_hz)))
+    return np.asarray(x, dtype=float) - centred_mean(x, n)
+
+
+def stick_events(t: np.ndarray, sticks: np.ndarray, armed: np.ndarray,
+                 threshold_norm: float = STICK_EVENT_NORM,
+                 smoothing_s: float = STICK_SMOOTHING_S) -> np.ndarray:
+    """Per sample: an event of the experiment's own stick detector (module docstring)."""
+    t = np.asarray(t, dtype=float)
     armed = np.asarray(armed, dtype=bool)
-    det = CommandEventDetector(params.event_threshold_norm, params.event_debounce_s)
+    rate_hz = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 100.0
+    smooth = trailing_mean(np.asarray(sticks, dtype=float),
+                           max(1, int(round(smoothing_s * rate_hz))))
     events = np.zeros(t.size, dtype=bool)
-    in_window = np.zeros(t.size, dtype=bool)
-    was_armed = False
-    opened: float | None = None
+    ref: np.ndarray | None = None
     for k in range(t.size):
         if not armed[k]:
-            det.reset()
-            was_armed, opened = False, None
+            ref = None
             continue
-        st = (float(sticks[k, 0]), float(sticks[k, 1]), float(sticks[k, 2]),
-              float(sticks[k, 3]))
-        events[k] = det.update(float(t[k]), st, forced=not was_armed)
-        was_armed = True
-        if events[k]:
-            opened = float(t[k])
-        if opened is not None and float(t[k]) - opened + _TIME_EPS_S < params.window_s:
-            in_window[k] = True
-    return events, in_window
+        if ref is None or float(np.max(np.abs(smooth[k] - ref))) >= threshold_norm - 1e-12:
+            events[k] = True
+            ref = smooth[k].copy()
+    return events
+
+
+def release_measures(t: np.ndarray, pitch: np.ndarray, omega_z: np.ndarray,
+                     release_t_s: float | None, settle_s: float = RELEASE_SETTLE_S,
+                     period_s: float = SWING_PERIOD_S) -> tuple[float | None, float | None]:
+    """(pitch swing in deg, max |omega_z|) over one swing period starting `settle_s` after the
+    release: swing = half the pitch's peak-to-peak there. None when the log is too short."""
+    if release_t_s is None or pitch is None:
+        return None, None
+    t = np.asarray(t, dtype=float)
+    start = release_t_s + settle_s
+    if t.size == 0 or t[-1] < start + period_s - 0.5 * (t[1] - t[0] if t.size > 1 else 0.0):
+        return None, None
+    sel = (t >= start - _TIME_EPS_S) & (t <= start + period_s + _TIME_EPS_S)
+    p = np.asarray(pitch, dtype=float)[sel]
+    return (math.degrees(0.5 * float(np.max(p) - np.min(p))),
+            float(np.max(np.abs(np.asarray(omega_z, dtype=float)[sel]))))
+
+
+def window_stats(phase: np.ndarray, window_count: np.ndarray) -> tuple[int, int]:
+    """(windows seen, of them with at least one STABILISING step), by the controller's labels:
+    a window is a run of non-IDLE steps with one window_count."""
+    phase, count = np.asarray(phase), np.asarray(window_count)
+    in_window = phase != IDLE
+    if not np.any(in_window):
+        return 0, 0
+    ids = count[in_window]
+    stab = phase[in_window] == STABILISING
+    # a new window starts where the count changes or a non-window gap ends
+    starts = np.ones(ids.size, dtype=bool)
+    idx = np.nonzero(in_window)[0]
+    starts[1:] = (ids[1:] != ids[:-1]) | (idx[1:] != idx[:-1] + 1)
+    group = np.cumsum(starts) - 1
+    with_stab = np.zeros(int(group[-1]) + 1, dtype=bool)
+    np.logical_or.at(with_stab, group, stab)
+    return int(with_stab.size), int(np.sum(with_stab))
+
+
+def _share(mask_outside: np.ndarray, weights: np.ndarray | None = None) -> float | None:
+    """Share (by count, or by weight) of the selected items that are outside."""
+    if weights is None:
+        return float(np.mean(mask_outside)) if mask_outside.size else None
+    total = float(np.sum(weights))
+    return float(np.sum(weights[mask_outside]) / total) if total > 0.0 else None
 
 
 def lagged_torque_impulse(t: np.ndarray, torque: np.ndarray, tau_s: float) -> np.ndarray:
@@ -269,6 +376,9 @@ class RunMetrics:
     participant: int
     participant_name: str
     mode: str
+    """The variant's label (variants.py)."""
+    flight_mode: str
+    pilot_kind: str
     seed: int
     transport: str
     samples: int
@@ -276,117 +386,166 @@ class RunMetrics:
     time_to_pass_s: float | None
     flight_time_s: float
     path_length_m: float
+    # piloted span (arming -> pass)
     rms_omega_z_rad_s: float
+    osc_rms_omega_z_rad_s: float
+    """RMS of omega_z minus its centred SWING_PERIOD_S moving average."""
     peak_omega_z_rad_s: float
+    peak_omega_z_slow_stick_rad_s: float | None
+    """Peak |omega_z| over the samples where the stick asks for < FAST_TURN_RAD_S (the
+    variant's own full-stick rate times the yaw stick; torque maps ask for 0)."""
     rms_omega_y_rad_s: float
     dominant_omega_y_hz: float
     """NaN when the omega_y spectrum has no distinct peak (see DISTINCT_PEAK_RATIO)."""
     omega_y_swing_band_share: float
-    """Share of the omega_y power in the swing band SWING_BAND_HZ."""
     heading_change_deg: float
     turning_floor_rad_s: float
+    mean_abs_yaw_stick_norm: float
+    # whole span (arming -> end, the release included)
+    whole_rms_omega_z_rad_s: float
+    whole_osc_rms_omega_z_rad_s: float
+    whole_rms_omega_y_rad_s: float
+    # release (sticks centred after the pass)
+    release_t_s: float | None
+    release_pitch_swing_deg: float | None
+    """Half the pitch's peak-to-peak over one swing period starting RELEASE_SETTLE_S after it."""
+    release_max_omega_z_rad_s: float | None
+    # windows, by the controller's own labels (piloted span)
     windows: int
+    windows_with_stabilising_share: float | None
     windows_end_below_threshold_share: float | None
-    straight_windows: int
-    straight_windows_end_below_threshold_share: float | None
-    stabiliser_commanded_outside_stabilising_share: float | None
-    """Steps with a stabiliser torque command outside STABILISING (0 by construction)."""
-    stabiliser_delivered_impulse_n_m_s: float
-    """Integral of |stabiliser torque through the motor lag| over the span, N m s."""
+    windows_end_near_command_share: float | None
+    """|omega_z - r_cmd| < PERCEPTION_THRESHOLD at the window's end, r_cmd from the stick map."""
+    armed_time_idle_share: float | None
     stabiliser_delivered_outside_stabilising_share: float | None
-    stabiliser_delivered_outside_human_window_share: float | None
-    human_events: int
-    """Pilot command events found from the logged sticks (the same detector in every mode)."""
-    armed_time_in_human_window_share: float | None
+    stabiliser_delivered_outside_pilot_window_share: float | None
+    # human windows (mode-independent; piloted span)
+    pilot_events: int
+    stick_events: int
+    armed_time_in_pilot_window_share: float | None
+    armed_time_in_stick_window_share: float | None
+    # automatic action (state-dependent) over the whole span
     automatic_action_steps: int
-    automatic_action_outside_human_window_share: float | None
-    """Share of the automatic-action steps outside the human windows (mode-independent)."""
-    automatic_action_outside_phase_label_share: float | None
-    """By the controller's own phase label (IDLE): true by construction, kept for reference."""
+    automatic_action_amount: float
+    auto_outside_pilot_window_share: float | None
+    """By amount (the headline measure)."""
+    auto_outside_pilot_window_steps_share: float | None
+    auto_outside_stick_window_share: float | None
+    auto_outside_stick_window_steps_share: float | None
+    differs_from_manual_outside_stick_window_steps_share: float | None
+    """The old measure (any difference from a shadow MANUAL), for reference."""
     mean_surge_norm: float
     yaw_limit_zero_surge_rad_s: float
     yaw_limit_mean_surge_rad_s: float
-    windows_end_near_command_share: float | None = None
-    """ASSIST_RATE only: share of windows ending with |omega_z - r_cmd| below the threshold."""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _nan_to_none(x: float) -> float | None:
+    return x if math.isfinite(x) else None
 
 
 def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
                 params: ControllerParams | None = None) -> RunMetrics:
     vehicle = vehicle or VehicleParams()
     params = params or ControllerParams()
+    variant = VARIANTS.get(log.label)
+    full_rate = variant.full_stick_rate_rad_s(params) if variant is not None else 0.0
     t = log.t
+    n = len(t)
     armed_idx = np.nonzero(log.armed)[0]
     k0 = int(armed_idx[0]) if armed_idx.size else 0
-    if log.passed_t_s is not None:
-        k1 = int(np.searchsorted(t, log.passed_t_s - 1e-9)) + 1
-    else:
-        k1 = len(t)
+    passed = log.passed_t_s
+    k1 = n if passed is None else int(np.searchsorted(t, passed - 1e-9)) + 1
     span = slice(k0, max(k1, k0 + 1))
-    rate_hz = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 100.0
-    wz, wy = log.rate[span, 2], log.rate[span, 1]
+    whole = slice(k0, max(n, k0 + 1))
+    rate_hz = 1.0 / float(np.median(np.diff(t))) if n > 1 else 100.0
+    wz_all, wy_all = log.rate[:, 2], log.rate[:, 1]
+    osc_all = oscillating_part(wz_all, rate_hz)
+    wz, wy = wz_all[span], wy_all[span]
     flight_time = float(t[span][-1] - t[span][0]) if len(t[span]) > 1 else 0.0
     heading = heading_change_rad(log.yaw[span])
+    r_cmd_all = log.sticks[:, 3] * full_rate
+    slow = np.abs(r_cmd_all[span]) < FAST_TURN_RAD_S
     phase, count = log.phase[span], log.window_count[span]
-    ends_yaw = window_end_rates(phase, count, log.rate[span, 2], log.command_yaw[span])
-    ends = ends_yaw[:, 0]
-    straight = ends_yaw[ends_yaw[:, 1] == 0.0, 0]
-    armed = np.asarray(log.armed[span], dtype=bool)
-    auto = automatic_action(log.throttle[span], log.manual_throttle[span], armed)
-    events, in_window = human_windows(t, log.sticks, log.armed, params)
-    events, in_window = events[span], in_window[span]
+    ends = window_end_rates(phase, count, wz)
+    near = window_end_rate_errors(phase, count, wz, r_cmd_all[span])
+    n_windows, n_stab = window_stats(phase, count)
+    armed = np.asarray(log.armed, dtype=bool)
+    pilot_ev = log.pilot_events_t_s if log.pilot_events_t_s is not None else np.zeros(0)
+    in_pilot = windows_after(t, pilot_ev)
+    s_events = stick_events(t, log.sticks, armed)
+    in_stick = windows_after(t, t[s_events])
+    rest = log.rest_throttle if log.rest_throttle is not None else log.manual_throttle
+    amount = automatic_action_amount(log.throttle, rest, armed)[whole]
+    auto = amount > AUTO_ACTION_TOL
+    differs = automatic_action(log.throttle, log.manual_throttle, armed)[whole]
+    inp, ins = in_pilot[whole], in_stick[whole]
     impulse = lagged_torque_impulse(t, log.stabiliser_torque, vehicle.motor_lag_s)[span]
-    delivered_stab, delivered_human = delivered_impulse_shares(impulse, phase, in_window)
+    delivered_stab, delivered_pilot = delivered_impulse_shares(impulse, phase, in_pilot[span])
+    armed_span = armed[span]
     mean_surge = float(np.mean(log.sticks[span, 0])) if len(t[span]) else 0.0
-    near_cmd: float | None = None
-    if log.mode is Mode.ASSIST_RATE and ends.size:
-        err = window_end_rate_errors(phase, count, log.rate[span, 2],
-                                     log.sticks[span, 3] * params.assist_rate_max_yaw_rate_rad_s)
-        near_cmd = float(np.mean(err < PERCEPTION_THRESHOLD_RAD_S))
+    swing, release_wz = release_measures(t, log.pitch, wz_all, log.release_t_s)
+    pilot_events_in_span = int(np.sum((pilot_ev >= t[span][0] - 1e-9)
+                                      & (pilot_ev <= t[span][-1] + 1e-9))) if n else 0
     return RunMetrics(
         participant=log.participant,
         participant_name=participant_name(log.participant),
-        mode=log.mode.value,
+        mode=log.label,
+        flight_mode=log.mode.value,
+        pilot_kind=log.pilot_kind,
         seed=log.seed,
         transport=log.transport,
-        samples=len(t),
+        samples=n,
         passed=log.passed_t_s is not None,
         time_to_pass_s=(log.passed_t_s - float(t[k0])) if log.passed_t_s is not None else None,
         flight_time_s=flight_time,
         path_length_m=path_length_m(log.position[span]),
         rms_omega_z_rad_s=rms(wz),
+        osc_rms_omega_z_rad_s=rms(osc_all[span]),
         peak_omega_z_rad_s=peak_abs(wz),
+        peak_omega_z_slow_stick_rad_s=peak_abs(wz[slow]) if np.any(slow) else None,
         rms_omega_y_rad_s=rms(wy),
         dominant_omega_y_hz=dominant_frequency_hz(wy, rate_hz),
         omega_y_swing_band_share=band_power_share(wy, rate_hz),
         heading_change_deg=math.degrees(heading),
         turning_floor_rad_s=abs(heading) / flight_time if flight_time > 0 else float("nan"),
-        windows=int(ends.size),
+        mean_abs_yaw_stick_norm=float(np.mean(np.abs(log.sticks[span, 3]))) if n else 0.0,
+        whole_rms_omega_z_rad_s=rms(wz_all[whole]),
+        whole_osc_rms_omega_z_rad_s=rms(osc_all[whole]),
+        whole_rms_omega_y_rad_s=rms(wy_all[whole]),
+        release_t_s=log.release_t_s,
+        release_pitch_swing_deg=swing,
+        release_max_omega_z_rad_s=release_wz,
+        windows=n_windows,
+        windows_with_stabilising_share=n_stab / n_windows if n_windows else None,
         windows_end_below_threshold_share=(float(np.mean(ends < PERCEPTION_THRESHOLD_RAD_S))
                                            if ends.size else None),
-        straight_windows=int(straight.size),
-        straight_windows_end_below_threshold_share=(
-            float(np.mean(straight < PERCEPTION_THRESHOLD_RAD_S)) if straight.size else None),
-        stabiliser_commanded_outside_stabilising_share=stabiliser_outside_share(
-            phase, log.stabiliser_torque[span]),
-        stabiliser_delivered_impulse_n_m_s=float(np.sum(impulse)),
+        windows_end_near_command_share=(float(np.mean(near < PERCEPTION_THRESHOLD_RAD_S))
+                                        if near.size else None),
+        armed_time_idle_share=(float(np.mean(phase[armed_span] == IDLE))
+                               if np.any(armed_span) else None),
         stabiliser_delivered_outside_stabilising_share=delivered_stab,
-        stabiliser_delivered_outside_human_window_share=delivered_human,
-        human_events=int(np.sum(events)),
-        armed_time_in_human_window_share=(float(np.mean(in_window[armed]))
-                                          if np.any(armed) else None),
+        stabiliser_delivered_outside_pilot_window_share=delivered_pilot,
+        pilot_events=pilot_events_in_span,
+        stick_events=int(np.sum(s_events[span])),
+        armed_time_in_pilot_window_share=(float(np.mean(in_pilot[span][armed_span]))
+                                          if np.any(armed_span) else None),
+        armed_time_in_stick_window_share=(float(np.mean(in_stick[span][armed_span]))
+                                          if np.any(armed_span) else None),
         automatic_action_steps=int(np.sum(auto)),
-        automatic_action_outside_human_window_share=(float(np.mean(~in_window[auto]))
-                                                     if np.any(auto) else None),
-        automatic_action_outside_phase_label_share=(float(np.mean(phase[auto] == IDLE))
-                                                    if np.any(auto) else None),
+        automatic_action_amount=float(np.sum(amount)),
+        auto_outside_pilot_window_share=_share(~inp, amount),
+        auto_outside_pilot_window_steps_share=_share(~inp[auto]) if np.any(auto) else None,
+        auto_outside_stick_window_share=_share(~ins, amount),
+        auto_outside_stick_window_steps_share=_share(~ins[auto]) if np.any(auto) else None,
+        differs_from_manual_outside_stick_window_steps_share=(
+            _share(~ins[differs]) if np.any(differs) else None),
         mean_surge_norm=mean_surge,
         yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0, log.mode),
         yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge,
                                                              log.mode),
-        windows_end_near_command_share=near_cmd,
     )
 
 
@@ -398,51 +557,27 @@ class Target:
     target: str
     ok: bool | None
     note: str = ""
+    kind: str = ""
 
     @property
     def status(self) -> str:
-        return "n/a" if self.ok is None else ("PASS" if self.ok else "MISS")
+        return "n/a" if self.ok is None else ("met" if self.ok else "MISSED")
 
 
-def _by_key(runs: list[RunMetrics]) -> dict[tuple[int, int, str], RunMetrics]:
-    return {(r.participant, r.seed, r.mode): r for r in runs}
+def _select(runs: list[RunMetrics], kind: str | None) -> list[RunMetrics]:
+    return [r for r in runs if kind is None or r.pilot_kind == kind]
 
 
-def _pairs(runs: list[RunMetrics], a: str, b: str) -> list[tuple[RunMetrics, RunMetrics]]:
-    idx = _by_key(runs)
-    return [(r, idx[(r.participant, r.seed, b)]) for r in runs
-            if r.mode == a and (r.participant, r.seed, b) in idx]
+def _pairs(runs: list[RunMetrics], a: str, b: str,
+           kind: str | None = None) -> list[tuple[RunMetrics, RunMetrics]]:
+    idx = {(r.pilot_kind, r.participant, r.seed, r.mode): r for r in runs}
+    return [(r, idx[(r.pilot_kind, r.participant, r.seed, b)]) for r in _select(runs, kind)
+            if r.mode == a and (r.pilot_kind, r.participant, r.seed, b) in idx]
 
 
-def _median(values: list[float]) -> float | None:
+def _median(values: list[float | None]) -> float | None:
     values = [v for v in values if v is not None and math.isfinite(v)]
     return float(median(values)) if values else None
-
-
-def comparison(runs: list[RunMetrics], a: str, b: str) -> dict[str, Any]:
-    """Mode a against baseline b over matching (participant, seed) pairs."""
-    pairs = _pairs(runs, a, b)
-    both = [(x, y) for x, y in pairs if x.passed and y.passed]
-    b_passed = [(x, y) for x, y in pairs if y.passed]
-    return {
-        "pairs": len(pairs),
-        "median_rms_omega_z_ratio": _median([x.rms_omega_z_rad_s / y.rms_omega_z_rad_s
-                                             for x, y in pairs if y.rms_omega_z_rad_s > 0]),
-        "median_rms_omega_y_ratio": _median([x.rms_omega_y_rad_s / y.rms_omega_y_rad_s
-                                             for x, y in pairs if y.rms_omega_y_rad_s > 0]),
-        "median_dominant_omega_y_hz": _median([x.dominant_omega_y_hz for x, _ in pairs]),
-        "baseline_median_dominant_omega_y_hz": _median([y.dominant_omega_y_hz for _, y in pairs]),
-        "median_omega_y_swing_band_share": _median([x.omega_y_swing_band_share
-                                                    for x, _ in pairs]),
-        "baseline_median_omega_y_swing_band_share": _median([y.omega_y_swing_band_share
-                                                             for _, y in pairs]),
-        "passes": sum(x.passed for x, _ in pairs),
-        "baseline_passes": sum(y.passed for _, y in pairs),
-        "passes_every_baseline_ring": all(x.passed for x, _ in b_passed),
-        "median_time_ratio": _median([x.time_to_pass_s / y.time_to_pass_s for x, y in both]),
-        "max_time_ratio": max((x.time_to_pass_s / y.time_to_pass_s for x, y in both),
-                              default=None),
-    }
 
 
 def _max(values: list[float | None]) -> float | None:
@@ -450,127 +585,211 @@ def _max(values: list[float | None]) -> float | None:
     return max(values) if values else None
 
 
-def mode_summary(runs: list[RunMetrics], mode: str) -> dict[str, Any]:
-    rs = [r for r in runs if r.mode == mode]
-    windows = sum(r.windows for r in rs)
-    below = sum(round((r.windows_end_below_threshold_share or 0.0) * r.windows) for r in rs)
-    straight = sum(r.straight_windows for r in rs)
-    straight_below = sum(round((r.straight_windows_end_below_threshold_share or 0.0)
-                               * r.straight_windows) for r in rs)
-    near = [r for r in rs if r.windows_end_near_command_share is not None]
-    near_windows = sum(r.windows for r in near)
-    near_below = sum(round(r.windows_end_near_command_share * r.windows) for r in near)
+def _ratio(x: float | None, y: float | None) -> float | None:
+    return x / y if x is not None and y is not None and y > 0 else None
+
+
+RATIO_FIELDS = ("rms_omega_z_rad_s", "osc_rms_omega_z_rad_s", "rms_omega_y_rad_s",
+                "whole_rms_omega_z_rad_s", "whole_osc_rms_omega_z_rad_s", "whole_rms_omega_y_rad_s")
+
+
+def comparison(runs: list[RunMetrics], a: str, b: str, kind: str | None = None) -> dict[str, Any]:
+    """Variant a against baseline b over matching (pilot kind, participant, seed) pairs."""
+    pairs = _pairs(runs, a, b, kind)
+    both = [(x, y) for x, y in pairs if x.passed and y.passed]
+    b_passed = [(x, y) for x, y in pairs if y.passed]
+    out: dict[str, Any] = {"pairs": len(pairs)}
+    for f in RATIO_FIELDS:
+        out[f"median_{f}_ratio"] = _median([_ratio(getattr(x, f), getattr(y, f))
+                                            for x, y in pairs])
+    times = [x.time_to_pass_s / y.time_to_pass_s for x, y in both]
+    out.update({
+        "passes": sum(x.passed for x, _ in pairs),
+        "baseline_passes": sum(y.passed for _, y in pairs),
+        "passes_every_baseline_ring": all(x.passed for x, _ in b_passed),
+        "median_time_ratio": _median(times),
+        "max_time_ratio": max(times, default=None),
+        "faster_pairs": sum(t < 1.0 for t in times),
+        "timed_pairs": len(times),
+        "omega_y_better_pairs": sum(x.rms_omega_y_rad_s < y.rms_omega_y_rad_s for x, y in pairs),
+        "omega_z_better_pairs": sum(x.rms_omega_z_rad_s < y.rms_omega_z_rad_s for x, y in pairs),
+    })
+    return out
+
+
+def _pooled(rs: list[RunMetrics], share: str, count: str) -> float | None:
+    n = sum(getattr(r, count) for r in rs if getattr(r, share) is not None)
+    k = sum(round(getattr(r, share) * getattr(r, count)) for r in rs
+            if getattr(r, share) is not None)
+    return k / n if n else None
+
+
+def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> dict[str, Any]:
+    rs = [r for r in _select(runs, kind) if r.mode == mode]
+    med = {f: _median([getattr(r, f) for r in rs]) for f in (
+        "rms_omega_z_rad_s", "osc_rms_omega_z_rad_s", "peak_omega_z_rad_s", "rms_omega_y_rad_s",
+        "dominant_omega_y_hz", "omega_y_swing_band_share", "turning_floor_rad_s",
+        "mean_abs_yaw_stick_norm", "whole_rms_omega_z_rad_s", "whole_osc_rms_omega_z_rad_s",
+        "whole_rms_omega_y_rad_s", "release_pitch_swing_deg", "release_max_omega_z_rad_s",
+        "armed_time_idle_share", "stabiliser_delivered_outside_stabilising_share",
+        "stabiliser_delivered_outside_pilot_window_share", "armed_time_in_pilot_window_share",
+        "armed_time_in_stick_window_share", "auto_outside_pilot_window_share",
+        "auto_outside_pilot_window_steps_share", "auto_outside_stick_window_share",
+        "auto_outside_stick_window_steps_share",
+        "differs_from_manual_outside_stick_window_steps_share", "yaw_limit_zero_surge_rad_s",
+        "yaw_limit_mean_surge_rad_s")}
+    duration = sum(r.flight_time_s for r in rs)
     return {
         "runs": len(rs),
         "passes": sum(r.passed for r in rs),
-        "median_rms_omega_z_rad_s": _median([r.rms_omega_z_rad_s for r in rs]),
-        "max_peak_omega_z_rad_s": max((r.peak_omega_z_rad_s for r in rs), default=None),
-        "median_peak_omega_z_rad_s": _median([r.peak_omega_z_rad_s for r in rs]),
-        "median_rms_omega_y_rad_s": _median([r.rms_omega_y_rad_s for r in rs]),
-        "median_dominant_omega_y_hz": _median([r.dominant_omega_y_hz for r in rs]),
-        "distinct_omega_y_peaks": sum(math.isfinite(r.dominant_omega_y_hz) for r in rs),
-        "median_omega_y_swing_band_share": _median([r.omega_y_swing_band_share for r in rs]),
         "median_time_to_pass_s": _median([r.time_to_pass_s for r in rs if r.passed]),
-        "median_turning_floor_rad_s": _median([r.turning_floor_rad_s for r in rs]),
-        "max_stabiliser_commanded_outside_stabilising_share": _max(
-            [r.stabiliser_commanded_outside_stabilising_share for r in rs]),
+        **{f"median_{k}": v for k, v in med.items()},
+        "max_peak_omega_z_rad_s": _max([r.peak_omega_z_rad_s for r in rs]),
+        "max_peak_omega_z_slow_stick_rad_s": _max([r.peak_omega_z_slow_stick_rad_s for r in rs]),
+        "max_release_pitch_swing_deg": _max([r.release_pitch_swing_deg for r in rs]),
+        "max_release_max_omega_z_rad_s": _max([r.release_max_omega_z_rad_s for r in rs]),
+        "releases": sum(r.release_pitch_swing_deg is not None for r in rs),
+        "distinct_omega_y_peaks": sum(math.isfinite(r.dominant_omega_y_hz) for r in rs),
+        "windows": sum(r.windows for r in rs),
+        "windows_per_s": sum(r.windows for r in rs) / duration if duration > 0 else None,
+        "windows_with_stabilising_share": _pooled(rs, "windows_with_stabilising_share",
+                                                  "windows"),
+        "windows_end_below_threshold_share": _pooled(rs, "windows_end_below_threshold_share",
+                                                     "windows"),
+        "windows_end_near_command_share": _pooled(rs, "windows_end_near_command_share",
+                                                  "windows"),
+        "pilot_events_per_s": sum(r.pilot_events for r in rs) / duration if duration else None,
+        "stick_events_per_s": sum(r.stick_events for r in rs) / duration if duration else None,
         "max_stabiliser_delivered_outside_stabilising_share": _max(
             [r.stabiliser_delivered_outside_stabilising_share for r in rs]),
-        "median_stabiliser_delivered_outside_stabilising_share": _median(
-            [r.stabiliser_delivered_outside_stabilising_share for r in rs]),
-        "max_stabiliser_delivered_outside_human_window_share": _max(
-            [r.stabiliser_delivered_outside_human_window_share for r in rs]),
-        "median_stabiliser_delivered_outside_human_window_share": _median(
-            [r.stabiliser_delivered_outside_human_window_share for r in rs]),
-        "windows": windows,
-        "windows_end_below_threshold_share": below / windows if windows else None,
-        "straight_windows": straight,
-        "straight_windows_end_below_threshold_share": (straight_below / straight
-                                                       if straight else None),
-        "median_human_events": _median([float(r.human_events) for r in rs]),
-        "median_armed_time_in_human_window_share": _median(
-            [r.armed_time_in_human_window_share for r in rs]),
-        "median_automatic_action_outside_human_window_share": _median(
-            [r.automatic_action_outside_human_window_share for r in rs]),
-        "median_automatic_action_outside_phase_label_share": _median(
-            [r.automatic_action_outside_phase_label_share for r in rs]),
-        "median_yaw_limit_zero_surge_rad_s": _median([r.yaw_limit_zero_surge_rad_s for r in rs]),
-        "median_yaw_limit_mean_surge_rad_s": _median([r.yaw_limit_mean_surge_rad_s for r in rs]),
-        "windows_end_near_command_share": near_below / near_windows if near_windows else None,
     }
-
-
-def targets(runs: list[RunMetrics], mode: Mode = Mode.ASSIST) -> list[Target]:
-    """The issue's targets for ASSIST (or `mode`) against MANUAL, measured; never tuned to pass."""
-    m = Mode.MANUAL.value
-    a = mode.value
-    name = a.upper()
-    vs = comparison(runs, a, m)
-    s = mode_summary(runs, a)
-    out: list[Target] = []
-
-    def add(name: str, value: float | None, text: str, ok: bool | None, note: str = "") -> None:
-        out.append(Target(name, value, text, ok, note))
-
-    r = vs["median_rms_omega_z_ratio"]
-    add(f"median RMS omega_z ratio {name}/MANUAL", r, "<= 0.35", None if r is None else r <= 0.35)
-    p = s["max_peak_omega_z_rad_s"]
-    add(f"{name} peak |omega_z| (max over runs), rad/s", p, "<= 0.25",
-        None if p is None else p <= 0.25)
-    ry = vs["median_rms_omega_y_ratio"]
-    red = None if ry is None else 1.0 - ry
-    add("RMS omega_y reduction vs MANUAL (median)", red, ">= 0.50",
-        None if red is None else red >= 0.5,
-        f"omega_y power in the {SWING_BAND_HZ[0]}-{SWING_BAND_HZ[1]} Hz swing band (median): "
-        f"{_pct(vs['median_omega_y_swing_band_share'])} vs MANUAL "
-        f"{_pct(vs['baseline_median_omega_y_swing_band_share'])}; distinct omega_y peaks: "
-        f"{s['distinct_omega_y_peaks']}/{s['runs']} runs")
-    tr = vs["max_time_ratio"]
-    ok_ring = vs["passes_every_baseline_ring"] and (tr is None or tr <= 1.5)
-    add(f"{name} passes every ring MANUAL passes, max time ratio", tr,
-        "all passed, <= 1.5x", ok_ring if vs["baseline_passes"] else None,
-        f"{name} {vs['passes']}/{vs['pairs']}, MANUAL {vs['baseline_passes']}/{vs['pairs']}")
-    o = s["max_stabiliser_delivered_outside_stabilising_share"]
-    add(f"delivered stabiliser yaw impulse outside STABILISING ({name}, max share)", o, "0 %",
-        None if o is None else o == 0.0,
-        f"through the {VehicleParams().motor_lag_s * 1000:.0f} ms motor lag; median "
-        f"{_pct(s['median_stabiliser_delivered_outside_stabilising_share'], 1)}; outside the "
-        f"human window: max {_pct(s['max_stabiliser_delivered_outside_human_window_share'], 1)}"
-        f", median {_pct(s['median_stabiliser_delivered_outside_human_window_share'], 1)}; "
-        f"commanded torque outside STABILISING: "
-        f"{_pct(s['max_stabiliser_commanded_outside_stabilising_share'], 1)} (by construction)")
-    w = s["windows_end_below_threshold_share"]
-    near = s["windows_end_near_command_share"]
-    add(f"windows ending |omega_z| < {PERCEPTION_THRESHOLD_RAD_S} rad/s ({name}, pooled)", w,
-        ">= 0.90", None if w is None else w >= 0.9,
-        f"{s['windows']} windows; of the {s['straight_windows']} opened with the yaw stick "
-        f"centred: {_pct(s['straight_windows_end_below_threshold_share'])}"
-        + ("" if near is None else f"; ending |omega_z - r_cmd| < {PERCEPTION_THRESHOLD_RAD_S}:"
-           f" {_pct(near)}"))
-    return out
 
 
 def _pct(x: float | None, digits: int = 0) -> str:
     return "-" if x is None else f"{100 * x:.{digits}f} %"
 
 
-def aggregate(runs: list[RunMetrics]) -> dict[str, Any]:
-    modes = sorted({r.mode for r in runs})
-    m, a, c = Mode.MANUAL.value, Mode.ASSIST.value, Mode.CONTINUOUS.value
-    out = {
-        "modes": {mode: mode_summary(runs, mode) for mode in modes},
-        "assist_vs_manual": comparison(runs, a, m),
-        "continuous_vs_manual": comparison(runs, c, m),
-        "assist_vs_continuous": comparison(runs, a, c),
-        "targets": [{**asdict(t), "status": t.status} for t in targets(runs)],
-    }
-    ar = Mode.ASSIST_RATE.value
-    if ar in modes:  # the variant: only when flown, so the default report is unchanged
-        out.update({
-            "assist_rate_vs_manual": comparison(runs, ar, m),
-            "assist_rate_vs_continuous": comparison(runs, ar, c),
-            "assist_rate_vs_assist": comparison(runs, ar, a),
-            "targets_assist_rate": [{**asdict(t), "status": t.status}
-                                    for t in targets(runs, Mode.ASSIST_RATE)],
-        })
+def _le(x: float | None, bound: float) -> bool | None:
+    return None if x is None else x <= bound + 1e-12
+
+
+def targets(runs: list[RunMetrics], kind: str, candidate: str, paper: str = "assist",
+            turns: dict[str, Any] | None = None) -> list[Target]:
+    """The issue's targets for `candidate` under pilot `kind`, measured; never tuned to pass.
+
+    `turns`: the turn-authority summary (manoeuvres.turn_summary) for the full-stick rates."""
+    out: list[Target] = []
+    name = candidate.upper()
+    modes = {r.mode for r in _select(runs, kind)}
+
+    def add(label: str, value: float | None, goal: str, ok: bool | None, note: str = "") -> None:
+        out.append(Target(label, value, goal, ok, note, kind))
+
+    s = mode_summary(runs, candidate, kind)
+    if paper in modes and paper != candidate:
+        vp = comparison(runs, candidate, paper, kind)
+        for label, key, better, of in (
+                ("ring time", "median_time_ratio", "faster_pairs", "timed_pairs"),
+                ("RMS omega_y", "median_rms_omega_y_rad_s_ratio", "omega_y_better_pairs", "pairs"),
+                ("RMS omega_z", "median_rms_omega_z_rad_s_ratio", "omega_z_better_pairs", "pairs")):
+            r = vp[key]
+            add(f"{name} / {paper.upper()}: {label} (median ratio)", r, "< 1",
+                None if r is None else r < 1.0, f"better in {vp[better]} of {vp[of]} pairs")
+        a = s["median_auto_outside_pilot_window_share"]
+        b = mode_summary(runs, paper, kind)["median_auto_outside_pilot_window_share"]
+        add(f"{name} vs {paper.upper()}: automatic action outside the pilot windows (median)",
+            a, f"< {paper.upper()}'s ({_pct(b, 1)})",
+            None if a is None or b is None else a < b)
+        if turns is not None:
+            ra = _full_stick_rate(turns, candidate, kind)
+            rb = _full_stick_rate(turns, paper, kind)
+            add(f"{name} vs {paper.upper()}: steady turn rate at full yaw stick, rad/s", ra,
+                f"> {paper.upper()}'s ({_fmt3(rb)})",
+                None if ra is None or rb is None else ra > rb)
+    if "continuous" in modes and candidate != "continuous":
+        vc = comparison(runs, candidate, "continuous", kind)
+        r = vc["median_time_ratio"]
+        add(f"{name} / CONTINUOUS: ring time (median ratio)", r, "<= 1.0", _le(r, 1.0),
+            f"faster in {vc['faster_pairs']} of {vc['timed_pairs']} pairs; "
+            f"max {_fmt3(vc['max_time_ratio'])}")
+        for label, key in (("RMS omega_y", "median_rms_omega_y_rad_s_ratio"),
+                           ("RMS omega_z", "median_rms_omega_z_rad_s_ratio")):
+            r = vc[key]
+            add(f"{name} / CONTINUOUS: {label} (median ratio)", r, "<= 1.0", _le(r, 1.0))
+        add(f"{name}: rings passed", float(s["passes"]), f"all {s['runs']}",
+            s["passes"] == s["runs"] if s["runs"] else None,
+            f"CONTINUOUS {vc['baseline_passes']} of {vc['pairs']}")
+    if "manual" in modes and candidate != "manual":
+        vm = comparison(runs, candidate, "manual", kind)
+        r = vm["median_rms_omega_z_rad_s_ratio"]
+        add(f"{name} / MANUAL: RMS omega_z (median ratio)", r, "<= 0.35", _le(r, 0.35))
+        r = vm["median_osc_rms_omega_z_rad_s_ratio"]
+        add(f"{name} / MANUAL: RMS of the oscillating part of omega_z (median ratio)", r,
+            "<= 0.35", _le(r, 0.35))
+        r = vm["median_rms_omega_y_rad_s_ratio"]
+        red = None if r is None else 1.0 - r
+        add(f"{name} vs MANUAL: RMS omega_y reduction (median)", red, ">= 0.50",
+            None if red is None else red >= 0.5)
+    p = s["max_peak_omega_z_slow_stick_rad_s"]
+    add(f"{name}: peak |omega_z| where the stick asks < {FAST_TURN_RAD_S} rad/s (worst run)", p,
+        f"<= {FAST_TURN_RAD_S}", _le(p, FAST_TURN_RAD_S),
+        f"median run {_fmt3(s['median_peak_omega_z_rad_s'])} (all samples)")
+    sw = s["max_release_pitch_swing_deg"]
+    add(f"{name}: pitch swing {RELEASE_SETTLE_S:g} s after release, deg (worst run)", sw,
+        "<= 0.2", _le(sw, 0.2), f"median {_fmt3(s['median_release_pitch_swing_deg'])}; "
+        f"{s['releases']} releases")
+    wz = s["max_release_max_omega_z_rad_s"]
+    add(f"{name}: |omega_z| {RELEASE_SETTLE_S:g} s after release, rad/s (worst run)", wz,
+        "<= 0.02", _le(wz, 0.02), f"median {_fmt3(s['median_release_max_omega_z_rad_s'])}")
+    w = s["windows_with_stabilising_share"]
+    add(f"{name}: windows whose stabilising phase runs (pooled)", w, ">= 0.90",
+        None if w is None else w >= 0.9, f"{s['windows']} windows")
+    w = s["windows_end_near_command_share"]
+    add(f"{name}: windows ending within {PERCEPTION_THRESHOLD_RAD_S} rad/s of the commanded rate",
+        w, ">= 0.90", None if w is None else w >= 0.9)
+    if turns is not None:
+        r = _full_stick_rate(turns, candidate, kind)
+        add(f"{name}: steady turn rate at full yaw stick (surge 0.4), rad/s", r, ">= 0.25",
+            None if r is None else r >= 0.25)
+    a = s["median_auto_outside_pilot_window_share"]
+    add(f"{name}: automatic action outside the pilot windows (median, by amount)", a,
+        "<= 0.05 (moonshot)", _le(a, 0.05),
+        f"by steps {_pct(s['median_auto_outside_pilot_window_steps_share'], 1)}; "
+        f"the sticks' windows: {_pct(s['median_auto_outside_stick_window_share'], 1)}")
+    return out
+
+
+def _fmt3(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+def _full_stick_rate(turns: dict[str, Any], label: str, kind: str) -> float | None:
+    """Median steady rate at full yaw stick for `label` (kind's stick, else the ideal one)."""
+    by = turns.get(label, {})
+    row = by.get(kind) or by.get("discrete")
+    if not row:
+        return None
+    return row.get("1.0", {}).get("median_steady_rate_rad_s")
+
+
+def aggregate(runs: list[RunMetrics], candidate: str | None = None, paper: str = "assist",
+              turns: dict[str, Any] | None = None) -> dict[str, Any]:
+    from services.experiment.variants import CANDIDATE
+
+    candidate = candidate or CANDIDATE
+    kinds = sorted({r.pilot_kind for r in runs})
+    modes = list(dict.fromkeys(r.mode for r in runs))
+    out: dict[str, Any] = {"candidate": candidate, "paper": paper, "kinds": {}}
+    for kind in kinds:
+        present = [m for m in modes if any(r.mode == m and r.pilot_kind == kind for r in runs)]
+        comps = {f"{a}_vs_{b}": comparison(runs, a, b, kind)
+                 for a in present for b in ("manual", "continuous", paper)
+                 if a != b and b in present}
+        out["kinds"][kind] = {
+            "modes": {m: mode_summary(runs, m, kind) for m in present},
+            "comparisons": comps,
+            "targets": [{**asdict(t), "status": t.status}
+                        for t in targets(runs, kind, candidate, paper, turns)]
+            if candidate in present else [],
+        }
     return out

@@ -1,0 +1,72 @@
+"""What the experiment flies: a variant = a label, a flight mode and parameters on top.
+
+The same law can fly under several settings (the paper's ASSIST under both readings of "control
+is handed back", a parameter sweep), so results are keyed by the variant's label, not the mode.
+
+`full_stick_rate_rad_s` is the turn rate a variant's fixed stick map asks for at full yaw stick
+(0 for the torque maps of MANUAL and ASSIST, whose windows are meant to stop the rotation): the
+"rate the pilot commands" of the window-end measure. It is read from the variant's documented
+parameter, not from anything the controller reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from schemas.common import Mode
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    mode: Mode
+    params: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    description: str = ""
+    rate_param: str | None = None
+    """Controller parameter holding the full-stick turn rate, rad/s (rate laws); None: 0."""
+
+    def full_stick_rate_rad_s(self, params: Any) -> float:
+        if self.rate_param is None:
+            return 0.0
+        value: Any = params
+        for part in self.rate_param.split("."):
+            value = getattr(value, part)
+        return float(value)
+
+
+def _v(label: str, mode: Mode, description: str, params: dict[str, Any] | None = None,
+       rate_param: str | None = None) -> Variant:
+    return Variant(label, mode, MappingProxyType(dict(params or {})), description, rate_param)
+
+
+VARIANTS: dict[str, Variant] = {
+    v.label: v for v in (
+        _v("manual", Mode.MANUAL, "sticks straight to the motors (the paper's baseline)"),
+        _v("assist", Mode.ASSIST, "the paper's hybrid controller, repeat-while-held windows"),
+        _v("assist_rate", Mode.ASSIST_RATE, "yaw stick as a turn-rate request in the window",
+           rate_param="assist_rate_max_yaw_rate_rad_s"),
+        _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)"),
+    )
+}
+"""Every variant `--modes` accepts, by label."""
+
+DEFAULT_VARIANTS: tuple[str, ...] = ("manual", "assist", "continuous")
+"""The default comparison: the paper's two plus the always-on peer."""
+CANDIDATE = "assist"
+"""The default assisted mode the issue's targets judge (the controller's default mode)."""
+PAPER = "assist"
+"""The paper's ASSIST (the reference the candidate must beat)."""
+
+
+def register(label: str, mode: Mode, description: str, params: dict[str, Any] | None = None,
+             rate_param: str | None = None) -> Variant:
+    """Add a variant (a parameter sweep's points); an existing label must not change."""
+    v = _v(label, mode, description, params, rate_param)
+    old = VARIANTS.get(label)
+    if old is not None and old != v:
+        raise ValueError(f"variant {label!r} exists with other settings")
+    VARIANTS[label] = v
+    return v
+
