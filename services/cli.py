@@ -404,95 +404,89 @@ def _int_list(text: str, option: str) -> tuple[int, ...]:
     return values
 
 
+def _param_dict(param: list[str] | None) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for item in param or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise CliError(f"--param {item!r}: use KEY=VALUE")
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            raise CliError(f"--param {item!r}: VALUE must be JSON (a number, true, ...)") from None
+    return out
+
+
+def _name_list(text: str, option: str) -> tuple[str, ...]:
+    values = tuple(x.strip().lower() for x in text.split(",") if x.strip())
+    if not values:
+        raise CliError(f"{option} {text!r}: give at least one")
+    return values
+
+
 @experiment_app.command("crossing")
 def experiment_crossing(
     out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results/crossing"),
-    seeds: Annotated[int, typer.Option(help="Seeds per participant and mode (0..N-1).")] = 3,
+    seeds: Annotated[int, typer.Option(help="Seeds per participant, pilot kind and mode (0..N-1).")] = 3,
     participants: Annotated[str, typer.Option(help="Synthetic participants, e.g. 1,2,3.")] = "1,2,3",
-    modes: Annotated[str, typer.Option(help="Flight modes: manual,assist,continuous (and/or assist_rate).")] = "manual,assist,continuous",
+    modes: Annotated[str, typer.Option(help="Variants to fly (services/experiment/variants.py), e.g. manual,assist,continuous.")] = "manual,assist,continuous",
+    pilots: Annotated[str, typer.Option(help="Pilot kinds: discrete, analog, analog-no-persistence.")] = "discrete",
     transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
-    rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<participant>-<mode>-<seed>.rrd per flight.")] = False,
+    rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<name>.rrd per flight.")] = False,
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
     param: Annotated[list[str] | None, typer.Option("--param", help="Controller parameter KEY=VALUE (JSON value), repeatable; default: the defaults.")] = None,
+    manoeuvres: Annotated[bool, typer.Option("--manoeuvres/--no-manoeuvres", help="Also fly the turn-authority and stick-sweep scripts.")] = False,
+    manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 3,
+    jobs: Annotated[int, typer.Option(help="Worker processes for in-process flights.")] = 1,
+    candidate: Annotated[str | None, typer.Option(help="The variant the targets judge (default: the default assisted mode).")] = None,
 ) -> None:
-    """The paper's ring-crossing experiment: synthetic participants, MANUAL vs ASSIST vs CONTINUOUS."""
+    """The paper's ring-crossing experiment: synthetic pilots fly every variant through a ring."""
 
     def main() -> int:
-        import shlex
-        import time
-
         from pydantic import ValidationError
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
 
-        from services.experiment.crossing import CrossingConfig, run_flight
-        from services.experiment.metrics import run_metrics
-        from services.experiment.report import plot_rates, write_rerun, write_tables
+        from services.experiment.crossing import CrossingConfig
+        from services.experiment.runner import CrossingRequest, crossing_command
+        from services.experiment.variants import CANDIDATE, VARIANTS
 
         if transport not in ("inprocess", "zenoh"):
             raise CliError(f"--transport {transport!r}: use inprocess or zenoh")
         if seeds < 1:
             raise CliError("--seeds must be at least 1")
+        if manoeuvre_seeds < 1:
+            raise CliError("--manoeuvre-seeds must be at least 1")
+        if not 1 <= jobs <= 64:
+            raise CliError("--jobs must be in 1..64")
         if not 0 < duration_max <= 600:
             raise CliError("--duration-max must be in (0, 600] s")
-        mode_list = tuple(m.strip().lower() for m in modes.split(",") if m.strip())
-        bad = [m for m in mode_list if m not in ("manual", "assist", "assist_rate", "continuous")]
-        if bad or not mode_list:
-            raise CliError(f"--modes {modes!r}: use manual, assist, assist_rate and/or continuous")
-        controller_params: dict[str, object] = {}
-        for item in param or []:
-            key, sep, value = item.partition("=")
-            if not sep or not key.strip():
-                raise CliError(f"--param {item!r}: use KEY=VALUE")
-            try:
-                controller_params[key.strip()] = json.loads(value)
-            except json.JSONDecodeError:
-                raise CliError(f"--param {item!r}: VALUE must be JSON (a number, true, ...)") from None
+        mode_list = _name_list(modes, "--modes")
+        bad = [m for m in mode_list if m not in VARIANTS]
+        if bad:
+            raise CliError(f"--modes {modes!r}: use {', '.join(VARIANTS)}")
+        if candidate is not None and candidate not in mode_list:
+            raise CliError(f"--candidate {candidate!r}: must be one of the --modes flown")
         try:
             cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
-                                 modes=mode_list, seeds=seeds, max_flight_s=duration_max,
-                                 controller_params=controller_params)
-            cfg.controller_params_obj()
+                                 modes=mode_list, pilot_kinds=_name_list(pilots, "--pilots"),
+                                 seeds=seeds, max_flight_s=duration_max,
+                                 controller_params=_param_dict(param))
+            for label in cfg.modes:
+                cfg.controller_params_obj(label)
         except ValidationError as exc:
             raise CliError(f"experiment: {exc.errors()[0]['msg']}") from None
         except ValueError as exc:
             raise CliError(f"--param: {exc}") from None
-        command = " ".join(shlex.quote(a) for a in (
-            "blimp", "experiment", "crossing", "--out", str(out), "--seeds", str(seeds),
-            "--participants", participants, "--modes", modes, "--transport", transport,
-            "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}",
-            *(a for item in param or [] for a in ("--param", item))))
-        started = time.monotonic()
-        runs, logs = [], []
-        total = len(cfg.participants) * len(cfg.modes) * cfg.seeds
-        columns = (TextColumn("[bold]crossing[/]"), BarColumn(), MofNCompleteColumn(),
-                   TimeElapsedColumn(), TextColumn("{task.description}"))
-        with Progress(*columns, transient=False) as bar:
-            task = bar.add_task("", total=total)
-            for p in cfg.participants:
-                for seed in range(cfg.seeds):
-                    for mode in cfg.modes:
-                        bar.update(task, description=f"p{p}-{mode.value}-{seed}")
-                        log = run_flight(cfg, p, mode, seed, transport)
-                        runs.append(run_metrics(log, params=cfg.controller_params_obj()))
-                        if rerun:
-                            write_rerun(out / "runs" / f"{log.name}.rrd", log)
-                        logs.append(log)
-                        bar.advance(task)
-        wall = time.monotonic() - started
-        agg = write_tables(out, cfg, runs, transport, command, wall)
-        plot_rates(out, logs)
-        for t in agg["targets"]:
-            value = "-" if t["measured"] is None else f"{t['measured']:.3f}"
-            typer.echo(f"{t['status']:<4}  {t['name']}: {value} (goal {t['target']})")
-        typer.echo(f"wrote {out}/metrics.md, metrics.csv, metrics.json, omega_z.png, omega_y.png"
-                   f" in {wall:.0f} s")
-        return 0
+        argv = ("--out", str(out), "--seeds", str(seeds), "--participants", participants,
+                "--modes", modes, "--pilots", pilots, "--transport", transport,
+                "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}",
+                *(a for item in param or [] for a in ("--param", item)),
+                "--manoeuvres" if manoeuvres else "--no-manoeuvres",
+                *(("--manoeuvre-seeds", str(manoeuvre_seeds)) if manoeuvres else ()),
+                *(("--candidate", candidate) if candidate else ()))
+        return crossing_command(CrossingRequest(
+            config=cfg, out=out, transport=transport, rerun=rerun, manoeuvres=manoeuvres,
+            manoeuvre_seeds=manoeuvre_seeds, jobs=jobs, candidate=candidate or CANDIDATE,
+            argv=argv), typer.echo)
 
     guarded(main)
 

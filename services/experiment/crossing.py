@@ -58,8 +58,8 @@ from services.common.vehicle import VehicleParams
 from services.controller.core import HybridController
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.plant import PlantConfig, SimPlant
-from services.pilot.inputs import RawSticks
 from services.experiment.variants import DEFAULT_VARIANTS, VARIANTS
+from services.pilot.inputs import RawSticks
 from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command

@@ -15,8 +15,8 @@ Human windows (the same for every variant, both mode-independent):
   that moved some axis >= 0.1 from the last intention, the release): the synthetic pilot knows
   when it decided, so this is ground truth of intention;
 - *sticks*: the HUMAN_WINDOW_S after each event of the experiment's own stick detector: the
-  logged (mapped) sticks' trailing 100 ms mean moving >= STICK_EVENT_NORM on some axis from its
-  value at the last event, or arming.
+  logged (mapped) sticks' centred 100 ms running median moving >= STICK_EVENT_NORM on some axis
+  from its value at the last event, or arming.
 
 Automatic action: at each armed step, |throttle - rest_throttle| summed over the six motors,
 where rest_throttle is the same variant's output for the same pilot stream with its IMU reading
@@ -49,8 +49,9 @@ controller's parameter, which a law may change)."""
 STICK_EVENT_NORM = 0.05
 """A stick event: the trailing-mean stick moved this far on some axis since the last one."""
 STICK_SMOOTHING_S = 0.1
-"""Trailing mean of the sticks for the stick detector: one period of 10 Hz tremor (its 8-12 Hz
-power drops to < 6 %), while a pilot's step of 0.5 still registers within 10 ms."""
+"""Centred running median of the sticks for the stick detector: about one period of 10 Hz
+tremor (a sinusoid's median over a period is its centre), while a step stays a step at its own
+time (a mean would spread it into one event per 0.05 of its height)."""
 SWING_PERIOD_S = 1.43
 """The gondola's free swing period (0.70 Hz, docs/controller.md): the moving-average length that
 separates the oscillating part of omega_z from the commanded turn, and the interval over which
@@ -227,6 +228,17 @@ def windows_after(t: np.ndarray, events_t_s: np.ndarray,
     return out
 
 
+def running_median(x: np.ndarray, n: int) -> np.ndarray:
+    """Median over a centred window of n samples (n odd; the ends padded with the edge
+    values), along axis 0."""
+    x = np.asarray(x, dtype=float)
+    half = n // 2
+    pad = [(half, half)] + [(0, 0)] * (x.ndim - 1)
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(x, pad, mode="edge"), 2 * half + 1,
+                                                       axis=0)
+    return np.median(windows, axis=-1)
+
+
 def trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
     """Mean of the last n samples (fewer at the start), along axis 0."""
     x = np.asarray(x, dtype=float)
@@ -260,8 +272,8 @@ def stick_events(t: np.ndarray, sticks: np.ndarray, armed: np.ndarray,
     t = np.asarray(t, dtype=float)
     armed = np.asarray(armed, dtype=bool)
     rate_hz = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 100.0
-    smooth = trailing_mean(np.asarray(sticks, dtype=float),
-                           max(1, int(round(smoothing_s * rate_hz))))
+    smooth = running_median(np.asarray(sticks, dtype=float),
+                            max(1, int(round(smoothing_s * rate_hz))) | 1)
     events = np.zeros(t.size, dtype=bool)
     ref: np.ndarray | None = None
     for k in range(t.size):
@@ -586,7 +598,7 @@ def _max(values: list[float | None]) -> float | None:
 
 
 def _ratio(x: float | None, y: float | None) -> float | None:
-    return x / y if x is not None and y is not None and y > 0 else None
+    return x / y if x is not None and y is not None and y > 1e-12 else None  # no 0/0 noise
 
 
 RATIO_FIELDS = ("rms_omega_z_rad_s", "osc_rms_omega_z_rad_s", "rms_omega_y_rad_s",
@@ -766,7 +778,7 @@ def _fmt3(x: float | None) -> str:
 def _full_stick_rate(turns: dict[str, Any], label: str, kind: str) -> float | None:
     """Median steady rate at full yaw stick for `label` (kind's stick, else the ideal one)."""
     by = turns.get(label, {})
-    row = by.get(kind) or by.get("discrete")
+    row = by.get("discrete" if kind == "discrete" else "analog")  # the scripted stick kinds
     if not row:
         return None
     return row.get("1.0", {}).get("median_steady_rate_rad_s")

@@ -8,12 +8,13 @@ import pytest
 from schemas.common import Mode
 from services.experiment.crossing import FLIGHT_MODES, CrossingConfig
 from services.experiment.metrics import window_end_rate_errors, window_end_rates
-from services.experiment.report import run_experiment, write_tables
+from services.experiment.report import write_tables
+from services.experiment.runner import run_experiment
 
 
 def test_default_modes_are_unchanged_and_assist_rate_is_accepted():
     assert CrossingConfig().modes == FLIGHT_MODES == (Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS)
-    assert CrossingConfig(modes=(Mode.ASSIST_RATE,)).modes == (Mode.ASSIST_RATE,)
+    assert CrossingConfig(modes=(Mode.ASSIST_RATE,)).modes == ("assist_rate",)
 
 
 def test_window_end_errors_use_the_windows_of_window_end_rates():
@@ -34,15 +35,15 @@ def test_report_rows_for_assist_rate(tmp_path):
     by = {r.mode: r for r in runs}
     rate = by["assist_rate"]
     assert rate.windows > 0 and rate.windows_end_near_command_share is not None
-    assert by["manual"].windows_end_near_command_share is None
-    # by the controller's own labels (true by construction) ...
-    assert rate.automatic_action_outside_phase_label_share in (0.0, None)
-    assert rate.stabiliser_commanded_outside_stabilising_share in (0.0, None)
-    # ... and the measures that can fail are reported, as shares
-    assert 0.0 <= rate.automatic_action_outside_human_window_share <= 1.0
-    assert 0.0 < rate.armed_time_in_human_window_share < 1.0
-    agg = write_tables(tmp_path, cfg, runs, "inprocess", "test")
-    assert agg["assist_rate_vs_manual"]["pairs"] == 1
+    # a torque map commands no rate: near-command and below-threshold are the same measure
+    assist_like = by["manual"]
+    assert assist_like.windows_end_near_command_share is None  # no windows at all
+    assert rate.windows_end_near_command_share != rate.windows_end_below_threshold_share
+    assert 0.0 <= rate.auto_outside_pilot_window_share <= 1.0
+    assert 0.0 < rate.armed_time_in_pilot_window_share < 1.0
+    agg = write_tables(tmp_path, cfg, runs, "inprocess", "test", candidate="assist_rate")
+    comps = agg["kinds"]["discrete"]["comparisons"]
+    assert comps["assist_rate_vs_manual"]["pairs"] == 1
     text = (tmp_path / "metrics.md").read_text()
-    assert "| ASSIST_RATE / MANUAL |" in text and "| ASSIST_RATE / CONTINUOUS |" in text
-    assert "Targets (ASSIST_RATE vs MANUAL" in text
+    assert "| assist_rate / manual |" in text and "| assist_rate / continuous |" in text
+    assert "### Targets (assist_rate)" in text

@@ -16,7 +16,8 @@ from services.experiment.crossing import (
     run_flight_in_process,
 )
 from services.experiment.metrics import run_metrics
-from services.experiment.report import plot_rates, run_experiment, write_rerun, write_tables
+from services.experiment.report import plot_rates, write_rerun, write_tables
+from services.experiment.runner import run_experiment
 
 SMALL = CrossingConfig(participants=(1,), seeds=1, max_flight_s=12.0)
 
@@ -45,44 +46,70 @@ def test_mode_signatures(small_runs):
     by = {r.mode: r for r in runs}
     logs_by = {lg.mode: lg for lg in logs}
     manual, assist, cont = by["manual"], by["assist"], by["continuous"]
-    # MANUAL is its own shadow: no automatic action, no windows, no stabiliser
+    # MANUAL is its own shadow and ignores its IMU: no automatic action, no windows
     assert manual.automatic_action_steps == 0 and manual.windows == 0
     manual_log = logs_by[Mode.MANUAL]
     np.testing.assert_array_equal(manual_log.throttle, manual_log.manual_throttle)
-    # By the controller's own phase labels ASSIST acts only in windows and CONTINUOUS only
-    # outside (true by construction, kept for reference) ...
-    assert assist.windows > 0
-    assert assist.stabiliser_commanded_outside_stabilising_share == 0.0
-    assert assist.automatic_action_steps > 0
-    assert assist.automatic_action_outside_phase_label_share == 0.0
-    assert cont.automatic_action_outside_phase_label_share == pytest.approx(1.0)
-    # ... the mode-independent human windows are the same for every mode (same sticks until
-    # the flights diverge) and the shares are measured, not fixed by the mode
+    np.testing.assert_array_equal(manual_log.throttle, manual_log.rest_throttle)
+    assert manual.auto_outside_pilot_window_share is None
+    # the pilot's own events and the stick detector are the same for every mode until the
+    # flights diverge; the shares are measured, not fixed by the mode
     for r in runs:
-        assert 0.0 < r.armed_time_in_human_window_share < 1.0 and r.human_events > 0
-    assert manual.automatic_action_outside_human_window_share is None
-    # CONTINUOUS acts at every armed step, so its outside share is the armed time outside
-    # the human windows; ASSIST's back-to-back windows under a held stick act outside them too
-    assert cont.automatic_action_steps == cont.samples - int(np.argmax(logs_by[Mode.CONTINUOUS]
-                                                                      .armed))
-    assert cont.automatic_action_outside_human_window_share == pytest.approx(
-        1.0 - cont.armed_time_in_human_window_share, abs=0.01)
-    assert 0.0 < assist.automatic_action_outside_human_window_share < 1.0
+        assert r.pilot_events > 5 and r.stick_events > 5
+        assert 0.0 < r.armed_time_in_pilot_window_share < 1.0
+        assert 0.0 < r.armed_time_in_stick_window_share < 1.0
+    # CONTINUOUS acts on its IMU at every armed step, so its outside share is about the armed
+    # time outside the windows; ASSIST acts in (and, back to back, beyond) the pilot's windows
+    cont_log = logs_by[Mode.CONTINUOUS]
+    assert cont.automatic_action_steps == int(np.sum(cont_log.armed))
+    assert cont.auto_outside_pilot_window_steps_share == pytest.approx(
+        1.0 - cont.armed_time_in_pilot_window_share, abs=0.05)
+    assert 0.0 < assist.auto_outside_pilot_window_share < 1.0
+    assert 0.0 < assist.auto_outside_stick_window_share < 1.0
+    assert assist.windows > 0 and 0.0 < assist.windows_with_stabilising_share <= 1.0
+    assert cont.windows == 0 and cont.windows_with_stabilising_share is None
     # the delivered (lagged) stabiliser torque spills out of the STABILISING phase
     assert 0.0 < assist.stabiliser_delivered_outside_stabilising_share < 1.0
     assert cont.stabiliser_delivered_outside_stabilising_share is None
     # the assistance damps the swing the surge excites
     assert assist.rms_omega_y_rad_s < manual.rms_omega_y_rad_s
+    assert assist.osc_rms_omega_z_rad_s <= assist.rms_omega_z_rad_s
+
+
+def test_rest_shadow_is_the_stick_map_alone():
+    # with the vehicle truly at rest (no stick, no motion) the at-rest twin and the controller
+    # agree; once the vehicle moves, a law that feeds back its IMU differs from its twin
+    cfg = CrossingConfig(participants=(1,), seeds=1, max_flight_s=6.0)
+    lg = run_flight_in_process(cfg, 1, Mode.CONTINUOUS, 0)
+    k = int(np.argmax(lg.armed))
+    diff = np.sum(np.abs(lg.throttle - lg.rest_throttle), axis=1)
+    assert np.all(diff[:k] == 0.0)  # disarmed: both neutral
+    assert np.max(diff[k:]) > 1e-3
 
 
 def test_in_process_flight_is_deterministic():
     cfg = CrossingConfig(participants=(2,), seeds=1, max_flight_s=4.0)
-    a = run_flight_in_process(cfg, 2, Mode.ASSIST, 1)
-    b = run_flight_in_process(cfg, 2, Mode.ASSIST, 1)
-    c = run_flight_in_process(cfg, 2, Mode.ASSIST, 2)
-    np.testing.assert_array_equal(a.rate, b.rate)
-    np.testing.assert_array_equal(a.throttle, b.throttle)
-    assert not np.array_equal(a.rate, c.rate)
+    for kind in ("discrete", "analog"):
+        a = run_flight_in_process(cfg, 2, Mode.ASSIST, 1, kind)
+        b = run_flight_in_process(cfg, 2, Mode.ASSIST, 1, kind)
+        c = run_flight_in_process(cfg, 2, Mode.ASSIST, 2, kind)
+        np.testing.assert_array_equal(a.rate, b.rate)
+        np.testing.assert_array_equal(a.throttle, b.throttle)
+        np.testing.assert_array_equal(a.pilot_events_t_s, b.pilot_events_t_s)
+        assert not np.array_equal(a.rate, c.rate)
+        assert a.name == ("" if kind == "discrete" else "analog-") + "p2-assist-1"
+
+
+def test_pilot_kinds_fly_different_sticks():
+    cfg = CrossingConfig(participants=(1,), seeds=1, max_flight_s=5.0)
+    discrete = run_flight_in_process(cfg, 1, Mode.ASSIST, 0, "discrete")
+    analog = run_flight_in_process(cfg, 1, Mode.ASSIST, 0, "analog")
+    armed = discrete.armed
+    # the discrete pilot's sticks sit on its 0.1 grid (after the mapper's deadband rescale they
+    # take few values); the analog hand's take many
+    assert len(np.unique(discrete.sticks[armed, 0])) < 12
+    assert len(np.unique(analog.sticks[analog.armed, 0])) > 50
+    assert analog.pilot_kind == "analog" and analog.pilot_events_t_s[0] == 0.0
 
 
 def test_flight_stops_after_the_ring_pass():
@@ -95,6 +122,12 @@ def test_flight_stops_after_the_ring_pass():
     assert find_pass(lg.ring, lg.t, lg.position) is not None
     r = run_metrics(lg)
     assert r.passed and 0 < r.time_to_pass_s < 30
+    # the pilot let go at its first decision that saw the pass, and says so
+    assert lg.passed_t_s < lg.release_t_s < lg.passed_t_s + 0.8
+    assert lg.pilot_events_t_s[-1] == pytest.approx(lg.release_t_s)
+    assert np.all(lg.sticks[lg.t > lg.release_t_s + 0.01] == 0.0)
+    # 1 s after the pass is too short for the release measures (3 s + one swing period)
+    assert r.release_pitch_swing_deg is None
 
 
 def test_report_files(tmp_path, small_runs):
@@ -106,10 +139,13 @@ def test_report_files(tmp_path, small_runs):
         assert (tmp_path / name).stat().st_size > 0, name
     assert len(plots) == 2 and rrd.stat().st_size > 0
     data = json.loads((tmp_path / "metrics.json").read_text())
-    assert len(data["runs"]) == 3 and data["aggregate"]["targets"] == json.loads(
-        json.dumps(agg["targets"]))
+    targets = data["aggregate"]["kinds"]["discrete"]["targets"]
+    assert len(data["runs"]) == 3 and targets == json.loads(
+        json.dumps(agg["kinds"]["discrete"]["targets"]))
     md = (tmp_path / "metrics.md").read_text()
-    assert "median RMS omega_z ratio ASSIST/MANUAL" in md and ("PASS" in md or "MISS" in md)
+    assert "ASSIST / MANUAL: RMS omega_z (median ratio)" in md
+    assert "met" in md or "MISSED" in md
+    assert "How every measure is defined, and its limits" in md
     assert len((tmp_path / "metrics.csv").read_text().strip().splitlines()) == 4
 
 
@@ -118,8 +154,16 @@ def test_report_files(tmp_path, small_runs):
     (["--participants", "1,x"], "--participants"),
     (["--participants", "7"], "participant 7"),
     (["--modes", "manual,turbo"], "--modes"),
+    (["--modes", "manual,manual"], "twice"),
+    (["--pilots", "robot"], "pilot kind"),
+    (["--pilots", ""], "--pilots"),
     (["--seeds", "0"], "--seeds"),
+    (["--jobs", "0"], "--jobs"),
+    (["--manoeuvre-seeds", "0"], "--manoeuvre-seeds"),
+    (["--candidate", "continuous", "--modes", "manual,assist"], "--candidate"),
     (["--duration-max", "-1"], "--duration-max"),
+    (["--param", "window_s"], "KEY=VALUE"),
+    (["--param", "no_such_param=1"], "--param"),
 ])
 def test_cli_bad_arguments_are_one_line(tmp_path, args, needle):
     result = CliRunner().invoke(app, ["experiment", "crossing", "--out", str(tmp_path), *args])
@@ -131,11 +175,16 @@ def test_cli_bad_arguments_are_one_line(tmp_path, args, needle):
 def test_cli_small_run(tmp_path):
     result = CliRunner().invoke(app, [
         "experiment", "crossing", "--out", str(tmp_path), "--seeds", "1", "--participants", "3",
-        "--modes", "manual,assist", "--duration-max", "3", "--rerun"])
+        "--modes", "manual,assist", "--pilots", "discrete,analog", "--duration-max", "3",
+        "--rerun"])
     assert result.exit_code == 0, result.output
-    assert (tmp_path / "metrics.md").exists() and (tmp_path / "omega_z.png").exists()
+    for name in ("metrics.md", "omega_z.png", "omega_z-analog.png"):
+        assert (tmp_path / name).exists(), name
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
-        "p3-assist-0.rrd", "p3-manual-0.rrd"]
+        "analog-p3-assist-0.rrd", "analog-p3-manual-0.rrd", "p3-assist-0.rrd",
+        "p3-manual-0.rrd"]
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert "--pilots discrete,analog" in data["command"] and data["load"]
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -59,24 +59,66 @@ def test_swing_band_power_share():
     assert math.isnan(m.band_power_share(np.zeros(100), 100.0))
 
 
-def test_human_windows_follow_the_sticks_not_the_controller():
-    p = ControllerParams()
+def test_windows_after_events():
     t = np.round(np.arange(0, 2, 0.01), 10)
-    sticks = np.zeros((t.size, 4))
-    sticks[t >= 0.5, 0] = 0.5  # surge event at 0.5 s, held
-    sticks[t >= 0.55, 3] = 0.3  # yaw event 50 ms later (debounce 50 ms: fires at once)
-    sticks[t >= 1.5] = 0.0  # back to neutral: an event too
-    armed = t >= 0.2
-    events, in_window = m.human_windows(t, sticks, armed, p)
-    assert t[events].tolist() == pytest.approx([0.2, 0.5, 0.55, 1.5])  # arming is an event
+    w = m.windows_after(t, np.array([0.2, 0.5, 0.55, 1.5]))
     expect = ((t >= 0.2) & (t < 0.4)) | ((t >= 0.5) & (t < 0.75)) | ((t >= 1.5) & (t < 1.7))
-    np.testing.assert_array_equal(in_window, expect)  # the held stick opens no more windows
-    # a change inside the debounce is held back and fires when the debounce ends
-    sticks2 = sticks.copy()
-    sticks2[t >= 0.52, 1] = 0.4
-    events2, _ = m.human_windows(t, sticks2, armed, p)
-    assert t[events2].tolist() == pytest.approx([0.2, 0.5, 0.55, 1.5])
-    assert not m.human_windows(t, sticks, np.zeros(t.size, dtype=bool), p)[1].any()
+    np.testing.assert_array_equal(w, expect)
+    assert not m.windows_after(t, np.zeros(0)).any()
+
+
+def test_stick_events_are_the_experiments_own_rule():
+    t = np.round(np.arange(0, 3, 0.01), 10)
+    sticks = np.zeros((t.size, 4))
+    sticks[t >= 0.5, 0] = 0.5  # a step: one event, at its own time
+    sticks[t >= 1.5] = 0.0  # back to neutral: an event
+    rng = np.random.default_rng(0)
+    tremor = 0.02 * np.sin(2 * math.pi * 10.0 * t) + 0.002 * rng.standard_normal(t.size)
+    sticks[:, 3] += np.where(t >= 2.0, tremor, 0.0)  # 10 Hz tremor of 0.02: no event
+    armed = t >= 0.2
+    events = m.stick_events(t, sticks, armed)
+    assert t[events].tolist() == pytest.approx([0.2, 0.5, 1.5])  # arming is an event
+    # a slow drift fires every 0.05 of travel (a stated limit)
+    drift = np.zeros((t.size, 4))
+    drift[:, 1] = 0.1 * t
+    assert np.sum(m.stick_events(t, drift, np.ones(t.size, dtype=bool))) == 1 + 5
+    assert not m.stick_events(t, sticks, np.zeros(t.size, dtype=bool)).any()
+
+
+def test_oscillating_part_removes_the_turn_keeps_the_swing():
+    rate = 100.0
+    t = np.arange(0, 30, 1 / rate)
+    turn = np.full(t.size, 0.2)
+    swing = 0.05 * np.sin(2 * math.pi * t / m.SWING_PERIOD_S)
+    osc = m.oscillating_part(turn + swing, rate)
+    inner = (t > 2) & (t < 28)
+    assert m.rms(osc[inner]) == pytest.approx(m.rms(swing[inner]), rel=0.02)
+    assert m.rms(m.oscillating_part(turn, rate)) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(m.centred_mean(np.arange(5.0), 3), [0.5, 1, 2, 3, 3.5])
+    np.testing.assert_allclose(m.trailing_mean(np.arange(4.0), 2), [0, 0.5, 1.5, 2.5])
+    np.testing.assert_allclose(m.running_median(np.array([0, 9, 0, 0, 5, 5, 5.0]), 3),
+                               [0, 0, 0, 0, 5, 5, 5])
+
+
+def test_release_measures():
+    t = np.round(np.arange(0, 12, 0.01), 10)
+    pitch = np.radians(1.0) * np.sin(2 * math.pi * t / m.SWING_PERIOD_S) * np.exp(-t / 3)
+    wz = np.where(t > 5.0, 0.01, 0.3)
+    swing, peak = m.release_measures(t, pitch, wz, 2.0)
+    sel = (t >= 5.0) & (t <= 5.0 + m.SWING_PERIOD_S)
+    assert swing == pytest.approx(np.degrees(0.5 * (pitch[sel].max() - pitch[sel].min())))
+    assert 0.1 < swing < 0.2 and peak == pytest.approx(0.3)  # 5.0 itself is still 0.3
+    assert m.release_measures(t, pitch, wz, 8.0) == (None, None)  # too late in the log
+    assert m.release_measures(t, pitch, wz, None) == (None, None)
+
+
+def test_window_stats_counts_windows_with_a_stabilising_phase():
+    phase = np.array([IDLE, BAL, STAB, BAL, BAL, STAB, IDLE, BAL, IDLE, BAL, STAB])
+    count = np.array([0, 1, 1, 2, 3, 3, 3, 4, 4, 4, 4])
+    # windows: 1 (stab), 2 (preempted in balancing), 3 (stab), 4 (balancing only), 4 again after
+    # an IDLE gap (stab): a gap starts a new one even with the same count
+    assert m.window_stats(phase, count) == (5, 3)
+    assert m.window_stats(np.zeros(4, dtype=int), np.zeros(4, dtype=int)) == (0, 0)
 
 
 def test_lagged_torque_impulse():
@@ -123,10 +165,13 @@ def test_stabiliser_outside_share_and_automatic_action():
     thr = np.zeros((4, 6))
     man = np.zeros((4, 6))
     thr[1, 2] = 0.1
+    thr[2, :] = -0.05
     thr[3, 0] = 1e-9  # below the tolerance
     auto = m.automatic_action(thr, man, np.array([True, True, True, True]))
-    assert auto.tolist() == [False, True, False, False]
+    assert auto.tolist() == [False, True, True, False]
     assert not m.automatic_action(thr, man, np.zeros(4, dtype=bool)).any()
+    amount = m.automatic_action_amount(thr, man, np.array([True, True, True, False]))
+    np.testing.assert_allclose(amount, [0.0, 0.1, 0.3, 0.0])
 
 
 def test_yaw_authority_limit_matches_the_physics_note():
@@ -167,10 +212,29 @@ def test_run_metrics_span_arming_to_pass():
     assert r.turning_floor_rad_s == pytest.approx(0.05, rel=1e-6)
     assert r.dominant_omega_y_hz == pytest.approx(0.5, abs=0.03)
     assert r.windows == 0 and r.windows_end_below_threshold_share is None
-    assert r.automatic_action_outside_human_window_share is None
-    assert r.automatic_action_outside_phase_label_share is None
+    assert r.auto_outside_pilot_window_share is None and r.automatic_action_steps == 0
+    assert r.whole_rms_omega_z_rad_s == pytest.approx(0.05)  # the whole span, to 10 s
+    assert r.osc_rms_omega_z_rad_s == pytest.approx(0.0, abs=1e-12)
+    assert r.release_pitch_swing_deg is None  # no pitch and no release in this log
     assert 0.0 < r.omega_y_swing_band_share < 0.6  # 0.5 Hz sits on the band's lower edge
     assert r.mean_surge_norm == pytest.approx(0.5)
+
+
+def test_run_metrics_measures_automatic_action_against_the_rest_twin():
+    lg = _log(Mode.CONTINUOUS, passed=9.0)
+    lg.rest_throttle = np.zeros_like(lg.throttle)
+    lg.throttle = np.zeros_like(lg.throttle)
+    lg.throttle[lg.t >= 2.0, 0] = 0.1  # acting from 2 s, both windows cover 3.0-3.2 s only
+    lg.pilot_events_t_s = np.array([3.0])
+    r = m.run_metrics(lg)
+    acting = int(np.sum(lg.t >= 2.0))
+    assert r.automatic_action_steps == acting
+    assert r.automatic_action_amount == pytest.approx(0.1 * acting)
+    assert r.auto_outside_pilot_window_share == pytest.approx(1 - 20 / acting)
+    assert r.auto_outside_pilot_window_steps_share == pytest.approx(1 - 20 / acting)
+    assert r.pilot_events == 1
+    # the old measure (against MANUAL's shadow) sees the same difference here
+    assert r.differs_from_manual_outside_stick_window_steps_share is not None
 
 
 def test_aggregates_and_targets_are_reported_honestly():
@@ -181,16 +245,23 @@ def test_aggregates_and_targets_are_reported_honestly():
             lg.seed = seed
             lg.rate = lg.rate * scale
             runs.append(m.run_metrics(lg))
-    agg = m.aggregate(runs)
-    vs = agg["assist_vs_manual"]
+    agg = m.aggregate(runs, candidate="assist")
+    vs = agg["kinds"]["discrete"]["comparisons"]["assist_vs_manual"]
     assert vs["pairs"] == 2
-    assert vs["median_rms_omega_z_ratio"] == pytest.approx(0.2)
+    assert vs["median_rms_omega_z_rad_s_ratio"] == pytest.approx(0.2)
     assert vs["median_time_ratio"] == pytest.approx(1.0)
-    by_name = {t["name"]: t for t in agg["targets"]}
-    assert by_name["median RMS omega_z ratio ASSIST/MANUAL"]["status"] == "PASS"
-    # no window and no stabiliser activity in these logs: not applicable, not a fake PASS
-    name = "delivered stabiliser yaw impulse outside STABILISING (ASSIST, max share)"
-    assert by_name[name]["status"] == "n/a"
+    by_name = {t["name"]: t for t in agg["kinds"]["discrete"]["targets"]}
+    assert by_name["ASSIST / MANUAL: RMS omega_z (median ratio)"]["status"] == "met"
+    assert by_name["ASSIST vs MANUAL: RMS omega_y reduction (median)"]["status"] == "met"
+    # no window in these logs: not applicable, not a fake pass
+    assert by_name["ASSIST: windows whose stabilising phase runs (pooled)"]["status"] == "n/a"
+    # the rate is constant 0.05 rad/s: the oscillating part is 0 in both, no ratio
+    name = "ASSIST / MANUAL: RMS of the oscillating part of omega_z (median ratio)"
+    assert by_name[name]["measured"] is None and by_name[name]["status"] == "n/a"
+    # a miss is reported as one
+    worse = [m.run_metrics(_log(Mode.MANUAL, passed=9.0)), m.run_metrics(_log(Mode.ASSIST, 9.0))]
+    by_name = {t["name"]: t for t in m.aggregate(worse, "assist")["kinds"]["discrete"]["targets"]}
+    assert by_name["ASSIST / MANUAL: RMS omega_z (median ratio)"]["status"] == "MISSED"
 
 
 def test_window_end_rates_with_the_window_command_yaw():

@@ -14,7 +14,8 @@ from services.experiment.metrics import run_metrics
 pytestmark = [pytest.mark.zenoh]
 
 FIELDS = ("t", "position", "yaw", "rate", "velocity_body", "sticks", "armed", "phase",
-          "window_count", "stabiliser_torque", "throttle", "manual_throttle", "gyro")
+          "window_count", "stabiliser_torque", "throttle", "manual_throttle", "gyro", "pitch",
+          "rest_throttle", "pilot_events_t_s")
 
 
 @pytest.mark.timeout(120)
@@ -31,6 +32,18 @@ def test_zenoh_flight_is_bit_identical_to_in_process():
     assert a == b
 
 
+@pytest.mark.timeout(120)
+def test_zenoh_flight_of_the_analog_pilot_is_bit_identical():
+    # the pilot kind travels in `--pilot synthetic:N:KIND`; the pilot's intention events are
+    # replayed from the recorded truth and checked against the recorded sticks
+    cfg = CrossingConfig(participants=(1,), seeds=1, max_flight_s=4.0, zenoh_timeout_s=90.0)
+    local = run_flight_in_process(cfg, 1, Mode.CONTINUOUS, 0, "analog")
+    remote = run_flight_zenoh(cfg, 1, Mode.CONTINUOUS, 0, pilot_kind="analog")
+    assert remote.pilot_kind == "analog" and len(remote) == len(local) == 401
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
+
+
 @pytest.mark.timeout(150)
 def test_zenoh_flight_with_a_ring_pass_is_cut_identically_and_checked():
     # a near ring: participant 1 passes it in ~8 s, so the stop rule cuts the flight
@@ -40,6 +53,7 @@ def test_zenoh_flight_with_a_ring_pass_is_cut_identically_and_checked():
     local = run_flight_in_process(cfg, 1, Mode.ASSIST, 0)
     remote = run_flight_zenoh(cfg, 1, Mode.ASSIST, 0)
     assert local.passed_t_s is not None and remote.passed_t_s == local.passed_t_s
+    assert remote.release_t_s == local.release_t_s is not None
     assert len(remote) == len(local) < 1201
     # the checks run_flight_zenoh makes before returning (it raises otherwise)
     assert remote.extra["lockstep_pilot_waits"] == 0 and remote.extra["controller_heartbeats"] > 0

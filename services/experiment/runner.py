@@ -1,0 +1,217 @@
+"""The experiment's orchestration: the loops over flights, progress, and the reports.
+
+`run_experiment` flies every (pilot kind, participant, seed, variant) crossing flight;
+`run_manoeuvres` every scripted turn and sweep; `crossing_command` is what `blimp experiment
+crossing` does once its arguments are parsed (the CLI only parses and validates). In-process
+flights are sim-time and independent, so `jobs` > 1 flies them in worker processes (results are
+the same, in the same order); Zenoh flights always run one at a time.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from services.experiment.crossing import CrossingConfig, FlightLog, run_flight
+from services.experiment.manoeuvres import (
+    TURN_LEVELS,
+    SweepResult,
+    TurnResult,
+    stick_kind_of,
+    sweep_flight,
+    sweep_summary,
+    turn_flight,
+    turn_summary,
+)
+from services.experiment.metrics import RunMetrics, run_metrics
+from services.experiment.variants import CANDIDATE
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class FlightJob:
+    pilot_kind: str
+    participant: int
+    seed: int
+    label: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.pilot_kind} p{self.participant}-{self.label}-{self.seed}"
+
+
+def crossing_jobs(config: CrossingConfig) -> list[FlightJob]:
+    return [FlightJob(kind, p, seed, label) for kind in config.pilot_kinds
+            for p in config.participants for seed in range(config.seeds)
+            for label in config.modes]
+
+
+def _fly_one(config: CrossingConfig, job: FlightJob, transport: str,
+             keep_log: bool) -> tuple[RunMetrics, FlightLog | None]:
+    log = run_flight(config, job.participant, job.label, job.seed, transport, job.pilot_kind)
+    metrics = run_metrics(log, params=config.controller_params_obj(job.label))
+    return metrics, (log if keep_log else None)
+
+
+def _map(fn: Callable[..., Any], argsets: list[tuple[Any, ...]], jobs: int,
+         names: list[str], progress: Progress | None) -> Iterable[Any]:
+    """fn(*args) for each, in order; in `jobs` worker processes when jobs > 1."""
+    if jobs <= 1:
+        for args, name in zip(argsets, names, strict=True):
+            result = fn(*args)
+            if progress is not None:
+                progress(name)
+            yield result
+        return
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(fn, *args) for args in argsets]
+        for future, name in zip(futures, names, strict=True):
+            result = future.result()
+            if progress is not None:
+                progress(name)
+            yield result
+
+
+def run_experiment(config: CrossingConfig, transport: str = "inprocess",
+                   progress: Progress | None = None, keep_logs: bool | str = True,
+                   jobs: int = 1) -> tuple[list[RunMetrics], list[FlightLog]]:
+    """Every crossing flight; returns metrics and logs (`keep_logs`: True, False or "seed0",
+    the seed-0 logs only, which the figures use)."""
+    if transport != "inprocess":
+        jobs = 1
+    todo = crossing_jobs(config)
+    keep = [keep_logs is True or (keep_logs == "seed0" and j.seed == 0) for j in todo]
+    runs: list[RunMetrics] = []
+    logs: list[FlightLog] = []
+    for metrics, log in _map(_fly_one, [(config, j, transport, k) for j, k in zip(
+            todo, keep, strict=True)], jobs, [j.name for j in todo], progress):
+        runs.append(metrics)
+        if log is not None:
+            logs.append(log)
+    return runs, logs
+
+
+@dataclass
+class ManoeuvreResults:
+    turns: list[TurnResult] = field(default_factory=list)
+    sweeps: list[SweepResult] = field(default_factory=list)
+
+    def summaries(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        return turn_summary(self.turns), sweep_summary(self.sweeps)
+
+
+def manoeuvre_jobs(config: CrossingConfig, seeds: int) -> list[tuple[str, Any]]:
+    kinds = list(dict.fromkeys(stick_kind_of(k) for k in config.pilot_kinds))
+    out: list[tuple[str, Any]] = []
+    for kind in kinds:
+        for label in config.modes:
+            for seed in range(seeds):
+                out += [("turn", (config, label, level, seed, kind)) for level in TURN_LEVELS]
+                out.append(("sweep", (config, label, seed, kind)))
+    return out
+
+
+def _manoeuvre(what: str, args: tuple[Any, ...]) -> TurnResult | SweepResult:
+    return turn_flight(*args) if what == "turn" else sweep_flight(*args)
+
+
+def run_manoeuvres(config: CrossingConfig, seeds: int = 3, progress: Progress | None = None,
+                   jobs: int = 1) -> ManoeuvreResults:
+    """Turn authority at every level and the sweep, for every variant and stick kind."""
+    todo = manoeuvre_jobs(config, seeds)
+    names = [f"{w} {a[1]} " + (f"yaw {a[2]} seed {a[3]} {a[4]}" if w == "turn"
+                               else f"seed {a[2]} {a[3]}") for w, a in todo]
+    out = ManoeuvreResults()
+    for result in _map(_manoeuvre, list(todo), jobs, names, progress):
+        (out.turns if isinstance(result, TurnResult) else out.sweeps).append(result)
+    return out
+
+
+def machine_load() -> str:
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:
+        return "unknown"
+    return f"load average {one:.1f} / {five:.1f} / {fifteen:.1f} on {os.cpu_count()} cores"
+
+
+def _progress_bar(total: int, title: str):  # noqa: ANN202 - a rich Progress context
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    columns = (TextColumn(f"[bold]{title}[/]"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn(), TextColumn("{task.description}"))
+    bar = Progress(*columns, transient=False)
+    task = bar.add_task("", total=total)
+
+    def advance(name: str) -> None:
+        bar.update(task, description=name)
+        bar.advance(task)
+
+    return bar, advance
+
+
+@dataclass(frozen=True)
+class CrossingRequest:
+    """A parsed and validated `blimp experiment crossing`."""
+
+    config: CrossingConfig
+    out: Path
+    transport: str = "inprocess"
+    rerun: bool = False
+    manoeuvres: bool = True
+    manoeuvre_seeds: int = 3
+    jobs: int = 1
+    candidate: str = CANDIDATE
+    argv: tuple[str, ...] = ()
+
+
+def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> int:
+    """Fly everything the request asks for, write the results, echo the targets; exit code."""
+    from services.experiment.report import plot_rates, write_rerun, write_tables
+
+    cfg = request.config
+    command = " ".join(shlex.quote(a) for a in ("blimp", "experiment", "crossing", *request.argv))
+    started = time.monotonic()
+    load_before = machine_load()
+    jobs = request.jobs if request.transport == "inprocess" else 1
+    total = len(crossing_jobs(cfg))
+    bar, advance = _progress_bar(total, "crossing")
+    with bar:
+        runs, logs = run_experiment(cfg, request.transport, advance,
+                                    keep_logs=True if request.rerun else "seed0", jobs=jobs)
+    if request.rerun:
+        for log in logs:
+            write_rerun(request.out / "runs" / f"{log.name}.rrd", log)
+    turns = sweeps = None
+    if request.manoeuvres:
+        n = len(manoeuvre_jobs(cfg, request.manoeuvre_seeds))
+        bar, advance = _progress_bar(n, "manoeuvres")
+        with bar:
+            results = run_manoeuvres(cfg, request.manoeuvre_seeds, advance, jobs=jobs)
+        turns, sweeps = results.summaries()
+    wall = time.monotonic() - started
+    load = f"{load_before} at the start, {machine_load()} at the end"
+    candidate = request.candidate if request.candidate in cfg.modes else cfg.modes[0]
+    agg = write_tables(request.out, cfg, runs, request.transport, command, wall, turns, sweeps,
+                       candidate=candidate, load=load)
+    plot_rates(request.out, logs)
+    for kind, block in agg["kinds"].items():
+        for t in block["targets"]:
+            value = "-" if t["measured"] is None else f"{t['measured']:.3f}"
+            echo(f"{kind:<22} {t['status']:<6} {t['name']}: {value} (goal {t['target']})")
+    echo(f"wrote {request.out}/metrics.md, metrics.csv, metrics.json and the figures: "
+         f"{len(runs)} flights in {wall:.0f} s ({load})")
+    return 0
