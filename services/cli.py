@@ -491,6 +491,43 @@ def experiment_crossing(
     guarded(main)
 
 
+@experiment_app.command("tradeoff")
+def experiment_tradeoff(
+    out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results/tradeoff"),
+    seeds: Annotated[int, typer.Option(help="Seeds per participant and sweep point.")] = 4,
+    participants: Annotated[str, typer.Option(help="Synthetic participants, e.g. 1,2,3.")] = "1,2,3",
+    pilots: Annotated[str, typer.Option(help="Pilot kinds (discrete, analog, analog-no-persistence).")] = "analog",
+    duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
+    jobs: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+) -> None:
+    """Automatic action outside the human windows vs damping and ring time, per law and setting."""
+
+    def main() -> int:
+        from pydantic import ValidationError
+
+        from services.experiment.crossing import CrossingConfig
+        from services.experiment.runner import TradeoffRequest, tradeoff_command
+
+        if seeds < 1:
+            raise CliError("--seeds must be at least 1")
+        if not 1 <= jobs <= 64:
+            raise CliError("--jobs must be in 1..64")
+        if not 0 < duration_max <= 600:
+            raise CliError("--duration-max must be in (0, 600] s")
+        try:
+            cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
+                                 pilot_kinds=_name_list(pilots, "--pilots"), seeds=seeds,
+                                 max_flight_s=duration_max)
+        except ValidationError as exc:
+            raise CliError(f"experiment: {exc.errors()[0]['msg']}") from None
+        argv = ("--out", str(out), "--seeds", str(seeds), "--participants", participants,
+                "--pilots", pilots, "--duration-max", f"{duration_max:g}")
+        return tradeoff_command(TradeoffRequest(config=cfg, out=out, jobs=jobs, argv=argv),
+                                typer.echo)
+
+    guarded(main)
+
+
 # --- schemas and params -----------------------------------------------------------------------
 @schemas_app.command("export")
 def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:

@@ -215,3 +215,38 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
     echo(f"wrote {request.out}/metrics.md, metrics.csv, metrics.json and the figures: "
          f"{len(runs)} flights in {wall:.0f} s ({load})")
     return 0
+
+
+@dataclass(frozen=True)
+class TradeoffRequest:
+    """A parsed, validated `blimp experiment tradeoff` (config.modes is replaced by the sweep)."""
+
+    config: CrossingConfig
+    out: Path
+    jobs: int = 1
+    argv: tuple[str, ...] = ()
+
+
+def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> int:
+    """Fly the sweep's crossing flights, write tradeoff.md/csv/json/png; exit code."""
+    from services.experiment import tradeoff
+
+    points = tradeoff.default_sweep()
+    cfg = request.config.model_copy(update={"modes": tuple(p.label for p in points)})
+    command = " ".join(shlex.quote(a) for a in ("blimp", "experiment", "tradeoff", *request.argv))
+    started = time.monotonic()
+    load_before = machine_load()
+    bar, advance = _progress_bar(len(crossing_jobs(cfg)), "trade-off")
+    with bar:
+        runs, _ = run_experiment(cfg, "inprocess", advance, keep_logs=False, jobs=request.jobs)
+    wall = time.monotonic() - started
+    result = tradeoff.write(request.out, cfg, points, runs, command, wall,
+                            f"{load_before} at the start, {machine_load()} at the end")
+    for row in result["points"]:
+        echo(f"{row['law']:<12} {row['setting']:<40} outside "
+             f"{100 * row['auto_outside_pilot_window_share']:5.1f} %  RMS wy "
+             f"{row['rms_omega_y_rad_s']:.3f}  ring {row['time_to_pass_s'] or float('nan'):.1f} s")
+    shot = result["moonshot"]
+    echo(f"moonshot {'reached' if shot['reached'] else 'not reached'}; wrote "
+         f"{request.out}/tradeoff.md, .csv, .json, .png in {wall:.0f} s")
+    return 0

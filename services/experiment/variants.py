@@ -47,7 +47,8 @@ VARIANTS: dict[str, Variant] = {
         _v("assist", Mode.ASSIST, "the paper's hybrid controller, repeat-while-held windows"),
         _v("assist_rate", Mode.ASSIST_RATE, "yaw stick as a turn-rate request in the window",
            rate_param="assist_rate_max_yaw_rate_rad_s"),
-        _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)"),
+        _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)",
+           rate_param="continuous_max_yaw_rate_rad_s"),
     )
 }
 """Every variant `--modes` accepts, by label."""
