@@ -448,7 +448,7 @@ def experiment_crossing(
 
         from services.experiment.crossing import CrossingConfig
         from services.experiment.runner import CrossingRequest, crossing_command
-        from services.experiment.variants import CANDIDATE, VARIANTS
+        from services.experiment.variants import VARIANTS
 
         if transport not in ("inprocess", "zenoh"):
             raise CliError(f"--transport {transport!r}: use inprocess or zenoh")
@@ -486,7 +486,7 @@ def experiment_crossing(
                 *(("--candidate", candidate) if candidate else ()))
         return crossing_command(CrossingRequest(
             config=cfg, out=out, transport=transport, rerun=rerun, manoeuvres=manoeuvres,
-            manoeuvre_seeds=manoeuvre_seeds, jobs=jobs, candidate=candidate or CANDIDATE,
+            manoeuvre_seeds=manoeuvre_seeds, jobs=jobs, candidate=candidate,
             argv=argv), typer.echo)
 
     guarded(main)

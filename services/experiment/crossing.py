@@ -56,6 +56,7 @@ from schemas.pilot import PilotCommand
 from schemas.truth import VehicleTruth
 from services.common.vehicle import VehicleParams
 from services.controller.core import HybridController
+from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.plant import PlantConfig, SimPlant
 from services.experiment.variants import DEFAULT_VARIANTS, VARIANTS
@@ -207,6 +208,10 @@ class FlightLog:
     """The pilot's intention events (arm press, new intentions, release), s."""
     release_t_s: float | None = None
     """When the pilot let go of the sticks (its decision that saw the pass), s."""
+    self_reported_auto: np.ndarray | None = None
+    """(N,) the law's own report of its state-dependent demand (|fx|/Fx_max + |fy|/Fy_max +
+    |mz|/Mz_max); in process only (not in ControllerStatus). The controller's own definition:
+    a cross-check, never the measure."""
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -307,6 +312,8 @@ def _assemble(config: CrossingConfig, participant: int, label: str, seed: int, t
         rest_throttle=rest,
         pilot_events_t_s=np.array([e for e in pilot_events_t_s if e <= t_end + 1e-9]),
         release_t_s=release_t_s if release_t_s is not None and release_t_s <= t_end else None,
+        self_reported_auto=(np.array([s.self_reported_auto for s in statuses])
+                            if statuses and isinstance(statuses[0], _Status) else None),
     )
 
 
@@ -321,6 +328,7 @@ class _Status:
     command_yaw_norm: float
     stabiliser_torque_n_m: float
     throttle_norm: tuple[float, ...]
+    self_reported_auto: float = 0.0
 
 
 SticksFn = Callable[[float, VehicleTruth], RawSticks | None]
@@ -344,6 +352,7 @@ def fly_in_process(vehicle: VehicleParams, plant_config: PlantConfig, params: Co
     sample k at t = plant.time_s, until `stop(t, truths)`."""
     plant = SimPlant(vehicle, plant_config)
     controller = HybridController(vehicle, params, initial_mode=mode)
+    mixer = Mixer(vehicle)
     flight = RawFlight([], [], [], [])
     ended = False
     k = 0
@@ -364,9 +373,11 @@ def fly_in_process(vehicle: VehicleParams, plant_config: PlantConfig, params: Co
         flight.truths.append(truth)
         flight.imus.append(imu)
         flight.pilots.append(pilot_cmd)
-        flight.statuses.append(_Status(step.armed, step.window_phase, step.window_count,
-                                       step.command_yaw_norm, step.stabiliser_torque_n_m,
-                                       tuple(step.throttle_norm)))
+        flight.statuses.append(_Status(
+            step.armed, step.window_phase, step.window_count, step.command_yaw_norm,
+            step.stabiliser_torque_n_m, tuple(step.throttle_norm),
+            abs(step.automatic_fx_n) / mixer.fx_max_n + abs(step.automatic_fy_n) / mixer.fy_max_n
+            + abs(step.automatic_mz_n_m) / mixer.mz_max_n_m if step.armed else 0.0))
         if stop(t, flight.truths):
             break
         plant.apply(step.throttle_norm if step.armed else (0.0,) * 6)

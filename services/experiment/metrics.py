@@ -446,6 +446,9 @@ class RunMetrics:
     auto_outside_stick_window_steps_share: float | None
     differs_from_manual_outside_stick_window_steps_share: float | None
     """The old measure (any difference from a shadow MANUAL), for reference."""
+    self_reported_auto_outside_pilot_window_share: float | None
+    """The law's own report of its state-dependent demand, share by amount outside the pilot
+    windows (in process only): the controller's definition, a cross-check, not the measure."""
     mean_surge_norm: float
     yaw_limit_zero_surge_rad_s: float
     yaw_limit_mean_surge_rad_s: float
@@ -554,6 +557,9 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         auto_outside_stick_window_steps_share=_share(~ins[auto]) if np.any(auto) else None,
         differs_from_manual_outside_stick_window_steps_share=(
             _share(~ins[differs]) if np.any(differs) else None),
+        self_reported_auto_outside_pilot_window_share=(
+            _share(~inp, np.asarray(log.self_reported_auto)[whole])
+            if log.self_reported_auto is not None else None),
         mean_surge_norm=mean_surge,
         yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0, log.mode),
         yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge,
@@ -648,7 +654,8 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
         "armed_time_in_stick_window_share", "auto_outside_pilot_window_share",
         "auto_outside_pilot_window_steps_share", "auto_outside_stick_window_share",
         "auto_outside_stick_window_steps_share",
-        "differs_from_manual_outside_stick_window_steps_share", "yaw_limit_zero_surge_rad_s",
+        "differs_from_manual_outside_stick_window_steps_share",
+        "self_reported_auto_outside_pilot_window_share", "yaw_limit_zero_surge_rad_s",
         "yaw_limit_mean_surge_rad_s")}
     duration = sum(r.flight_time_s for r in rs)
     return {
@@ -786,9 +793,9 @@ def _full_stick_rate(turns: dict[str, Any], label: str, kind: str) -> float | No
 
 def aggregate(runs: list[RunMetrics], candidate: str | None = None, paper: str = "assist",
               turns: dict[str, Any] | None = None) -> dict[str, Any]:
-    from services.experiment.variants import CANDIDATE
+    from services.experiment.variants import pick_candidate
 
-    candidate = candidate or CANDIDATE
+    candidate = pick_candidate(list(dict.fromkeys(r.mode for r in runs)), candidate)
     kinds = sorted({r.pilot_kind for r in runs})
     modes = list(dict.fromkeys(r.mode for r in runs))
     out: dict[str, Any] = {"candidate": candidate, "paper": paper, "kinds": {}}
@@ -802,6 +809,6 @@ def aggregate(runs: list[RunMetrics], candidate: str | None = None, paper: str =
             "comparisons": comps,
             "targets": [{**asdict(t), "status": t.status}
                         for t in targets(runs, kind, candidate, paper, turns)]
-            if candidate in present else [],
+            if candidate is not None and candidate in present else [],
         }
     return out

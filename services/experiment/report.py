@@ -81,7 +81,13 @@ RULES = f"""## How every measure is defined, and its limits
   Limits: an integrator the at-rest twin winds up on a constant error (a pitch target it never
   reaches) counts as action wherever the two differ, which inflates the amount inside windows
   and of always-on laws; step shares do not weigh size. *differs from MANUAL* (the old measure)
-  also counts a variant's different stick map as action; kept for reference only.
+  also counts a variant's different stick map as action; kept for reference only. *law's own
+  report* = the share, by amount, of the state-dependent demand the law itself reports
+  (Demand.automatic_*, normalised by full authority) outside the pilot windows: the
+  controller's own definition, shown as a cross-check of the independent measure, never used
+  for a target. The at-rest twin also over-counts for rate laws: the twin sees omega_z = 0
+  while the law's reference rate is not 0, so its feedback pushes where the real one, tracking,
+  is quiet; the law's own report has no such bias but is not independent.
 - **Windows** (the controller's own labels, so claims about its own mechanism): a window = a run
   of non-IDLE steps with one window count. *stabilising runs* = the window has >= 1 STABILISING
   step. *ends near the commanded rate* = |omega_z - r_cmd| < {PERCEPTION_THRESHOLD_RAD_S} rad/s
@@ -151,6 +157,7 @@ MODE_COLUMNS = (
     ("median_auto_outside_stick_window_share", "auto outside stick win", "%"),
     ("median_differs_from_manual_outside_stick_window_steps_share", "differs from MANUAL outside",
      "%"),
+    ("median_self_reported_auto_outside_pilot_window_share", "law's own report outside", "%"),
 )
 
 

@@ -30,7 +30,7 @@ from services.experiment.manoeuvres import (
     turn_summary,
 )
 from services.experiment.metrics import RunMetrics, run_metrics
-from services.experiment.variants import CANDIDATE
+from services.experiment.variants import pick_candidate
 
 Progress = Callable[[str], None]
 
@@ -174,7 +174,7 @@ class CrossingRequest:
     manoeuvres: bool = True
     manoeuvre_seeds: int = 3
     jobs: int = 1
-    candidate: str = CANDIDATE
+    candidate: str | None = None
     argv: tuple[str, ...] = ()
 
 
@@ -204,7 +204,7 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
         turns, sweeps = results.summaries()
     wall = time.monotonic() - started
     load = f"{load_before} at the start, {machine_load()} at the end"
-    candidate = request.candidate if request.candidate in cfg.modes else cfg.modes[0]
+    candidate = pick_candidate(cfg.modes, request.candidate)
     agg = write_tables(request.out, cfg, runs, request.transport, command, wall, turns, sweeps,
                        candidate=candidate, load=load)
     plot_rates(request.out, logs)

@@ -44,18 +44,26 @@ def _v(label: str, mode: Mode, description: str, params: dict[str, Any] | None =
 VARIANTS: dict[str, Variant] = {
     v.label: v for v in (
         _v("manual", Mode.MANUAL, "sticks straight to the motors (the paper's baseline)"),
-        _v("assist", Mode.ASSIST, "the paper's hybrid controller, repeat-while-held windows"),
+        _v("assist", Mode.ASSIST, "the paper's hybrid controller, windows repeat while a "
+           "stick is held ('handed back' only with the sticks centred)"),
+        _v("assist-literal", Mode.ASSIST, "the paper's hybrid controller, one window per "
+           "command event, then the sticks alone (the paper's words)",
+           {"window.hand_back": "literal"}),
         _v("assist_rate", Mode.ASSIST_RATE, "yaw stick as a turn-rate request in the window",
-           rate_param="assist_rate_max_yaw_rate_rad_s"),
+           rate_param="assist_rate.max_yaw_rate_rad_s"),
+        _v("assist_turn", Mode.ASSIST_TURN, "the default: a turn-rate stick map the pilot owns, "
+           "feedback in the window and a fading tail after the sticks centre",
+           rate_param="turn.max_yaw_rate_rad_s"),
         _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)",
-           rate_param="continuous_max_yaw_rate_rad_s"),
+           rate_param="continuous.max_yaw_rate_rad_s"),
     )
 }
 """Every variant `--modes` accepts, by label."""
 
-DEFAULT_VARIANTS: tuple[str, ...] = ("manual", "assist", "continuous")
-"""The default comparison: the paper's two plus the always-on peer."""
-CANDIDATE = "assist"
+DEFAULT_VARIANTS: tuple[str, ...] = ("manual", "assist", "assist-literal", "assist_rate",
+                                     "assist_turn", "continuous")
+"""The default comparison: every mode, the paper's ASSIST under both readings of "handed back"."""
+CANDIDATE = "assist_turn"
 """The default assisted mode the issue's targets judge (the controller's default mode)."""
 PAPER = "assist"
 """The paper's ASSIST (the reference the candidate must beat)."""
@@ -71,3 +79,13 @@ def register(label: str, mode: Mode, description: str, params: dict[str, Any] | 
     VARIANTS[label] = v
     return v
 
+
+
+def pick_candidate(labels: tuple[str, ...] | list[str], wanted: str | None = None) -> str | None:
+    """The variant the targets judge: `wanted`, else CANDIDATE, else the first windowed
+    (assisted) variant flown, else None."""
+    for label in (wanted, CANDIDATE):
+        if label is not None and label in labels:
+            return label
+    return next((v for v in labels if VARIANTS[v].mode not in (Mode.MANUAL, Mode.CONTINUOUS)),
+                None)

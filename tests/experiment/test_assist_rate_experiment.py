@@ -12,8 +12,18 @@ from services.experiment.report import write_tables
 from services.experiment.runner import run_experiment
 
 
-def test_default_modes_are_unchanged_and_assist_rate_is_accepted():
-    assert CrossingConfig().modes == FLIGHT_MODES == (Mode.MANUAL, Mode.ASSIST, Mode.CONTINUOUS)
+def test_default_variants_are_every_mode_and_the_candidate_is_the_default_mode():
+    from services.controller.modes import DEFAULT_FLIGHT_MODE
+    from services.experiment.variants import CANDIDATE, VARIANTS
+
+    assert CrossingConfig().modes == FLIGHT_MODES == (
+        "manual", "assist", "assist-literal", "assist_rate", "assist_turn", "continuous")
+    assert {VARIANTS[v].mode for v in FLIGHT_MODES} == {
+        Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS}
+    assert VARIANTS[CANDIDATE].mode is DEFAULT_FLIGHT_MODE
+    # the paper's ASSIST under both readings of "handed back"
+    assert CrossingConfig().controller_params_obj("assist").window.hand_back == "repeat"
+    assert CrossingConfig().controller_params_obj("assist-literal").window.hand_back == "literal"
     assert CrossingConfig(modes=(Mode.ASSIST_RATE,)).modes == ("assist_rate",)
 
 

@@ -19,7 +19,8 @@ from services.experiment.metrics import run_metrics
 from services.experiment.report import plot_rates, write_rerun, write_tables
 from services.experiment.runner import run_experiment
 
-SMALL = CrossingConfig(participants=(1,), seeds=1, max_flight_s=12.0)
+SMALL = CrossingConfig(participants=(1,), seeds=1, max_flight_s=12.0,
+                       modes=("manual", "assist", "continuous"))
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +75,21 @@ def test_mode_signatures(small_runs):
     # the assistance damps the swing the surge excites
     assert assist.rms_omega_y_rad_s < manual.rms_omega_y_rad_s
     assert assist.osc_rms_omega_z_rad_s <= assist.rms_omega_z_rad_s
+
+
+def test_the_new_laws_fly_and_report_themselves():
+    cfg = CrossingConfig(participants=(2,), seeds=1, max_flight_s=8.0,
+                         modes=("assist-literal", "assist_turn"), pilot_kinds=("analog",))
+    runs, logs = run_experiment(cfg)
+    by = {r.mode: r for r in runs}
+    assert by["assist-literal"].flight_mode == "assist"
+    assert by["assist_turn"].flight_mode == "assist_turn"
+    for lg in logs:
+        assert lg.self_reported_auto is not None and lg.self_reported_auto.shape == lg.t.shape
+    # literal hand-back: the sticks alone between events, so IDLE while a stick is held
+    assert by["assist-literal"].armed_time_idle_share > 0.2
+    for r in runs:
+        assert r.windows > 0 and r.self_reported_auto_outside_pilot_window_share is not None
 
 
 def test_rest_shadow_is_the_stick_map_alone():

@@ -29,6 +29,9 @@ def test_zenoh_flight_is_bit_identical_to_in_process():
         np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
     a, b = asdict(run_metrics(local)), asdict(run_metrics(remote))
     a.pop("transport"), b.pop("transport")
+    # the law's own report of its automatic demand is not in ControllerStatus: in process only
+    assert b.pop("self_reported_auto_outside_pilot_window_share") is None
+    assert a.pop("self_reported_auto_outside_pilot_window_share") is not None
     assert a == b
 
 
