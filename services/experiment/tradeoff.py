@@ -40,25 +40,30 @@ def _point(label: str, mode: Mode, law: str, setting: str, params: dict[str, Any
 
 def default_sweep() -> list[SweepPoint]:
     """The laws and their main parameters (registered as variants on the first call)."""
-    pts = [SweepPoint("manual", "MANUAL", "-"), SweepPoint("assist", "ASSIST", "defaults"),
+    pts = [SweepPoint("manual", "MANUAL", "-"),
+           SweepPoint("assist", "ASSIST", "hand_back=repeat (default)"),
+           SweepPoint("assist-literal", "ASSIST", "hand_back=literal"),
+           _point("assist-nopid-stab", Mode.ASSIST, "ASSIST", "pid_in_stabilising_phase=false",
+                  {"window.pid_in_stabilising_phase": False}),
            SweepPoint("assist_rate", "ASSIST_RATE", "defaults"),
-           SweepPoint("continuous", "CONTINUOUS", "defaults")]
-    for debounce in (0.1, 0.2):
-        pts.append(_point(f"assist-debounce{debounce:g}", Mode.ASSIST, "ASSIST",
-                          f"event_debounce_s={debounce:g}", {"event_debounce_s": debounce}))
-    pts.append(_point("assist-nopid-stab", Mode.ASSIST, "ASSIST", "pid_in_stabilising_phase=false",
-                      {"pid_in_stabilising_phase": False}))
-    for rate in (0.3, 0.5):
-        pts.append(_point(f"assist_rate-{rate:g}", Mode.ASSIST_RATE, "ASSIST_RATE",
-                          f"assist_rate_max_yaw_rate_rad_s={rate:g}",
-                          {"assist_rate_max_yaw_rate_rad_s": rate},
-                          "assist_rate_max_yaw_rate_rad_s"))
-    half = {"continuous_pitch_kp_n_per_rad": 0.3, "continuous_pitch_ki_n_per_rad_s": 0.15,
-            "continuous_pitch_kd_n_s_per_rad": 0.225,
-            "continuous_yaw_rate_kp_n_m_s_per_rad": 0.01,
-            "continuous_yaw_rate_ki_n_m_per_rad": 0.005}
+           SweepPoint("assist_turn", "ASSIST_TURN", "defaults (tail 1.5 s, fade 1 s)")]
+    turn_rate = "turn.max_yaw_rate_rad_s"
+    for tail, fade in ((0.0, 0.0), (0.75, 0.5), (3.0, 2.0)):
+        pts.append(_point(f"assist_turn-tail{tail:g}", Mode.ASSIST_TURN, "ASSIST_TURN",
+                          f"release_tail_s={tail:g}, tail_fade_s={fade:g}",
+                          {"turn.release_tail_s": tail, "turn.tail_fade_s": fade}, turn_rate))
+    pts.append(_point("assist_turn-literal", Mode.ASSIST_TURN, "ASSIST_TURN", "hand_back=literal",
+                      {"window.hand_back": "literal"}, turn_rate))
+    pts.append(_point("assist_turn-window0.4", Mode.ASSIST_TURN, "ASSIST_TURN",
+                      "window_s=0.4 (0.2 + 0.2)", {"window.window_s": 0.4,
+                                                   "window.balancing_s": 0.2,
+                                                   "window.stabilising_s": 0.2}, turn_rate))
+    pts.append(SweepPoint("continuous", "CONTINUOUS", "defaults"))
+    half = {"continuous.kp_n_per_rad": 0.3, "continuous.ki_n_per_rad_s": 0.15,
+            "continuous.kd_n_s_per_rad": 0.225, "continuous.yaw_rate_kp_n_m_s_per_rad": 0.01,
+            "continuous.yaw_rate_ki_n_m_per_rad": 0.005}
     pts.append(_point("continuous-half", Mode.CONTINUOUS, "CONTINUOUS", "all gains x 0.5", half,
-                      "continuous_max_yaw_rate_rad_s"))
+                      "continuous.max_yaw_rate_rad_s"))
     return pts
 
 
@@ -80,6 +85,8 @@ def summarise(points: list[SweepPoint], runs: list[RunMetrics]) -> list[dict[str
                                                      for r in rs]) or 0.0,
             "auto_outside_pilot_window_steps_share": _med(
                 [r.auto_outside_pilot_window_steps_share for r in rs]),
+            "self_reported_outside_share": _med(
+                [getattr(r, "self_reported_auto_outside_pilot_window_share", None) for r in rs]),
             "rms_omega_y_rad_s": _med([r.rms_omega_y_rad_s for r in rs]),
             "whole_rms_omega_y_rad_s": _med([r.whole_rms_omega_y_rad_s for r in rs]),
             "rms_omega_z_rad_s": _med([r.rms_omega_z_rad_s for r in rs]),
@@ -137,12 +144,16 @@ def write(out: Path, config: CrossingConfig, points: list[SweepPoint], runs: lis
         "whole flight, release included; the rules and limits are those of "
         "crossing/metrics.md. Medians over participants and seeds. *frontier*: no other point "
         "has both a lower-or-equal outside share and a lower-or-equal RMS omega_y.", "",
-        "| law | setting | outside (amount) | outside (steps) | RMS wy | whole RMS wy | RMS wz | "
-        "ring time s | passes | release swing deg | frontier |", "|" + "---|" * 11]
+        "*law's own report*: the same share computed from the state-dependent demand the law "
+        "reports about itself (not independent; a cross-check).", "",
+        "| law | setting | outside (amount) | outside (steps) | law's own report | RMS wy | "
+        "whole RMS wy | RMS wz | ring time s | passes | release swing deg | frontier |",
+        "|" + "---|" * 12]
     for r in rows:
         lines.append(
             f"| {r['law']} | {r['setting']} | {_p(r['auto_outside_pilot_window_share'])} | "
-            f"{_p(r['auto_outside_pilot_window_steps_share'])} | {_f(r['rms_omega_y_rad_s'])} | "
+            f"{_p(r['auto_outside_pilot_window_steps_share'])} | "
+            f"{_p(r['self_reported_outside_share'])} | {_f(r['rms_omega_y_rad_s'])} | "
             f"{_f(r['whole_rms_omega_y_rad_s'])} | {_f(r['rms_omega_z_rad_s'])} | "
             f"{_f(r['time_to_pass_s'], 1)} | {r['passes']}/{r['runs']} | "
             f"{_f(r['release_pitch_swing_deg'])} | {'yes' if r['frontier'] else ''} |")
@@ -185,6 +196,10 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> Path:
             c = colour(pts[0]["label"].split("-")[0])
             xs = [100 * r["auto_outside_pilot_window_share"] for r in pts]
             ax.plot(xs, [r[key] for r in pts], "o", color=c, label=law, ms=5)
+            own = [(100 * r["self_reported_outside_share"], r[key]) for r in pts
+                   if r["self_reported_outside_share"] is not None]
+            if own:
+                ax.plot(*zip(*own, strict=True), "o", mfc="none", color=c, ms=5, alpha=0.6)
             for r, x in zip(pts, xs, strict=True):
                 ax.annotate(r["setting"] if r["setting"] not in ("-", "defaults") else "",
                             (x, r[key]), fontsize=6, xytext=(3, 3), textcoords="offset points")
@@ -197,7 +212,8 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> Path:
         if key == "rms_omega_y_rad_s":
             ax.set_yscale("log")
             ax.legend(fontsize=7)
-    fig.suptitle("Moonshot: left of the dotted line, at or below CONTINUOUS's dashed line")
+    fig.suptitle("Moonshot: left of the dotted line, at or below CONTINUOUS's dashed line "
+                 "(filled: independent measure; hollow: the law's own report)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
