@@ -540,7 +540,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         windows_end_near_command_share=(float(np.mean(near < PERCEPTION_THRESHOLD_RAD_S))
                                         if near.size else None),
         armed_time_idle_share=(float(np.mean(phase[armed_span] == IDLE))
-                               if np.any(armed_span) else None),
+                               if np.any(armed_span) and n_windows else None),
         stabiliser_delivered_outside_stabilising_share=delivered_stab,
         stabiliser_delivered_outside_pilot_window_share=delivered_pilot,
         pilot_events=pilot_events_in_span,
@@ -735,9 +735,9 @@ def targets(runs: list[RunMetrics], kind: str, candidate: str, paper: str = "ass
                            ("RMS omega_z", "median_rms_omega_z_rad_s_ratio")):
             r = vc[key]
             add(f"{name} / CONTINUOUS: {label} (median ratio)", r, "<= 1.0", _le(r, 1.0))
-        add(f"{name}: rings passed", float(s["passes"]), f"all {s['runs']}",
-            s["passes"] == s["runs"] if s["runs"] else None,
-            f"CONTINUOUS {vc['baseline_passes']} of {vc['pairs']}")
+        add(f"{name}: share of rings passed", s["passes"] / s["runs"] if s["runs"] else None,
+            "1.0 (every ring)", s["passes"] == s["runs"] if s["runs"] else None,
+            f"{s['passes']} of {s['runs']}; CONTINUOUS {vc['baseline_passes']} of {vc['pairs']}")
     if "manual" in modes and candidate != "manual":
         vm = comparison(runs, candidate, "manual", kind)
         r = vm["median_rms_omega_z_rad_s_ratio"]
@@ -796,7 +796,9 @@ def aggregate(runs: list[RunMetrics], candidate: str | None = None, paper: str =
     from services.experiment.variants import pick_candidate
 
     candidate = pick_candidate(list(dict.fromkeys(r.mode for r in runs)), candidate)
-    kinds = sorted({r.pilot_kind for r in runs})
+    from services.pilot.kinds import PILOT_KINDS
+
+    kinds = sorted({r.pilot_kind for r in runs}, key=PILOT_KINDS.index)
     modes = list(dict.fromkeys(r.mode for r in runs))
     out: dict[str, Any] = {"candidate": candidate, "paper": paper, "kinds": {}}
     for kind in kinds:

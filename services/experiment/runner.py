@@ -142,7 +142,33 @@ def machine_load() -> str:
     return f"load average {one:.1f} / {five:.1f} / {fifteen:.1f} on {os.cpu_count()} cores"
 
 
+class _Lines:
+    """Progress as plain lines (every 5 %) when the output is not a terminal (logs, CI)."""
+
+    def __init__(self, total: int, title: str) -> None:
+        self.total, self.title, self.done = total, title, 0
+        self.started = time.monotonic()
+
+    def __enter__(self) -> _Lines:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        return None
+
+    def advance(self, name: str) -> None:
+        self.done += 1
+        step = max(1, self.total // 20)
+        if self.done % step == 0 or self.done == self.total:
+            print(f"{self.title}: {self.done}/{self.total} ({name}) after "
+                  f"{time.monotonic() - self.started:.0f} s", flush=True)
+
+
 def _progress_bar(total: int, title: str):  # noqa: ANN202 - a rich Progress context
+    import sys
+
+    if not sys.stdout.isatty():
+        lines = _Lines(total, title)
+        return lines, lines.advance
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,

@@ -192,7 +192,7 @@ def test_cli_small_run(tmp_path):
     result = CliRunner().invoke(app, [
         "experiment", "crossing", "--out", str(tmp_path), "--seeds", "1", "--participants", "3",
         "--modes", "manual,assist", "--pilots", "discrete,analog", "--duration-max", "3",
-        "--rerun"])
+        "--rerun", "--no-manoeuvres"])
     assert result.exit_code == 0, result.output
     for name in ("metrics.md", "omega_z.png", "omega_z-analog.png"):
         assert (tmp_path / name).exists(), name
