@@ -500,6 +500,8 @@ def experiment_tradeoff(
     pilots: Annotated[str, typer.Option(help="Pilot kinds (discrete, analog, analog-no-persistence).")] = "analog",
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
     jobs: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+    points: Annotated[str | None, typer.Option(help="Only these sweep points (labels), comma-separated.")] = None,
+    reuse: Annotated[list[Path] | None, typer.Option("--reuse", help="Results file (metrics.json / tradeoff.json) whose identical flights are reused, repeatable.")] = None,
 ) -> None:
     """Automatic action outside the human windows vs damping and ring time, per law and setting."""
 
@@ -507,7 +509,7 @@ def experiment_tradeoff(
         from pydantic import ValidationError
 
         from services.experiment.crossing import CrossingConfig
-        from services.experiment.runner import TradeoffRequest, tradeoff_command
+        from services.experiment.runner import ReuseError, TradeoffRequest, tradeoff_command
 
         if seeds < 1:
             raise CliError("--seeds must be at least 1")
@@ -521,10 +523,25 @@ def experiment_tradeoff(
                                  max_flight_s=duration_max)
         except ValidationError as exc:
             raise CliError(f"experiment: {exc.errors()[0]['msg']}") from None
+        from services.experiment.tradeoff import default_sweep
+
+        labels = None if points is None else _name_list(points, "--points")
+        known = [p.label for p in default_sweep()]
+        if labels is not None and any(x not in known for x in labels):
+            raise CliError(f"--points {points!r}: use {', '.join(known)}")
+        for path in reuse or []:
+            if not path.is_file():
+                raise CliError(f"--reuse {path}: no such file")
         argv = ("--out", str(out), "--seeds", str(seeds), "--participants", participants,
-                "--pilots", pilots, "--duration-max", f"{duration_max:g}")
-        return tradeoff_command(TradeoffRequest(config=cfg, out=out, jobs=jobs, argv=argv),
-                                typer.echo)
+                "--pilots", pilots, "--duration-max", f"{duration_max:g}",
+                *(("--points", points) if points else ()),
+                *(a for p in reuse or [] for a in ("--reuse", str(p))))
+        try:
+            return tradeoff_command(TradeoffRequest(
+                config=cfg, out=out, jobs=jobs, argv=argv, labels=labels,
+                reuse=tuple(reuse or ())), typer.echo)
+        except ReuseError as exc:
+            raise CliError(f"--reuse: {exc}") from None
 
     guarded(main)
 

@@ -251,23 +251,70 @@ class TradeoffRequest:
     out: Path
     jobs: int = 1
     argv: tuple[str, ...] = ()
+    labels: tuple[str, ...] | None = None
+    """Only these sweep points (None: all)."""
+    reuse: tuple[Path, ...] = ()
+    """Results files (metrics.json, tradeoff.json) whose identical flights need not be flown."""
+
+
+class ReuseError(ValueError):
+    """A results file given to reuse does not hold the same flights."""
+
+
+FLIGHT_DEFINING = ("ring_centre_ned_m", "ring_radius_m", "ring_normal_ned", "start_ned_m",
+                   "start_yaw_rad", "max_flight_s", "stop_after_pass_s", "imu_rate_hz",
+                   "physics_rate_hz", "controller_params")
+"""The config fields that, with (pilot kind, participant, seed, variant), decide a flight."""
+
+
+def reusable_runs(config: CrossingConfig, paths: tuple[Path, ...]) -> dict[tuple, RunMetrics]:
+    """Runs from earlier results with the same flight-defining config, by (kind, participant,
+    seed, label). The flights are deterministic, so such a run is the one that would be flown
+    (same code assumed: the files come from the same commit). A file that differs is refused."""
+    import json
+
+    mine = config.model_dump(mode="json")
+    out: dict[tuple, RunMetrics] = {}
+    for path in paths:
+        data = json.loads(path.read_text())
+        theirs = data["config"]
+        differs = [k for k in FLIGHT_DEFINING if theirs.get(k) != mine.get(k)]
+        if differs:
+            raise ReuseError(f"{path}: its flights differ in {', '.join(differs)}")
+        for row in data["runs"]:
+            run = RunMetrics(**{k: (float("nan") if v is None and k == "dominant_omega_y_hz"
+                                    else v) for k, v in row.items()})
+            out[(run.pilot_kind, run.participant, run.seed, run.mode)] = run
+    return out
 
 
 def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> int:
     """Fly the sweep's crossing flights, write tradeoff.md/csv/json/png; exit code."""
     from services.experiment import tradeoff
 
-    points = tradeoff.default_sweep()
+    points = [p for p in tradeoff.default_sweep()
+              if request.labels is None or p.label in request.labels]
     cfg = request.config.model_copy(update={"modes": tuple(p.label for p in points)})
     command = " ".join(shlex.quote(a) for a in ("blimp", "experiment", "tradeoff", *request.argv))
     started = time.monotonic()
     load_before = machine_load()
-    bar, advance = _progress_bar(len(crossing_jobs(cfg)), "trade-off")
+    known = reusable_runs(cfg, request.reuse)
+    todo = [j for j in crossing_jobs(cfg)
+            if (j.pilot_kind, j.participant, j.seed, j.label) not in known]
+    flown: dict[tuple, RunMetrics] = {}
+    bar, advance = _progress_bar(len(todo), "trade-off")
     with bar:
-        runs, _ = run_experiment(cfg, "inprocess", advance, keep_logs=False, jobs=request.jobs)
+        for job, (metrics, _log) in zip(todo, _map(
+                _fly_one, [(cfg, j, "inprocess", False) for j in todo], request.jobs,
+                [j.name for j in todo], advance), strict=True):
+            flown[(job.pilot_kind, job.participant, job.seed, job.label)] = metrics
+    runs = [flown.get(key) or known[key] for key in (
+        (j.pilot_kind, j.participant, j.seed, j.label) for j in crossing_jobs(cfg))]
     wall = time.monotonic() - started
+    echo(f"flew {len(todo)} flights, reused {len(runs) - len(todo)} identical ones")
     result = tradeoff.write(request.out, cfg, points, runs, command, wall,
-                            f"{load_before} at the start, {machine_load()} at the end")
+                            f"{load_before} at the start, {machine_load()} at the end",
+                            reused=len(runs) - len(todo))
     for row in result["points"]:
         echo(f"{row['law']:<12} {row['setting']:<40} outside "
              f"{100 * row['auto_outside_pilot_window_share']:5.1f} %  RMS wy "

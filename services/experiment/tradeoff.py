@@ -121,7 +121,7 @@ def moonshot(rows: list[dict[str, Any]], reference: str = "continuous") -> dict[
 
 
 def write(out: Path, config: CrossingConfig, points: list[SweepPoint], runs: list[RunMetrics],
-          command: str, wall_s: float, load: str) -> dict[str, Any]:
+          command: str, wall_s: float, load: str, reused: int = 0) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     rows = summarise(points, runs)
     shot = moonshot(rows)
@@ -130,7 +130,7 @@ def write(out: Path, config: CrossingConfig, points: list[SweepPoint], runs: lis
         writer.writeheader()
         writer.writerows(rows)
     (out / "tradeoff.json").write_text(json.dumps({
-        "command": command, "wall_time_s": wall_s, "load": load,
+        "command": command, "wall_time_s": wall_s, "load": load, "reused_flights": reused,
         "config": config.model_dump(mode="json"), "points": rows, "moonshot": shot,
         "runs": [r.as_dict() for r in runs]}, indent=2, default=str) + "\n")
     lines = [
@@ -138,7 +138,9 @@ def write(out: Path, config: CrossingConfig, points: list[SweepPoint], runs: lis
         f"Command: `{command}`  ",
         f"{len(runs)} crossing flights ({', '.join(config.pilot_kinds)} pilot; "
         f"{len(config.participants)} participants x {config.seeds} seeds per point); wall time "
-        f"{wall_s:.0f} s ({load}).", "",
+        f"{wall_s:.0f} s ({load})"
+        + (f"; {reused} of them reused from identical flights in the `--reuse` files"
+           " (deterministic: the same flights)" if reused else "") + ".", "",
         "*outside* = share of the automatic action (by amount: |throttle - the at-rest twin's|, "
         "summed over motors) outside the 200 ms after each of the pilot's own intention events, "
         "whole flight, release included; the rules and limits are those of "
