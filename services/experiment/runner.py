@@ -9,6 +9,7 @@ the same, in the same order); Zenoh flights always run one at a time.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shlex
 import time
@@ -267,6 +268,10 @@ FLIGHT_DEFINING = ("ring_centre_ned_m", "ring_radius_m", "ring_normal_ned", "sta
 """The config fields that, with (pilot kind, participant, seed, variant), decide a flight."""
 
 
+_NAN_FIELDS = {f.name for f in dataclasses.fields(RunMetrics)
+               if f.type == "float"}  # non-optional floats: JSON wrote their NaN as null
+
+
 def reusable_runs(config: CrossingConfig, paths: tuple[Path, ...]) -> dict[tuple, RunMetrics]:
     """Runs from earlier results with the same flight-defining config, by (kind, participant,
     seed, label). The flights are deterministic, so such a run is the one that would be flown
@@ -282,8 +287,8 @@ def reusable_runs(config: CrossingConfig, paths: tuple[Path, ...]) -> dict[tuple
         if differs:
             raise ReuseError(f"{path}: its flights differ in {', '.join(differs)}")
         for row in data["runs"]:
-            run = RunMetrics(**{k: (float("nan") if v is None and k == "dominant_omega_y_hz"
-                                    else v) for k, v in row.items()})
+            run = RunMetrics(**{k: (float("nan") if v is None and k in _NAN_FIELDS else v)
+                                for k, v in row.items()})
             out[(run.pilot_kind, run.participant, run.seed, run.mode)] = run
     return out
 

@@ -163,6 +163,16 @@ def test_report_files(tmp_path, small_runs):
     assert "met" in md or "MISSED" in md
     assert "How every measure is defined, and its limits" in md
     assert len((tmp_path / "metrics.csv").read_text().strip().splitlines()) == 4
+    # the runs written are the runs flown: reusable by the trade-off, and refused when the
+    # flights would differ
+    from services.experiment.runner import ReuseError, reusable_runs
+
+    known = reusable_runs(SMALL, (tmp_path / "metrics.json",))
+    assert repr(known[("discrete", 1, 0, "assist")]) == repr(runs[1])
+    with pytest.raises(ReuseError, match="max_flight_s"):
+        reusable_runs(SMALL.model_copy(update={"max_flight_s": 11.0}),
+                      (tmp_path / "metrics.json",))
+    assert (tmp_path / "summary.md").read_text().count("| manual |") == 1
 
 
 @pytest.mark.parametrize("args,needle", [
