@@ -440,6 +440,7 @@ def experiment_crossing(
     manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 3,
     jobs: Annotated[int, typer.Option(help="Worker processes for in-process flights.")] = 1,
     candidate: Annotated[str | None, typer.Option(help="The variant the targets judge (default: the default assisted mode).")] = None,
+    cache: Annotated[Path | None, typer.Option(help="Keep each flight's metrics here as it lands; resume from it (one commit's code only).")] = None,
 ) -> None:
     """The paper's ring-crossing experiment: synthetic pilots fly every variant through a ring."""
 
@@ -487,7 +488,7 @@ def experiment_crossing(
         return crossing_command(CrossingRequest(
             config=cfg, out=out, transport=transport, rerun=rerun, manoeuvres=manoeuvres,
             manoeuvre_seeds=manoeuvre_seeds, jobs=jobs, candidate=candidate,
-            argv=argv), typer.echo)
+            argv=argv, cache_dir=cache), typer.echo)
 
     guarded(main)
 
@@ -502,6 +503,7 @@ def experiment_tradeoff(
     jobs: Annotated[int, typer.Option(help="Worker processes.")] = 1,
     points: Annotated[str | None, typer.Option(help="Only these sweep points (labels), comma-separated.")] = None,
     reuse: Annotated[list[Path] | None, typer.Option("--reuse", help="Results file (metrics.json / tradeoff.json) whose identical flights are reused, repeatable.")] = None,
+    cache: Annotated[Path | None, typer.Option(help="Flight cache shared with `crossing --cache` (one commit's code only).")] = None,
 ) -> None:
     """Automatic action outside the human windows vs damping and ring time, per law and setting."""
 
@@ -539,7 +541,7 @@ def experiment_tradeoff(
         try:
             return tradeoff_command(TradeoffRequest(
                 config=cfg, out=out, jobs=jobs, argv=argv, labels=labels,
-                reuse=tuple(reuse or ())), typer.echo)
+                reuse=tuple(reuse or ()), cache_dir=cache), typer.echo)
         except ReuseError as exc:
             raise CliError(f"--reuse: {exc}") from None
 

@@ -54,10 +54,40 @@ def crossing_jobs(config: CrossingConfig) -> list[FlightJob]:
             for label in config.modes]
 
 
-def _fly_one(config: CrossingConfig, job: FlightJob, transport: str,
-             keep_log: bool) -> tuple[RunMetrics, FlightLog | None]:
+def flight_key(config: CrossingConfig, job: FlightJob, transport: str) -> str:
+    """What decides a flight's result: the flight-defining config, the variant and the job (and
+    the code: a cache is only valid for one commit, see `cache_dir`)."""
+    import hashlib
+    import json
+
+    from services.experiment.variants import VARIANTS
+
+    cfg = config.model_dump(mode="json")
+    v = VARIANTS[job.label]
+    text = json.dumps({"config": {k: cfg[k] for k in FLIGHT_DEFINING}, "transport": transport,
+                       "mode": v.mode.value, "params": dict(v.params),
+                       "job": dataclasses.asdict(job)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _fly_one(config: CrossingConfig, job: FlightJob, transport: str, keep_log: bool,
+             cache_dir: Path | None = None) -> tuple[RunMetrics, FlightLog | None]:
+    import json
+
+    path = None if cache_dir is None else cache_dir / f"{flight_key(config, job, transport)}.json"
+    if path is not None and path.is_file() and not keep_log:
+        row = json.loads(path.read_text())
+        return RunMetrics(**{k: (float("nan") if v is None and k in _NAN_FIELDS else v)
+                             for k, v in row.items()}), None
     log = run_flight(config, job.participant, job.label, job.seed, transport, job.pilot_kind)
     metrics = run_metrics(log, params=config.controller_params_obj(job.label))
+    if path is not None:
+        from services.experiment.report import _json_safe
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(_json_safe(metrics.as_dict())))
+        tmp.replace(path)
     return metrics, (log if keep_log else None)
 
 
@@ -82,16 +112,20 @@ def _map(fn: Callable[..., Any], argsets: list[tuple[Any, ...]], jobs: int,
 
 def run_experiment(config: CrossingConfig, transport: str = "inprocess",
                    progress: Progress | None = None, keep_logs: bool | str = True,
-                   jobs: int = 1) -> tuple[list[RunMetrics], list[FlightLog]]:
+                   jobs: int = 1, cache_dir: Path | None = None
+                   ) -> tuple[list[RunMetrics], list[FlightLog]]:
     """Every crossing flight; returns metrics and logs (`keep_logs`: True, False or "seed0",
-    the seed-0 logs only, which the figures use)."""
+    the seed-0 logs only, which the figures use). With `cache_dir` each flight's metrics are
+    kept there as it lands and a flight already there (and whose log is not needed) is not
+    flown again: an interrupted run resumes, and the trade-off reuses the crossing's flights.
+    A cache is valid for one commit of the code only (its key does not cover the code)."""
     if transport != "inprocess":
         jobs = 1
     todo = crossing_jobs(config)
     keep = [keep_logs is True or (keep_logs == "seed0" and j.seed == 0) for j in todo]
     runs: list[RunMetrics] = []
     logs: list[FlightLog] = []
-    for metrics, log in _map(_fly_one, [(config, j, transport, k) for j, k in zip(
+    for metrics, log in _map(_fly_one, [(config, j, transport, k, cache_dir) for j, k in zip(
             todo, keep, strict=True)], jobs, [j.name for j in todo], progress):
         runs.append(metrics)
         if log is not None:
@@ -203,6 +237,7 @@ class CrossingRequest:
     jobs: int = 1
     candidate: str | None = None
     argv: tuple[str, ...] = ()
+    cache_dir: Path | None = None
 
 
 def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> int:
@@ -218,7 +253,8 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
     bar, advance = _progress_bar(total, "crossing")
     with bar:
         runs, logs = run_experiment(cfg, request.transport, advance,
-                                    keep_logs=True if request.rerun else "seed0", jobs=jobs)
+                                    keep_logs=True if request.rerun else "seed0", jobs=jobs,
+                                    cache_dir=request.cache_dir)
     if request.rerun:
         for log in logs:
             write_rerun(request.out / "runs" / f"{log.name}.rrd", log)
@@ -256,6 +292,7 @@ class TradeoffRequest:
     """Only these sweep points (None: all)."""
     reuse: tuple[Path, ...] = ()
     """Results files (metrics.json, tradeoff.json) whose identical flights need not be flown."""
+    cache_dir: Path | None = None
 
 
 class ReuseError(ValueError):
@@ -310,7 +347,8 @@ def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> i
     bar, advance = _progress_bar(len(todo), "trade-off")
     with bar:
         for job, (metrics, _log) in zip(todo, _map(
-                _fly_one, [(cfg, j, "inprocess", False) for j in todo], request.jobs,
+                _fly_one, [(cfg, j, "inprocess", False, request.cache_dir) for j in todo],
+                request.jobs,
                 [j.name for j in todo], advance), strict=True):
             flown[(job.pilot_kind, job.participant, job.seed, job.label)] = metrics
     runs = [flown.get(key) or known[key] for key in (

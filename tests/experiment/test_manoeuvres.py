@@ -69,10 +69,15 @@ def test_stick_sweep_measures():
     assert 0.0 <= r.auto_outside_stick_window_share <= 1.0
 
 
-def test_workers_give_the_same_results_in_the_same_order():
+def test_workers_and_the_cache_give_the_same_results_in_the_same_order(tmp_path):
     cfg = CrossingConfig(participants=(1, 2), seeds=1, max_flight_s=4.0, modes=("assist",),
                          pilot_kinds=("analog",))
-    seq, _ = run_experiment(cfg, keep_logs=False)
+    seq, _ = run_experiment(cfg, keep_logs=False, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 2
+    cached, _ = run_experiment(cfg, keep_logs=False, cache_dir=tmp_path)
+    assert [repr(r) for r in seq] == [repr(r) for r in cached]
+    other = cfg.model_copy(update={"max_flight_s": 3.0})  # another flight: not the cached one
+    assert run_experiment(other, keep_logs=False, cache_dir=tmp_path)[0][0].samples == 301
     par, logs = run_experiment(cfg, keep_logs="seed0", jobs=2)
     assert [repr(r) for r in seq] == [repr(r) for r in par]  # repr: NaN equals NaN
     assert [lg.name for lg in logs] == ["analog-p1-assist-0", "analog-p2-assist-0"]
