@@ -430,14 +430,15 @@ def experiment_crossing(
     out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results/crossing"),
     seeds: Annotated[int, typer.Option(help="Seeds per participant, pilot kind and mode (0..N-1).")] = 10,
     participants: Annotated[str, typer.Option(help="Synthetic participants, e.g. 1,2,3.")] = "1,2,3",
-    modes: Annotated[str, typer.Option(help="Variants to fly (services/experiment/variants.py).")] = "manual,assist,assist-literal,assist_rate,assist_turn,continuous",
+    modes: Annotated[str, typer.Option(help="Variants to fly (services/experiment/variants.py).")] = "manual,assist,assist-literal,assist_turn,continuous",
     pilots: Annotated[str, typer.Option(help="Pilot kinds: discrete, analog, analog-no-persistence.")] = "discrete,analog,analog-no-persistence",
     transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
     rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<name>.rrd per flight.")] = False,
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
     param: Annotated[list[str] | None, typer.Option("--param", help="Controller parameter KEY=VALUE (JSON value), repeatable; default: the defaults.")] = None,
     manoeuvres: Annotated[bool, typer.Option("--manoeuvres/--no-manoeuvres", help="Also fly the turn-authority and stick-sweep scripts.")] = True,
-    manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 3,
+    manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 2,
+    manoeuvre_modes: Annotated[str | None, typer.Option(help="Variants of the manoeuvres (default: --modes).")] = None,
     jobs: Annotated[int, typer.Option(help="Worker processes for in-process flights.")] = 1,
     candidate: Annotated[str | None, typer.Option(help="The variant the targets judge (default: the default assisted mode).")] = None,
     cache: Annotated[Path | None, typer.Option(help="Keep each flight's metrics here as it lands; resume from it (one commit's code only).")] = None,
@@ -465,6 +466,10 @@ def experiment_crossing(
         bad = [m for m in mode_list if m not in VARIANTS]
         if bad:
             raise CliError(f"--modes {modes!r}: use {', '.join(VARIANTS)}")
+        man_list = None if manoeuvre_modes is None else _name_list(manoeuvre_modes,
+                                                                   "--manoeuvre-modes")
+        if man_list is not None and any(m not in VARIANTS for m in man_list):
+            raise CliError(f"--manoeuvre-modes {manoeuvre_modes!r}: use {', '.join(VARIANTS)}")
         if candidate is not None and candidate not in mode_list:
             raise CliError(f"--candidate {candidate!r}: must be one of the --modes flown")
         try:
@@ -484,10 +489,13 @@ def experiment_crossing(
                 *(a for item in param or [] for a in ("--param", item)),
                 "--manoeuvres" if manoeuvres else "--no-manoeuvres",
                 *(("--manoeuvre-seeds", str(manoeuvre_seeds)) if manoeuvres else ()),
+                *(("--manoeuvre-modes", manoeuvre_modes) if manoeuvres and manoeuvre_modes
+                  else ()),
                 *(("--candidate", candidate) if candidate else ()))
         return crossing_command(CrossingRequest(
             config=cfg, out=out, transport=transport, rerun=rerun, manoeuvres=manoeuvres,
-            manoeuvre_seeds=manoeuvre_seeds, jobs=jobs, candidate=candidate,
+            manoeuvre_seeds=manoeuvre_seeds, manoeuvre_modes=man_list, jobs=jobs,
+            candidate=candidate,
             argv=argv, cache_dir=cache), typer.echo)
 
     guarded(main)

@@ -142,11 +142,12 @@ class ManoeuvreResults:
         return turn_summary(self.turns), sweep_summary(self.sweeps)
 
 
-def manoeuvre_jobs(config: CrossingConfig, seeds: int) -> list[tuple[str, Any]]:
+def manoeuvre_jobs(config: CrossingConfig, seeds: int,
+                   modes: tuple[str, ...] | None = None) -> list[tuple[str, Any]]:
     kinds = list(dict.fromkeys(stick_kind_of(k) for k in config.pilot_kinds))
     out: list[tuple[str, Any]] = []
     for kind in kinds:
-        for label in config.modes:
+        for label in modes or config.modes:
             for seed in range(seeds):
                 out += [("turn", (config, label, level, seed, kind)) for level in TURN_LEVELS]
                 out.append(("sweep", (config, label, seed, kind)))
@@ -158,9 +159,10 @@ def _manoeuvre(what: str, args: tuple[Any, ...]) -> TurnResult | SweepResult:
 
 
 def run_manoeuvres(config: CrossingConfig, seeds: int = 3, progress: Progress | None = None,
-                   jobs: int = 1) -> ManoeuvreResults:
-    """Turn authority at every level and the sweep, for every variant and stick kind."""
-    todo = manoeuvre_jobs(config, seeds)
+                   jobs: int = 1, modes: tuple[str, ...] | None = None) -> ManoeuvreResults:
+    """Turn authority at every level and the sweep, for every variant (`modes`, default the
+    config's) and stick kind."""
+    todo = manoeuvre_jobs(config, seeds, modes)
     names = [f"{w} {a[1]} " + (f"yaw {a[2]} seed {a[3]} {a[4]}" if w == "turn"
                                else f"seed {a[2]} {a[3]}") for w, a in todo]
     out = ManoeuvreResults()
@@ -234,6 +236,7 @@ class CrossingRequest:
     rerun: bool = False
     manoeuvres: bool = True
     manoeuvre_seeds: int = 3
+    manoeuvre_modes: tuple[str, ...] | None = None
     jobs: int = 1
     candidate: str | None = None
     argv: tuple[str, ...] = ()
@@ -260,10 +263,11 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
             write_rerun(request.out / "runs" / f"{log.name}.rrd", log)
     turns = sweeps = None
     if request.manoeuvres:
-        n = len(manoeuvre_jobs(cfg, request.manoeuvre_seeds))
+        n = len(manoeuvre_jobs(cfg, request.manoeuvre_seeds, request.manoeuvre_modes))
         bar, advance = _progress_bar(n, "manoeuvres")
         with bar:
-            results = run_manoeuvres(cfg, request.manoeuvre_seeds, advance, jobs=jobs)
+            results = run_manoeuvres(cfg, request.manoeuvre_seeds, advance, jobs=jobs,
+                                     modes=request.manoeuvre_modes)
         turns, sweeps = results.summaries()
     wall = time.monotonic() - started
     load = f"{load_before} at the start, {machine_load()} at the end"
