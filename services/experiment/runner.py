@@ -49,8 +49,9 @@ class FlightJob:
 
 
 def crossing_jobs(config: CrossingConfig) -> list[FlightJob]:
-    return [FlightJob(kind, p, seed, label) for kind in config.pilot_kinds
-            for p in config.participants for seed in range(config.seeds)
+    """Seed by seed, so that an interrupted run (with a cache) holds whole seeds."""
+    return [FlightJob(kind, p, seed, label) for seed in range(config.seeds)
+            for kind in config.pilot_kinds for p in config.participants
             for label in config.modes]
 
 
@@ -154,19 +155,44 @@ def manoeuvre_jobs(config: CrossingConfig, seeds: int,
     return out
 
 
-def _manoeuvre(what: str, args: tuple[Any, ...]) -> TurnResult | SweepResult:
-    return turn_flight(*args) if what == "turn" else sweep_flight(*args)
+def _manoeuvre(what: str, args: tuple[Any, ...],
+               cache_dir: Path | None = None) -> TurnResult | SweepResult:
+    import hashlib
+    import json
+
+    cls = TurnResult if what == "turn" else SweepResult
+    path = None
+    if cache_dir is not None:
+        cfg = args[0].model_dump(mode="json")
+        from services.experiment.variants import VARIANTS
+
+        v = VARIANTS[args[1]]
+        text = json.dumps({"what": what, "config": {k: cfg[k] for k in FLIGHT_DEFINING},
+                           "mode": v.mode.value, "params": dict(v.params), "args": args[1:]},
+                          sort_keys=True)
+        path = cache_dir / f"m-{hashlib.sha256(text.encode()).hexdigest()[:24]}.json"
+        if path.is_file():
+            return cls(**json.loads(path.read_text()))
+    result = turn_flight(*args) if what == "turn" else sweep_flight(*args)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(dataclasses.asdict(result)))
+        tmp.replace(path)
+    return result
 
 
 def run_manoeuvres(config: CrossingConfig, seeds: int = 3, progress: Progress | None = None,
-                   jobs: int = 1, modes: tuple[str, ...] | None = None) -> ManoeuvreResults:
+                   jobs: int = 1, modes: tuple[str, ...] | None = None,
+                   cache_dir: Path | None = None) -> ManoeuvreResults:
     """Turn authority at every level and the sweep, for every variant (`modes`, default the
     config's) and stick kind."""
     todo = manoeuvre_jobs(config, seeds, modes)
     names = [f"{w} {a[1]} " + (f"yaw {a[2]} seed {a[3]} {a[4]}" if w == "turn"
                                else f"seed {a[2]} {a[3]}") for w, a in todo]
     out = ManoeuvreResults()
-    for result in _map(_manoeuvre, list(todo), jobs, names, progress):
+    for result in _map(_manoeuvre, [(w, a, cache_dir) for w, a in todo], jobs, names,
+                       progress):
         (out.turns if isinstance(result, TurnResult) else out.sweeps).append(result)
     return out
 
@@ -267,7 +293,8 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
         bar, advance = _progress_bar(n, "manoeuvres")
         with bar:
             results = run_manoeuvres(cfg, request.manoeuvre_seeds, advance, jobs=jobs,
-                                     modes=request.manoeuvre_modes)
+                                     modes=request.manoeuvre_modes,
+                                     cache_dir=request.cache_dir)
         turns, sweeps = results.summaries()
     wall = time.monotonic() - started
     load = f"{load_before} at the start, {machine_load()} at the end"
