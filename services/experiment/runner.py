@@ -75,17 +75,25 @@ def _fly_one(config: CrossingConfig, job: FlightJob, transport: str, keep_log: b
              cache_dir: Path | None = None) -> tuple[RunMetrics, FlightLog | None]:
     import json
 
+    import pickle
+
     path = None if cache_dir is None else cache_dir / f"{flight_key(config, job, transport)}.json"
-    if path is not None and path.is_file() and not keep_log:
+    log_path = None if path is None else path.with_suffix(".log.pickle")
+    if path is not None and path.is_file() and (not keep_log or log_path.is_file()):
         row = json.loads(path.read_text())
+        log = pickle.loads(log_path.read_bytes()) if keep_log else None
         return RunMetrics(**{k: (float("nan") if v is None and k in _NAN_FIELDS else v)
-                             for k, v in row.items()}), None
+                             for k, v in row.items()}), log
     log = run_flight(config, job.participant, job.label, job.seed, transport, job.pilot_kind)
     metrics = run_metrics(log, params=config.controller_params_obj(job.label))
     if path is not None:
         from services.experiment.report import _json_safe
 
         path.parent.mkdir(parents=True, exist_ok=True)
+        if keep_log:  # the figures' flights: their log too (a cache this process wrote)
+            tmp = log_path.with_suffix(".tmp")
+            tmp.write_bytes(pickle.dumps(log))
+            tmp.replace(log_path)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(_json_safe(metrics.as_dict())))
         tmp.replace(path)
