@@ -74,7 +74,6 @@ def flight_key(config: CrossingConfig, job: FlightJob, transport: str) -> str:
 def _fly_one(config: CrossingConfig, job: FlightJob, transport: str, keep_log: bool,
              cache_dir: Path | None = None) -> tuple[RunMetrics, FlightLog | None]:
     import json
-
     import pickle
 
     path = None if cache_dir is None else cache_dir / f"{flight_key(config, job, transport)}.json"
