@@ -286,6 +286,9 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
     load_before = machine_load()
     jobs = request.jobs if request.transport == "inprocess" else 1
     total = len(crossing_jobs(cfg))
+    cached = 0 if request.cache_dir is None else sum(
+        (request.cache_dir / f"{flight_key(cfg, j, request.transport)}.json").is_file()
+        for j in crossing_jobs(cfg))
     bar, advance = _progress_bar(total, "crossing")
     with bar:
         runs, logs = run_experiment(cfg, request.transport, advance,
@@ -305,6 +308,10 @@ def crossing_command(request: CrossingRequest, echo: Callable[[str], None]) -> i
         turns, sweeps = results.summaries()
     wall = time.monotonic() - started
     load = f"{load_before} at the start, {machine_load()} at the end"
+    if cached:
+        load += (f"; {cached} of the {total} crossing flights were read from the cache "
+                 f"{request.cache_dir} (flown earlier by the same code; the wall time is this "
+                 "run's only)")
     candidate = pick_candidate(cfg.modes, request.candidate)
     agg = write_tables(request.out, cfg, runs, request.transport, command, wall, turns, sweeps,
                        candidate=candidate, load=load)
@@ -379,6 +386,9 @@ def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> i
     started = time.monotonic()
     load_before = machine_load()
     known = reusable_runs(cfg, request.reuse)
+    cached = 0 if request.cache_dir is None else sum(
+        (request.cache_dir / f"{flight_key(cfg, j, 'inprocess')}.json").is_file()
+        for j in crossing_jobs(cfg))
     todo = [j for j in crossing_jobs(cfg)
             if (j.pilot_kind, j.participant, j.seed, j.label) not in known]
     flown: dict[tuple, RunMetrics] = {}
@@ -393,8 +403,12 @@ def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> i
         (j.pilot_kind, j.participant, j.seed, j.label) for j in crossing_jobs(cfg))]
     wall = time.monotonic() - started
     echo(f"flew {len(todo)} flights, reused {len(runs) - len(todo)} identical ones")
-    result = tradeoff.write(request.out, cfg, points, runs, command, wall,
-                            f"{load_before} at the start, {machine_load()} at the end",
+    load = f"{load_before} at the start, {machine_load()} at the end"
+    if cached:
+        load += (f"; {cached} of the {len(runs)} flights were read from the cache "
+                 f"{request.cache_dir} (flown earlier by the same code; the wall time is this "
+                 "run's only)")
+    result = tradeoff.write(request.out, cfg, points, runs, command, wall, load,
                             reused=len(runs) - len(todo))
     for row in result["points"]:
         echo(f"{row['law']:<12} {row['setting']:<40} outside "
