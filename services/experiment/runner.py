@@ -402,7 +402,8 @@ def tradeoff_command(request: TradeoffRequest, echo: Callable[[str], None]) -> i
     runs = [flown.get(key) or known[key] for key in (
         (j.pilot_kind, j.participant, j.seed, j.label) for j in crossing_jobs(cfg))]
     wall = time.monotonic() - started
-    echo(f"flew {len(todo)} flights, reused {len(runs) - len(todo)} identical ones")
+    echo(f"{len(todo)} flights run ({cached} of all {len(runs)} read from the cache), "
+         f"{len(runs) - len(todo)} reused from --reuse files")
     load = f"{load_before} at the start, {machine_load()} at the end"
     if cached:
         load += (f"; {cached} of the {len(runs)} flights were read from the cache "
