@@ -438,7 +438,7 @@ def experiment_crossing(
     param: Annotated[list[str] | None, typer.Option("--param", help="Controller parameter KEY=VALUE (JSON value), repeatable; default: the defaults.")] = None,
     manoeuvres: Annotated[bool, typer.Option("--manoeuvres/--no-manoeuvres", help="Also fly the turn-authority and stick-sweep scripts.")] = True,
     manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 2,
-    manoeuvre_modes: Annotated[str | None, typer.Option(help="Variants of the manoeuvres (default: --modes).")] = None,
+    manoeuvre_modes: Annotated[str | None, typer.Option(help="Variants of the manoeuvres (default: every variant of --modes' defaults and assist_rate).")] = "manual,assist,assist-literal,assist_rate,assist_turn,continuous",
     jobs: Annotated[int, typer.Option(help="Worker processes for in-process flights.")] = 1,
     candidate: Annotated[str | None, typer.Option(help="The variant the targets judge (default: the default assisted mode).")] = None,
     cache: Annotated[Path | None, typer.Option(help="Keep each flight's metrics here as it lands; resume from it (one commit's code only).")] = None,

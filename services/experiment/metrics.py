@@ -717,14 +717,14 @@ def targets(runs: list[RunMetrics], kind: str, candidate: str, paper: str = "ass
         a = s["median_auto_outside_pilot_window_share"]
         b = mode_summary(runs, paper, kind)["median_auto_outside_pilot_window_share"]
         add(f"{name} vs {paper.upper()}: automatic action outside the pilot windows (median)",
-            a, f"< {paper.upper()}'s ({_pct(b, 1)})",
-            None if a is None or b is None else a < b)
+            a, f"< {paper.upper()}'s", None if a is None or b is None else a < b,
+            f"{paper.upper()}: {_pct(b, 1)}")
         if turns is not None:
             ra = _full_stick_rate(turns, candidate, kind)
             rb = _full_stick_rate(turns, paper, kind)
             add(f"{name} vs {paper.upper()}: steady turn rate at full yaw stick, rad/s", ra,
-                f"> {paper.upper()}'s ({_fmt3(rb)})",
-                None if ra is None or rb is None else ra > rb)
+                f"> {paper.upper()}'s", None if ra is None or rb is None else ra > rb,
+                f"{paper.upper()}: {_fmt3(rb)}")
     if "continuous" in modes and candidate != "continuous":
         vc = comparison(runs, candidate, "continuous", kind)
         r = vc["median_time_ratio"]
