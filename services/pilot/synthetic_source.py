@@ -26,11 +26,16 @@ def parse_synthetic_arg(arg: str) -> tuple[ParticipantTraits, str]:
     kind = kind.strip() or DEFAULT_PILOT_KIND
     if kind not in PILOT_KINDS:
         raise ConfigError(f"synthetic:{arg}: pilot kind must be one of {', '.join(PILOT_KINDS)}")
-    return participant_traits(number), kind
+    return _participant(number), kind
 
 
 def participant_traits(arg: str) -> ParticipantTraits:
-    """The participant named by `arg` ('' -> 1); a bad number is a one-line ConfigError."""
+    """The participant named by `N[:KIND]` ('' -> 1); a bad number or kind is a one-line
+    ConfigError (callers that validate a `--pilot synthetic:...` spec use this)."""
+    return parse_synthetic_arg(arg)[0]
+
+
+def _participant(arg: str) -> ParticipantTraits:
     text = arg.strip() or "1"
     try:
         index = int(text)

@@ -32,7 +32,7 @@ def test_zenoh_flight_is_bit_identical_to_in_process():
     # the law's own report of its automatic demand is not in ControllerStatus: in process only
     assert b.pop("self_reported_auto_outside_pilot_window_share") is None
     assert a.pop("self_reported_auto_outside_pilot_window_share") is not None
-    assert a == b
+    assert repr(a) == repr(b)  # repr: a NaN (no distinct omega_y peak) equals itself
 
 
 @pytest.mark.timeout(120)
