@@ -46,7 +46,7 @@ def default_sweep() -> list[SweepPoint]:
            _point("assist-nopid-stab", Mode.ASSIST, "ASSIST", "pid_in_stabilising_phase=false",
                   {"window.pid_in_stabilising_phase": False}),
            SweepPoint("assist_rate", "ASSIST_RATE", "defaults"),
-           SweepPoint("assist_turn", "ASSIST_TURN", "defaults (tail 1.5 s, fade 1 s)")]
+           SweepPoint("assist_turn", "ASSIST_TURN", "defaults")]
     turn_rate = "turn.max_yaw_rate_rad_s"
     for tail, fade in ((0.0, 0.0), (0.75, 0.5), (3.0, 2.0)):
         pts.append(_point(f"assist_turn-tail{tail:g}", Mode.ASSIST_TURN, "ASSIST_TURN",
