@@ -52,9 +52,13 @@ class Session:
 class Sticks:
     """A ground station's joystick: MANUAL_CONTROL at 25 Hz (QGC's rate while sticks move)."""
 
-    def __init__(self, gcs: Gcs, target: int) -> None:
+    def __init__(self, gcs: Gcs, target: int,
+                 axes: tuple[int, int, int, int] = (0, 0, 0, 0)) -> None:
+        # The first MANUAL_CONTROL already carries `axes`: a copter-identity station's centred
+        # throttle is z=500, and z=0 would be a full-down heave the bridge's rate limit then
+        # takes a while to bring back (an arm sent meanwhile is rightly refused).
         self.gcs, self.target = gcs, target
-        self.axes = (0, 0, 0, 0)
+        self.axes = axes
         self.last_sent = 0.0
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)

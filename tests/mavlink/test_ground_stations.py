@@ -136,8 +136,7 @@ def test_the_copter_identity_for_qgc_joystick_names_modes_as_copter_and_centres_
             beat = gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=40)
             assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_QUADROTOR,
                                                    mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
-            with Sticks(gcs, SYSID) as sticks:
-                sticks.axes = (0, 0, 500, 0)  # QGC's throttle stick, centred
+            with Sticks(gcs, SYSID, axes=(0, 0, 500, 0)):  # QGC's throttle stick, centred
                 t = gcs.command(SYSID, 176, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)  # ACRO
                 assert gcs.ack(176, t).result == mavlink.MAV_RESULT_ACCEPTED
                 t = gcs.command(SYSID, 400, 1)
