@@ -9,6 +9,8 @@ heartbeat counters (rejections, drops). CPU time and RSS of every child come fro
 
 from __future__ import annotations
 
+import itertools
+import os
 import signal
 import subprocess
 import sys
@@ -32,6 +34,7 @@ from services.common.zenoh_config import ZenohSettings, build_config
 from services.sim import free_tcp_port
 
 SERVICES = ("driver", "controller", "pilot", "telemetry")
+_RUNS = itertools.count()
 
 
 def soak_script(duration_s: float) -> str:
@@ -121,7 +124,7 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
-def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle: str = "benchsim",
+def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle: str | None = None,
                 sample_every_s: float = 1.0, telemetry: bool = True, lockstep: bool = False,
                 startup_timeout_s: float = 90.0) -> SessionRecord:
     """Run `blimp sim` and watch it; returns what was seen.
@@ -130,6 +133,9 @@ def run_session(duration_s: float, *, imu_rate_hz: float | None = None, vehicle:
     order) `duration_s` after the first IMU sample is seen, so start-up on a loaded machine does
     not eat the measured time. Lockstep: `--duration` is vehicle time and the sim ends itself.
     """
+    # One vehicle id per run: `blimp sim` refuses a second session of a vehicle id that is already
+    # running on this machine, so a fixed id made two benches (or a bench beside a test) collide.
+    vehicle = vehicle or f"bench{os.getpid()}-{next(_RUNS)}"
     port = free_tcp_port()
     watcher = _Watcher(vehicle)
     with tempfile.TemporaryDirectory(prefix="blimp-bench-") as tmp:
