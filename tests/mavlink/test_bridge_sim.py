@@ -169,8 +169,14 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
     assert turning.rate_body_rad_s[2] > 0.05, turning.rate_body_rad_s  # nose right
     pilots = [(t, p) for t, p in session.arrivals.get("pilot") if p.header.source == "mavlink"]
     last_pilot = max(t for t, _ in pilots)
-    lost = min(t for t, s in session.arrivals.get("status")
-               if s.failsafe is FailsafeState.PILOT_LOST and t > last_pilot)
+    # `arrivals` and `rec` are two subscribers, each decoded on its own mailbox thread: the one
+    # wait_status watched may be ahead of this one by a few milliseconds.
+    deadline = time.monotonic() + 2.0
+    while not (lost_at := [t for t, s in session.arrivals.get("status")
+                           if s.failsafe is FailsafeState.PILOT_LOST and t > last_pilot]):
+        assert time.monotonic() < deadline, "the PILOT_LOST status never reached `arrivals`"
+        time.sleep(0.02)
+    lost = min(lost_at)
     forward = min(t for t, p in pilots if t > pushed and p.surge_norm > 0.5)
     print(f"stick pushed -> PilotCommand on the bus within {forward - pushed:.3f} s "
           "(includes up to 40 ms until the 25 Hz stick stream sends it)")
