@@ -18,10 +18,13 @@ Each law is built from its own frozen parameter sections and the mixer (for auth
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from services.controller.events import Sticks
 from services.controller.interaction import WindowState
+
+if TYPE_CHECKING:
+    from services.controller.balancing import BalanceOutput, BalancingController
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +74,27 @@ class Demand:
     automatic_fy_n: float = 0.0
     rate_setpoint_rad_s: float = 0.0
     """The yaw rate the law aims at, rad/s (0 for laws without one)."""
+
+
+def balance_step(pid: BalancingController, ctx: LawContext, surge: float,
+                 sway: float) -> BalanceOutput:
+    """One step of the balancing PID on this context's attitude, rates and saturation."""
+    return pid.update(surge, sway, ctx.pitch_rad, ctx.roll_rad, ctx.pitch_rate_rad_s,
+                      ctx.roll_rate_rad_s, ctx.dt_s, ctx.saturated_sign_x, ctx.saturated_sign_y)
+
+
+def windowed_balance(pid: BalancingController, ctx: LawContext, window: WindowState,
+                     surge: float, sway: float) -> BalanceOutput:
+    """The balancing PID inside a window: an axis's integrator restarts on that axis's own
+    command event; the PID runs while the window's phase policy says so, else its idle output
+    (the trim the sticks imply, no feedback)."""
+    if window.event_axes[0]:
+        pid.pitch.reset()
+    if window.event_axes[1]:
+        pid.roll.reset()
+    if window.balancing_active:
+        return balance_step(pid, ctx, surge, sway)
+    return pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
 
 
 class FlightLaw(Protocol):

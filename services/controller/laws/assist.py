@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from schemas.common import WindowPhase
 from services.controller.balancing import BalanceOutput, BalancingController
-from services.controller.laws import Demand, LawContext
+from services.controller.laws import Demand, LawContext, windowed_balance
 from services.controller.mixer import Mixer
 from services.controller.params import BalancingParams, StabiliserParams
 from services.controller.stabiliser import BangBangStabiliser
@@ -63,24 +63,7 @@ class AssistLaw:
             bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
             fx, fy = surge * mixer.fx_max_n, sway * mixer.fy_max_n
             return self._out(ctx, fx, fy, yaw * mixer.mz_max_n_m, bal, 0.0, 0.0, 0.0)
-        if w.event_axes[0]:
-            self._pid.pitch.reset()
-        if w.event_axes[1]:
-            self._pid.roll.reset()
-        if w.balancing_active:
-            bal = self._pid.update(
-                surge,
-                sway,
-                ctx.pitch_rad,
-                ctx.roll_rad,
-                ctx.pitch_rate_rad_s,
-                ctx.roll_rate_rad_s,
-                ctx.dt_s,
-                ctx.saturated_sign_x,
-                ctx.saturated_sign_y,
-            )
-        else:
-            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+        bal = windowed_balance(self._pid, ctx, w, surge, sway)
         fx = surge * self._fx_n + bal.delta_fx_n
         fy = sway * self._fy_n + bal.delta_fy_n
         r_cmd = self.rate_request_rad_s(yaw)

@@ -23,7 +23,7 @@ from __future__ import annotations
 from schemas.common import WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.balancing import BalancingController
-from services.controller.laws import Demand, LawContext
+from services.controller.laws import Demand, LawContext, windowed_balance
 from services.controller.mixer import Mixer
 from services.controller.params import BalancingParams, StabiliserParams, TurnParams
 from services.controller.stabiliser import BangBangStabiliser
@@ -103,24 +103,7 @@ class AssistTurnLaw:
                 bal.pitch_error_rad,
                 rate_setpoint_rad_s=self._r_ref,
             )
-        if w.event_axes[0]:
-            self._pid.pitch.reset()
-        if w.event_axes[1]:
-            self._pid.roll.reset()
-        if w.balancing_active:
-            bal = self._pid.update(
-                surge,
-                sway,
-                ctx.pitch_rad,
-                ctx.roll_rad,
-                ctx.pitch_rate_rad_s,
-                ctx.roll_rate_rad_s,
-                ctx.dt_s,
-                ctx.saturated_sign_x,
-                ctx.saturated_sign_y,
-            )
-        else:
-            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+        bal = windowed_balance(self._pid, ctx, w, surge, sway)
         fade = w.fade
         dfx, dfy = fade * bal.delta_fx_n, fade * bal.delta_fy_n
         fx, fy = fx_map + dfx, fy_map + dfy

@@ -10,7 +10,7 @@ limits (params section `continuous`).
 from __future__ import annotations
 
 from services.controller.balancing import AxisPid, BalancingController
-from services.controller.laws import Demand, LawContext
+from services.controller.laws import Demand, LawContext, balance_step
 from services.controller.mixer import Mixer
 from services.controller.params import ContinuousParams
 
@@ -45,17 +45,7 @@ class ContinuousLaw:
 
     def demand(self, ctx: LawContext) -> Demand:
         surge, sway, _, yaw = ctx.sticks
-        bal = self._pid.update(
-            surge,
-            sway,
-            ctx.pitch_rad,
-            ctx.roll_rad,
-            ctx.pitch_rate_rad_s,
-            ctx.roll_rate_rad_s,
-            ctx.dt_s,
-            ctx.saturated_sign_x,
-            ctx.saturated_sign_y,
-        )
+        bal = balance_step(self._pid, ctx, surge, sway)
         fx = surge * self._fx_n + bal.delta_fx_n
         fy = sway * self._fy_n + bal.delta_fy_n
         setpoint = yaw * self._max_rate_rad_s
