@@ -3,7 +3,8 @@
 Modules: latency (pilot event -> motor command against a raw zenoh echo, both topologies),
 controller_step, physics, session (a watched `blimp sim`: loop jitter, CPU, RSS), telemetry
 (throughput and lag), raw_echo (the baseline process), processes (topologies), machine (/proc
-and versions), schema (the JSON report's pydantic model), runner (figures, targets, the table).
+and versions), schema (the JSON report's pydantic model), figures (figures, targets, the
+table), groups (what each group measures), runner (the run and the command).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from services.bench.runner import format_value
+from services.bench.figures import format_value
 from services.bench.schema import BenchReport, Figure
 
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"

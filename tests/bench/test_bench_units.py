@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from services.bench.figures import Figures, format_value
 from services.bench.latency import percentile, summary_ms
 from services.bench.machine import load_average, package_versions, read_proc
-from services.bench.runner import _Figures, format_value
 from services.bench.schema import BenchReport, Target, json_schema_text
 from services.bench.session import deviation_stats_ms, soak_script
 from services.pilot.script import parse_maneuver
@@ -35,7 +35,7 @@ def test_targets_decide_met_and_missed():
 
 
 def test_every_figure_carries_its_load():
-    figs = _Figures("latency")
+    figs = Figures("latency")
     figs.add("a", "a", 3, "", Target(op="==", value=0))
     figs.add("b", "b", float("inf"), "ms", Target(op="<=", value=1))
     a, b = figs.items
