@@ -39,12 +39,14 @@ def fail(message: str, code: int = 2) -> None:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     from services.common.config import ConfigError
+    from services.common.extras import MissingExtraError
     from services.common.vehicle import VehicleParamsError
     from services.common.zenoh_config import ZenohConfigError
     from services.session import SessionBusyError
 
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
-                                         VehicleParamsError, FileNotFoundError, SessionBusyError]
+                                         VehicleParamsError, FileNotFoundError, SessionBusyError,
+                                         MissingExtraError]
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError

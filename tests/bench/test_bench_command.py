@@ -54,3 +54,34 @@ def test_bench_bad_arguments_are_one_line_errors(args):
     assert result.returncode == 2
     assert result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
     assert "machine:" not in result.stdout  # refused before anything ran
+
+
+@pytest.mark.parametrize(("group", "refused"), [("all", True), ("telemetry", True),
+                                                ("loop", True), ("latency", False)])
+def test_groups_that_need_rerun_name_the_extra_before_anything_runs(monkeypatch, group, refused):
+    """A `[vehicle]`-only install has no Rerun: the groups that need it are refused in one line
+    naming the extra (the CLI prints it as `error: ...`), before the machine line is printed."""
+    import importlib.util
+
+    from services.bench import runner
+    from services.common.extras import MissingExtraError
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: (
+        None if name.split(".")[0] == "rerun" else real_find_spec(name, *a)))
+    class Ran(Exception):
+        """The (stubbed) run was reached."""
+
+    def run_bench(*args, **kwargs):
+        raise Ran
+
+    monkeypatch.setattr(runner, "run_bench", run_bench)
+    printed: list[str] = []
+    if refused:
+        with pytest.raises(MissingExtraError, match=rf"^blimp bench {group} needs the 'ground' "
+                                                     r"extra \(rerun-sdk is not installed\)"):
+            runner.main(group, True, None, None, echo=printed.append)
+        assert printed == []
+    else:
+        with pytest.raises(Ran):
+            runner.main(group, True, None, None, echo=printed.append)

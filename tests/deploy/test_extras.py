@@ -83,6 +83,7 @@ main()
     (["replay", "x.rrd"], "ground"),
     (["sim-plots", "/nonexistent/out"], "ground"),
     (["pilot", "--input", "joystick"], "ground"),
+    (["bench", "--quick"], "ground"),
 ], ids=lambda v: v[0] if isinstance(v, list) else v)
 def test_command_without_its_extra_says_which(argv, extra, tmp_path):
     blocked = {"rerun", "pygame", "matplotlib", "datafusion", "pyarrow"}
