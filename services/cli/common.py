@@ -12,8 +12,6 @@ from typing import Annotated, Any
 
 import typer
 
-MANEUVERS_DIR = Path(__file__).resolve().parents[2] / "deploy" / "maneuvers"
-
 # --- shared options ---------------------------------------------------------------------------
 VehicleOpt = Annotated[str, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/...")]
 ServiceVehicleOpt = Annotated[str | None, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/... (default: the config file's, else blimp1).")]

@@ -10,7 +10,6 @@ from typing import Annotated
 import typer
 
 from services.cli.common import (
-    MANEUVERS_DIR,
     CliError,
     ConfigOpt,
     ConnectOpt,
@@ -116,11 +115,12 @@ def pilot(
     def main() -> int:
         from services.common.config import load_layered, parse_set
         from services.pilot import service
+        from services.pilot.script import SHIPPED_MANEUVERS_DIR
         from services.sim import resolve_pilot
 
         refuse_old_mode(mode)
         cfg = load_layered(service.PilotConfig, config, {
-            "vehicle_id": vehicle_id, "input": resolve_pilot(input_, MANEUVERS_DIR),
+            "vehicle_id": vehicle_id, "input": resolve_pilot(input_, SHIPPED_MANEUVERS_DIR),
             "lockstep": True if lockstep else None}, parse_set(set_))
         setup_logging()
         source = service.make_source(cfg)  # validates the input (file errors) before zenoh

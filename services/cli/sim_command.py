@@ -10,7 +10,6 @@ from typing import Annotated, Any
 import typer
 
 from services.cli.common import (
-    MANEUVERS_DIR,
     CliError,
     ConnectOpt,
     FlightModeOpt,
@@ -60,6 +59,7 @@ def sim(
     """Simulated session: driver(sim), controller, pilot and telemetry as child processes."""
 
     def main() -> int:
+        from services.pilot.script import SHIPPED_MANEUVERS_DIR
         from services.sim import SimConfig, prepare_pilot, recording_target, run_sim
 
         refuse_old_mode(mode)
@@ -67,7 +67,7 @@ def sim(
         check_flight_mode(flight_mode)
         if duration is not None and duration <= 0:
             raise CliError("--duration must be positive")
-        pilot_spec, pilot_extra = prepare_pilot(pilot_, MANEUVERS_DIR)
+        pilot_spec, pilot_extra = prepare_pilot(pilot_, SHIPPED_MANEUVERS_DIR)
         if vehicle_file is not None:
             from services.common.vehicle import load_vehicle_params
 

@@ -38,6 +38,11 @@ AXIS_NAMES: tuple[str, ...] = ("surge", "sway", "heave", "yaw")
 _MODE_NAMES = {mode.value: mode for mode in PILOT_MODES}
 _TOKENS_HELP = "arm, disarm, ramp, mode=" + "|".join(_MODE_NAMES)
 
+SHIPPED_MANEUVERS_DIR = (Path(__file__).parent / "maneuvers").resolve()
+"""The maneuver files `script:NAME` finds by name (`script:default`, `script:square`). In a
+checkout `services/pilot/maneuvers` is a link to `deploy/maneuvers`; a wheel carries a copy as
+package data (pyproject.toml), so a non-editable install finds them wherever it runs."""
+
 
 class ManeuverFileError(ValueError):
     """A maneuver file that does not follow the format; `str()` is `source:line: reason`."""

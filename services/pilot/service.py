@@ -31,6 +31,7 @@ from services.common.runtime import (
 )
 from services.pilot.inputs import PilotSource, RawSticks
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.script import SHIPPED_MANEUVERS_DIR
 from services.pilot.synthetic import TargetRing
 
 log = logging.getLogger("pilot")
@@ -40,7 +41,7 @@ class PilotConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     vehicle_id: VehicleId = "blimp1"
-    input: str = Field("script:deploy/maneuvers/default.txt",
+    input: str = Field(f"script:{SHIPPED_MANEUVERS_DIR / 'default.txt'}",
                        description="script:FILE, keyboard, joystick[:DEVICE], synthetic[:N].")
     rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
     poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")

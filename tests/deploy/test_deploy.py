@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import subprocess
+import sys
+import zipfile
 from pathlib import Path
 
 import pytest
 import yaml
-import zenoh
 
 from services.common.vehicle import VehicleParams, load_vehicle_params
+from services.common.zenoh_config import ZenohSettings, build_config
 from tests.helpers.procs import REPO, run_blimp
 
 
@@ -44,8 +48,70 @@ def test_compose_commands_parse(name, command):
 @pytest.mark.parametrize(
     "path", sorted((REPO / "deploy" / "zenoh").glob("*.json5")), ids=lambda p: p.name
 )
-def test_zenoh_configs_load(path: Path):
-    zenoh.Config.from_file(str(path))
+def test_zenoh_configs_have_the_role_their_name_says(path: Path):
+    """Each shipped config loads through the services' own loader (`--zenoh-config FILE`) in the
+    session mode its name says, with multicast scouting off (nothing joins a session by
+    surprise); a router has somewhere to listen, a client a router to connect to."""
+    config = build_config(ZenohSettings(config_file=path))
+    mode = json.loads(config.get_json("mode"))
+    assert mode == ("router" if "router" in path.name else "client")
+    assert json.loads(config.get_json("scouting/multicast/enabled")) is False
+    if mode == "router":
+        assert json.loads(config.get_json("listen/endpoints"))
+    else:
+        assert json.loads(config.get_json("connect/endpoints"))
+
+
+@pytest.mark.timeout(240)
+def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
+    """`pip install .` (not -e) leaves no checkout behind: the maneuver files `script:default`
+    and `script:square` must travel in the wheel. The wheel is built as pip builds it and run
+    from its unpacked files, outside the repository."""
+    # From a copy of the files git would clone: an in-tree build would leave build/lib behind
+    # in the checkout, and a stale build/lib would hide what the wheel really carries.
+    source = tmp_path / "source"
+    files = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
+        capture_output=True, text=True, timeout=30, check=True,
+    ).stdout.split("\0")
+    for name in filter(None, files):
+        target = source / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (REPO / name).is_symlink():
+            target.symlink_to(os.readlink(REPO / name))
+        elif (REPO / name).is_file():
+            shutil.copyfile(REPO / name, target)
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(source)],
+        capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL,
+    )
+    assert build.returncode == 0, build.stderr
+    (wheel,) = tmp_path.glob("blimp_assist-*.whl")
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as archive:
+        archive.extractall(site)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    where = subprocess.run(
+        [sys.executable, "-c", "import services, services.pilot.script as s; "
+         "print(services.__file__); print(s.SHIPPED_MANEUVERS_DIR)"],
+        cwd=elsewhere, env=env, capture_output=True, text=True, timeout=60,
+    )
+    package_file, maneuvers = where.stdout.split()
+    assert Path(package_file).is_relative_to(site), where.stdout  # the wheel's copy runs
+    assert Path(maneuvers).is_relative_to(site)
+    for name in ("default", "square"):
+        # The pilot is checked before the vehicle file: reaching the vehicle file's error means
+        # the maneuver was found and parsed.
+        result = subprocess.run(
+            [sys.executable, "-m", "services.cli", "sim", "--pilot", f"script:{name}",
+             "--vehicle-file", "/nonexistent/vehicle.toml"],
+            cwd=elsewhere, env=env, capture_output=True, text=True, timeout=60,
+            stdin=subprocess.DEVNULL,
+        )
+        assert result.returncode == 2 and "/nonexistent/vehicle.toml" in result.stderr, (
+            result.stderr)
 
 
 def test_dockerfile_installs_from_the_wheelhouse_as_non_root():

@@ -9,6 +9,7 @@ import pytest
 from schemas.common import Mode
 from services.pilot.inputs import RawSticks
 from services.pilot.script import (
+    SHIPPED_MANEUVERS_DIR,
     ManeuverFileError,
     ScriptSource,
     load_maneuver,
@@ -116,6 +117,19 @@ def test_load_reports_path_and_missing_file(tmp_path: Path) -> None:
 
 
 class TestShippedManeuvers:
+    def test_script_by_name_finds_the_shipped_file(self) -> None:
+        """`script:default` is the file in deploy/maneuvers (the package's link to it), the
+        pilot service's default input too; a path is taken as it is."""
+        from services.pilot.service import PilotConfig
+        from services.sim import resolve_pilot
+
+        assert MANEUVERS.resolve() == SHIPPED_MANEUVERS_DIR
+        assert resolve_pilot("script:default", SHIPPED_MANEUVERS_DIR) == (
+            f"script:{MANEUVERS.resolve() / 'default.txt'}")
+        assert PilotConfig().input == f"script:{MANEUVERS.resolve() / 'default.txt'}"
+        given = "script:runs/mine.txt"
+        assert resolve_pilot(given, SHIPPED_MANEUVERS_DIR) == given
+
     @pytest.mark.parametrize("name", ["default.txt", "square.txt"])
     def test_loads(self, name: str) -> None:
         m = load_maneuver(MANEUVERS / name)
