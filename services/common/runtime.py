@@ -12,7 +12,8 @@ from typing import Any
 
 from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
-from schemas.topics import HEARTBEAT, PRESENCE
+from schemas.topics import HEARTBEAT, PRESENCE, Topic
+from services.common.bus import Bus
 from services.common.sdnotify import sd_notify
 
 log = logging.getLogger("runtime")
@@ -43,7 +44,7 @@ class ServiceRuntime:
 
     def __init__(
         self,
-        bus: Any,
+        bus: Bus,
         service: str,
         *,
         clock: Callable[[], float] = time.monotonic,
@@ -127,8 +128,8 @@ class WaitTimeout(RuntimeError):
 
 
 def wait_until_seen(
-    bus: Any,
-    topic: Any,
+    bus: Bus,
+    topic: Topic,
     done: Callable[[set[str]], bool],
     label: Callable[[Any], str],
     timeout_s: float,

@@ -9,7 +9,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from typing import Any
 
 import numpy as np
 
@@ -19,7 +18,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
-from services.common.bus import CONTROL_DEPTH
+from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import (
     DeadlineLoop,
     SequenceCounter,
@@ -27,6 +26,7 @@ from services.common.runtime import (
     WaitTimeout,
     wait_until_seen,
 )
+from services.driver.backend import DriverBackend
 from services.driver.config import ClockMode, DriverConfig
 
 log = logging.getLogger("driver")
@@ -37,7 +37,7 @@ class LockstepGiveUp(RuntimeError):
     pass
 
 
-def make_backend(config: DriverConfig) -> Any:
+def make_backend(config: DriverConfig) -> DriverBackend:
     if config.backend == "sim":
         from services.driver.sim_backend import SimBackend
 
@@ -109,13 +109,13 @@ class MotorInbox:
         return False
 
 
-def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime, backend: Any = None) -> int:
+def run(config: DriverConfig, bus: Bus, runtime: ServiceRuntime,
+        backend: DriverBackend | None = None) -> int:
     backend = backend if backend is not None else make_backend(config)
     # Hardware: no truth; a sample only when the IMU read succeeded; its counters (I2C errors,
     # calibration state) in the heartbeat, DEGRADED while a device does not answer.
-    has_truth = getattr(backend, "has_truth", True)
-    if hasattr(backend, "counters"):
-        runtime.counter_sources.append(backend.counters)
+    has_truth = backend.has_truth
+    runtime.counter_sources.append(backend.counters)
     inbox = MotorInbox(config.motor_timeout_s, runtime.counters)
     bus.subscribe(MOTOR_COMMAND, inbox.on_message, depth=CONTROL_DEPTH)
     imu_pub = bus.publisher(IMU)
@@ -128,19 +128,19 @@ def run(config: DriverConfig, bus: Any, runtime: ServiceRuntime, backend: Any = 
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
 
-    last_sent: list[Any] = []
+    last_sent: list[ImuSample | VehicleTruth] = []
 
     def publish_sample() -> float:
         stamp = backend.time_s
-        if not getattr(backend, "sample_ok", True):
-            fault = getattr(backend, "fault", None)
+        if not backend.sample_ok:
+            fault = backend.fault
             if (runtime.state is ServiceState.DEGRADED) != (fault is not None):
                 runtime.set_state(ServiceState.DEGRADED if fault else ServiceState.RUNNING)
             return stamp
         if runtime.state is ServiceState.DEGRADED:
             runtime.set_state(ServiceState.RUNNING)
         reading = backend.imu_reading()
-        sent: list[Any] = [
+        sent: list[ImuSample | VehicleTruth] = [
             ImuSample(
                 header=Header(source="driver", seq=imu_seq(), stamp_s=stamp),
                 gyro_rad_s=reading.gyro_rad_s,

@@ -8,6 +8,13 @@ from services.driver.plant import PlantConfig, SimPlant
 
 
 class SimBackend(SimPlant):
+    """A `DriverBackend` (services.driver.backend): the plant never fails a sample, and its
+    truth is the physics state."""
+
+    has_truth = True
+    sample_ok = True
+    fault: str | None = None
+
     def __init__(self, config: DriverConfig) -> None:
         vehicle = (load_vehicle_params(config.vehicle_file) if config.vehicle_file
                    else VehicleParams())
@@ -17,3 +24,6 @@ class SimBackend(SimPlant):
             initial_pitch_rad=config.initial_pitch_rad,
             initial_yaw_rate_rad_s=config.initial_yaw_rate_rad_s,
         ))
+
+    def counters(self) -> dict[str, int]:
+        return {}  # nothing beyond the driver's own counters

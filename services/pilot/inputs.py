@@ -6,6 +6,8 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from schemas.common import Mode
+from schemas.controller import ControllerStatus
+from schemas.truth import VehicleTruth
 
 PILOT_MODES: tuple[Mode, ...] = (
     Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS
@@ -50,4 +52,30 @@ class PilotSource(Protocol):
 
     def close(self) -> None:
         """Release the device or terminal; safe to call more than once."""
+        ...
+
+
+# What a source may do beyond `PilotSource`; the pilot service asks with isinstance.
+@runtime_checkable
+class SeesTheVehicle(Protocol):
+    """A source shown the vehicle's true state (the synthetic pilots): the pilot service
+    subscribes to the sim's truth for it and hands each sample to `observe` on arrival."""
+
+    def observe(self, state: VehicleTruth, t_s: float | None = None) -> None: ...
+
+
+@runtime_checkable
+class ShowsStatus(Protocol):
+    """A source that shows its pilot the controller's status (the keyboard's terminal UI)."""
+
+    def observe_status(self, status: ControllerStatus) -> None: ...
+
+
+@runtime_checkable
+class FliesThroughARing(Protocol):
+    """A source whose task is passing a ring (the synthetic pilots)."""
+
+    @property
+    def passed_t_s(self) -> float | None:
+        """When (s, the poll clock) the pilot passed the ring, or None while it has not."""
         ...

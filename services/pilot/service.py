@@ -21,6 +21,7 @@ from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
+from services.common.bus import Bus
 from services.common.config import ConfigError
 from services.common.runtime import (
     DeadlineLoop,
@@ -29,7 +30,13 @@ from services.common.runtime import (
     WaitTimeout,
     wait_until_seen,
 )
-from services.pilot.inputs import PilotSource, RawSticks
+from services.pilot.inputs import (
+    FliesThroughARing,
+    PilotSource,
+    RawSticks,
+    SeesTheVehicle,
+    ShowsStatus,
+)
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
 from services.pilot.synthetic import TargetRing
@@ -99,11 +106,10 @@ TASK_DONE = "task done: "
 
 def task_summary(source: PilotSource, t_s: float) -> str:
     """What ended the input, for the one-line session summary."""
-    pilot = getattr(source, "pilot", None)
-    passed = getattr(pilot, "passed_t_s", None)
-    if passed is not None:
-        return f"ring passed at t={passed:.1f} s"
-    if pilot is not None and hasattr(pilot, "passed_t_s"):
+    if isinstance(source, FliesThroughARing):
+        passed = source.passed_t_s
+        if passed is not None:
+            return f"ring passed at t={passed:.1f} s"
         return f"ring not passed; gave up at t={t_s:.1f} s"
     kind = type(source).__name__.removesuffix("Source").lower() or "input"
     return f"{kind} ended at t={t_s:.1f} s"
@@ -118,7 +124,7 @@ def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
     )
 
 
-def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSource) -> int:
+def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSource) -> int:
     publisher = bus.publisher(PILOT_COMMAND)
     seq = SequenceCounter()
     mapper = StickMapper(config.mapping)
@@ -158,7 +164,7 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
         log.info("%s%s", TASK_DONE, done.get("what", "input ended"))
         return True
 
-    observe = getattr(source, "observe", None)
+    observe = source.observe if isinstance(source, SeesTheVehicle) else None
 
     def on_truth(truth: VehicleTruth, _key: str) -> None:
         if runtime.stop.is_set():
@@ -177,9 +183,8 @@ def run(config: PilotConfig, bus: Any, runtime: ServiceRuntime, source: PilotSou
 
     if config.lockstep or observe is not None:
         bus.subscribe(SIM_TRUTH, on_truth)
-    observe_status = getattr(source, "observe_status", None)
-    if observe_status is not None:  # the keyboard UI shows the vehicle's mode and window phase
-        bus.subscribe(CONTROLLER_STATUS, lambda status, _key: observe_status(status))
+    if isinstance(source, ShowsStatus):  # the keyboard UI shows the vehicle's mode and window
+        bus.subscribe(CONTROLLER_STATUS, lambda status, _key: source.observe_status(status))
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     start = time.monotonic()

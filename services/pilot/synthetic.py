@@ -470,6 +470,11 @@ class SyntheticSource:
         self._closed = False
         self._pending: PerceivedState | None = None
 
+    @property
+    def passed_t_s(self) -> float | None:
+        """When the pilot saw itself pass the ring (s, the poll clock), or None."""
+        return self.pilot.passed_t_s
+
     def observe(self, state: PerceivedState | VehicleTruth, t_s: float | None = None) -> None:
         """Show the pilot the blimp's state (ground truth or an already perceived state).
 

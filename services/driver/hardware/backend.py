@@ -1,6 +1,6 @@
 """The driver's hardware backend: the BNO055 as the IMU source, the PCA9685's six ESC channels as
-the motor sink, with the same interface as the sim backend (time_s, advance, imu_reading, apply,
-neutral), so the driver service (and its motor watchdog) is the same process for both.
+the motor sink: a `DriverBackend` (services.driver.backend) like the sim backend, so the driver
+service (and its motor watchdog) is the same process for both.
 
 I2C errors never stop the driver: on any OSError the motors are set neutral (best effort: the
 bus may be what failed), the error is counted and reported in the heartbeat (state DEGRADED, the
@@ -33,6 +33,8 @@ NEUTRAL = np.zeros(6)
 
 
 class HardwareBackend:
+    """A `DriverBackend` (services.driver.backend) on I2C devices."""
+
     has_truth = False  # no ground truth on a real vehicle
 
     def __init__(self, config: DriverConfig, bus: I2CBus | None = None,
@@ -88,6 +90,9 @@ class HardwareBackend:
         if self._reading is None:
             raise RuntimeError("no IMU sample yet")
         return self._reading
+
+    def truth(self) -> dict[str, object]:
+        raise RuntimeError("a real vehicle has no ground truth (has_truth is False)")
 
     def apply(self, throttle_norm: np.ndarray | tuple[float, ...]) -> None:
         if self.fault is not None:

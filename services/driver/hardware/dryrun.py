@@ -6,8 +6,6 @@ safe with the propellers on.
 
 from __future__ import annotations
 
-from typing import Any
-
 from services.common.vehicle import MOTOR_NAMES
 from services.driver.config import ClockMode, DriverConfig
 from services.driver.hardware import bno055 as B
@@ -17,7 +15,7 @@ from services.driver.hardware.config import (
     HardwareConfigError,
     load_hardware_config,
 )
-from services.driver.hardware.i2c import device_path, open_bus
+from services.driver.hardware.i2c import I2CBus, device_path, open_bus
 from services.driver.hardware.pwm import actual_frequency_hz, prescale_for, pulse_us
 
 
@@ -35,7 +33,7 @@ def check_hardware_options(config: DriverConfig, need_bus: bool = True) -> Hardw
     return hw
 
 
-def dry_run_report(config: DriverConfig, bus: Any = None) -> tuple[str, bool]:
+def dry_run_report(config: DriverConfig, bus: I2CBus | None = None) -> tuple[str, bool]:
     """(the report, whether both devices answered as expected). Never writes to a device."""
     hw = load_hardware_config(config.vehicle_file)
     lines = [f"hardware backend, vehicle file {config.vehicle_file or '(defaults)'}"]
@@ -59,7 +57,7 @@ def dry_run_report(config: DriverConfig, bus: Any = None) -> tuple[str, bool]:
     return "\n".join(lines), ok
 
 
-def _devices(bus: Any, hw: HardwareConfig) -> tuple[list[str], bool]:
+def _devices(bus: I2CBus, hw: HardwareConfig) -> tuple[list[str], bool]:
     lines, ok = [], True
     try:
         chip = bus.read_byte_data(hw.bno055_address, B.CHIP_ID)
