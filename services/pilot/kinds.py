@@ -18,8 +18,10 @@ import random
 from schemas.common import Mode
 from services.pilot.inputs import RawSticks
 from services.pilot.neuromuscular import NeuromuscularParams, NeuromuscularStick
+from services.pilot.participants import ParticipantTraits
 from services.pilot.perception import PerceptionNoise
-from services.pilot.synthetic import ParticipantTraits, PerceivedState, SyntheticPilot, TargetRing
+from services.pilot.scene import PerceivedState, TargetRing
+from services.pilot.synthetic import SyntheticPilot
 
 PILOT_KINDS: tuple[str, ...] = ("discrete", "analog", "analog-no-persistence")
 DEFAULT_PILOT_KIND = "discrete"

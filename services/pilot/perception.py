@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 from pydantic import BaseModel, ConfigDict, Field
 
 if TYPE_CHECKING:
-    from services.pilot.synthetic import PerceivedState
+    from services.pilot.scene import PerceivedState
 
 
 class PerceptionNoise(BaseModel):

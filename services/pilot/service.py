@@ -38,8 +38,8 @@ from services.pilot.inputs import (
     ShowsStatus,
 )
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.scene import TargetRing
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
-from services.pilot.synthetic import TargetRing
 
 log = logging.getLogger("pilot")
 

@@ -39,6 +39,9 @@ sticks moved at least `INTENTION_CHANGE_NORM` on some axis from those of its las
 the arm press at the start and the release after the pass. The pilot knows when it meant
 something new: this is the experiment's ground truth of intention, independent of any
 controller's definition of a command event.
+
+The scene (what the pilot perceives, the ring) is `services/pilot/scene.py`, the participants
+`services/pilot/participants.py`; both are re-exported here, where callers have found them.
 """
 
 from __future__ import annotations
@@ -46,34 +49,28 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
-from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
-
-from schemas.common import Mode, Vec3
+from schemas.common import Mode
 from schemas.truth import VehicleTruth
 from services.pilot.inputs import RawSticks
+from services.pilot.participants import DEFAULT_PARTICIPANTS, DELAY_FLOOR_S, ParticipantTraits
 from services.pilot.perception import PerceptionNoise, perceive
+from services.pilot.scene import PerceivedState, TargetRing, Vector
 
-DELAY_FLOOR_S = 0.1
-"""No participant reacts faster than this, whatever the jitter draws."""
 TURN_PERCEPTION_RAD_S = 0.05
 """Slowest rotation a person reliably notices (the perception threshold of controller.md)."""
 INTENTION_CHANGE_NORM = 0.1
 """A decision is a new intention when some axis moved this far from the last intention's (the
 discrete pilot's stick resolution, so every stick change of the discrete pilot is one)."""
 
-Vector = tuple[float, float, float]
 T = TypeVar("T")
 
-
-def _sub(a: Vector, b: Vector) -> Vector:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _dot(a: Vector, b: Vector) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+__all__ = [
+    "DEFAULT_PARTICIPANTS", "DELAY_FLOOR_S", "INTENTION_CHANGE_NORM", "TURN_PERCEPTION_RAD_S",
+    "DelayLine", "ParticipantTraits", "PerceivedState", "SyntheticPilot", "SyntheticSource",
+    "TargetRing", "Vector",
+]
 
 
 def _wrap_pi(angle_rad: float) -> float:
@@ -82,158 +79,6 @@ def _wrap_pi(angle_rad: float) -> float:
 
 def _clamp(x: float, lo: float = -1.0, hi: float = 1.0) -> float:
     return min(hi, max(lo, x))
-
-
-@dataclass(frozen=True, slots=True)
-class PerceivedState:
-    """What a person watching the blimp can see: where it is, how it moves, where it points."""
-
-    position_ned_m: Vector
-    velocity_ned_m_s: Vector
-    yaw_rad: float
-    yaw_rate_rad_s: float = 0.0
-
-    @classmethod
-    def from_truth(cls, truth: VehicleTruth) -> PerceivedState:
-        """Extract the visible state from simulator ground truth (body velocity -> NED)."""
-        w, x, y, z = truth.attitude
-        u, v, wz = truth.velocity_body_m_s
-        velocity = (
-            (1 - 2 * (y * y + z * z)) * u + 2 * (x * y - w * z) * v + 2 * (x * z + w * y) * wz,
-            2 * (x * y + w * z) * u + (1 - 2 * (x * x + z * z)) * v + 2 * (y * z - w * x) * wz,
-            2 * (x * z - w * y) * u + 2 * (y * z + w * x) * v + (1 - 2 * (x * x + y * y)) * wz,
-        )
-        _, q, r = truth.rate_body_rad_s
-        cos_pitch = math.cos(truth.pitch_rad)
-        yaw_rate = (q * math.sin(truth.roll_rad) + r * math.cos(truth.roll_rad)) / (
-            cos_pitch if abs(cos_pitch) > 1e-6 else 1e-6
-        )
-        return cls(
-            position_ned_m=truth.position_m,
-            velocity_ned_m_s=velocity,
-            yaw_rad=truth.yaw_rad,
-            yaw_rate_rad_s=yaw_rate,
-        )
-
-
-class TargetRing(BaseModel):
-    """A ring to fly through: centre (world NED), radius, and the direction of passage."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
-
-    centre_ned_m: Vec3
-    radius_m: float = Field(gt=0.0)
-    normal_ned: Vec3 = Field(
-        (1.0, 0.0, 0.0), description="Passage direction (normalised on load); through = along it."
-    )
-
-    @field_validator("normal_ned")
-    @classmethod
-    def _unit(cls, n: Vec3) -> Vec3:
-        norm = math.sqrt(_dot(n, n))
-        if norm < 1e-9:
-            raise ValueError("ring normal must not be zero")
-        return (n[0] / norm, n[1] / norm, n[2] / norm)
-
-    def signed_distance_m(self, p_ned_m: Vector) -> float:
-        """Distance of `p` past the ring's plane along the normal (< 0 on the approach side)."""
-        return _dot(_sub(p_ned_m, self.centre_ned_m), self.normal_ned)
-
-    def crossed(self, p0_ned_m: Vector, p1_ned_m: Vector) -> bool:
-        """True if the segment p0 -> p1 passes through the ring in the passage direction."""
-        s0, s1 = self.signed_distance_m(p0_ned_m), self.signed_distance_m(p1_ned_m)
-        if not (s0 < 0.0 <= s1):
-            return False
-        f = -s0 / (s1 - s0)
-        hit = tuple(a + (b - a) * f for a, b in zip(p0_ned_m, p1_ned_m, strict=True))
-        offset = _sub((hit[0], hit[1], hit[2]), self.centre_ned_m)
-        return _dot(offset, offset) <= self.radius_m**2
-
-
-class ParticipantTraits(BaseModel):
-    """One synthetic participant: reaction timing, steering gains, beliefs, noise and seed."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
-
-    name: str = "participant"
-    delay_mean_s: float = Field(0.20, ge=DELAY_FLOOR_S, le=1.0)
-    delay_jitter_s: float = Field(0.02, ge=0.0, le=0.2, description="Std of the delay, s.")
-    yaw_gain_norm_per_rad: float = Field(1.2, ge=0.0)
-    yaw_rate_gain_norm_per_rad_s: float = Field(1.0, ge=0.0, description="Turn-rate damping.")
-    yaw_persistence_norm_per_rad_s: float = Field(
-        0.5, ge=0.0, description="Growth of the extra push on a heading error that persists."
-    )
-    yaw_persistence_max_norm: float = Field(0.6, ge=0.0, le=1.0)
-    align_threshold_rad: float = Field(0.4, gt=0.0, le=math.pi, description="No surge beyond.")
-    cruise_surge_norm: float = Field(0.6, gt=0.0, le=1.0)
-    cruise_speed_m_s: float = Field(
-        0.3, gt=0.0, description="The pilot's belief of the speed at cruise stick (feedforward)."
-    )
-    speed_gain_norm_per_m_s: float = Field(2.0, ge=0.0)
-    slow_distance_m: float = Field(2.5, gt=0.0, description="Starts slowing within this range.")
-    approach_speed_fraction: float = Field(0.4, gt=0.0, le=1.0)
-    lookahead_m: float = Field(
-        1.0, gt=0.0, description="How far ahead along the ring's axis the pilot looks up close."
-    )
-    height_gain_norm_per_m: float = Field(1.0, ge=0.0)
-    climb_rate_gain_norm_per_m_s: float = Field(1.5, ge=0.0)
-    sway_gain_norm_per_m: float = Field(0.0, ge=0.0)
-    sway_damping_norm_per_m_s: float = Field(
-        1.0, ge=0.0, description="Sway against a perceived sideways slide."
-    )
-    command_step_norm: float = Field(0.1, gt=0.0, le=0.5, description="Stick resolution.")
-    command_noise_norm: float = Field(0.03, ge=0.0, description="Std of stick noise.")
-    heading_noise_rad: float = Field(0.01, ge=0.0, description="Std of heading misperception.")
-    seed: int = 0
-
-    @property
-    def delay_bounds_s(self) -> tuple[float, float]:
-        """Smallest and largest reaction delay this participant can draw, s."""
-        lo = max(DELAY_FLOOR_S, self.delay_mean_s - 2.0 * self.delay_jitter_s)
-        return lo, max(lo, self.delay_mean_s + 2.0 * self.delay_jitter_s)
-
-
-DEFAULT_PARTICIPANTS: tuple[ParticipantTraits, ...] = (
-    ParticipantTraits(
-        name="p1-quick",
-        delay_mean_s=0.20,
-        delay_jitter_s=0.02,
-        yaw_gain_norm_per_rad=1.2,
-        yaw_rate_gain_norm_per_rad_s=1.0,
-        cruise_surge_norm=0.6,
-        command_noise_norm=0.03,
-        heading_noise_rad=0.01,
-        seed=1,
-    ),
-    ParticipantTraits(
-        name="p2-aggressive",
-        delay_mean_s=0.25,
-        delay_jitter_s=0.03,
-        yaw_gain_norm_per_rad=1.5,
-        yaw_rate_gain_norm_per_rad_s=0.8,
-        cruise_surge_norm=0.7,
-        speed_gain_norm_per_m_s=2.5,
-        sway_gain_norm_per_m=0.3,
-        command_noise_norm=0.05,
-        heading_noise_rad=0.02,
-        seed=2,
-    ),
-    ParticipantTraits(
-        name="p3-cautious",
-        delay_mean_s=0.30,
-        delay_jitter_s=0.04,
-        yaw_gain_norm_per_rad=0.9,
-        yaw_rate_gain_norm_per_rad_s=1.5,
-        align_threshold_rad=0.3,
-        cruise_surge_norm=0.5,
-        approach_speed_fraction=0.3,
-        height_gain_norm_per_m=0.7,
-        command_noise_norm=0.08,
-        heading_noise_rad=0.03,
-        seed=3,
-    ),
-)
-"""Three participants like the paper's three, differing in delay, gains and noise."""
 
 
 class DelayLine(Generic[T]):

@@ -13,11 +13,8 @@ from typing import Any
 
 from services.common.config import ConfigError
 from services.pilot.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS, make_pilot
-from services.pilot.synthetic import (
-    DEFAULT_PARTICIPANTS,
-    ParticipantTraits,
-    SyntheticSource,
-)
+from services.pilot.participants import DEFAULT_PARTICIPANTS, ParticipantTraits
+from services.pilot.synthetic import SyntheticSource
 
 
 def parse_synthetic_arg(arg: str) -> tuple[ParticipantTraits, str]:

@@ -7,7 +7,8 @@ import math
 from dataclasses import dataclass, field
 
 from services.pilot.inputs import RawSticks
-from services.pilot.synthetic import PerceivedState, SyntheticPilot, TargetRing
+from services.pilot.scene import PerceivedState, TargetRing
+from services.pilot.synthetic import SyntheticPilot
 
 DT_S = 0.02
 RING_AHEAD = TargetRing(centre_ned_m=(5.0, 0.0, 0.0), radius_m=0.4)

@@ -10,13 +10,10 @@ import pytest
 from schemas.common import Mode
 from services.pilot.kinds import PILOT_KINDS, AnalogPilot, make_pilot
 from services.pilot.neuromuscular import NeuromuscularParams, NeuromuscularStick
+from services.pilot.participants import DEFAULT_PARTICIPANTS
 from services.pilot.perception import PerceptionNoise, perceive
-from services.pilot.synthetic import (
-    DEFAULT_PARTICIPANTS,
-    INTENTION_CHANGE_NORM,
-    PerceivedState,
-    SyntheticPilot,
-)
+from services.pilot.scene import PerceivedState
+from services.pilot.synthetic import INTENTION_CHANGE_NORM, SyntheticPilot
 from services.pilot.synthetic_source import parse_synthetic_arg
 from tests.pilot.pointmass import DT_S, RING_AHEAD, PointMass, fly, still
 

@@ -10,16 +10,9 @@ import pytest
 from schemas.common import Header, Mode
 from schemas.truth import VehicleTruth
 from services.pilot.inputs import PilotSource, RawSticks
-from services.pilot.synthetic import (
-    DEFAULT_PARTICIPANTS,
-    DelayLine,
-    ParticipantTraits,
-    PerceivedState,
-    SyntheticPilot,
-    SyntheticSource,
-    TargetRing,
-    Vector,
-)
+from services.pilot.participants import DEFAULT_PARTICIPANTS, ParticipantTraits
+from services.pilot.scene import PerceivedState, TargetRing, Vector
+from services.pilot.synthetic import DelayLine, SyntheticPilot, SyntheticSource
 from tests.pilot.pointmass import DT_S, RING_AHEAD, PointMass, fly, still
 
 
