@@ -27,13 +27,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from services.controller.windows import TIME_EPS_S
+
 Sticks = tuple[float, float, float, float]
 """(surge, sway, heave, yaw), normalised [-1, 1], FRD conventions of PilotCommand."""
 
 NEUTRAL_STICKS: Sticks = (0.0, 0.0, 0.0, 0.0)
 NO_AXES: tuple[bool, bool, bool, bool] = (False, False, False, False)
 _ACTIVE_EPS_NORM = 1e-6
-_TIME_EPS_S = 1e-9
 
 
 def sticks_active(sticks: Sticks) -> bool:
@@ -115,7 +116,7 @@ class CommandEventDetector:
         fire, filtered = self._candidates(sticks, dt)
         if any(fire) and not forced:
             prev = self._last_event_t_s
-            if prev is not None and t_s - prev + _TIME_EPS_S < self.debounce_s:
+            if prev is not None and t_s - prev + TIME_EPS_S < self.debounce_s:
                 fire = NO_AXES  # held back; fires after the debounce if it still stands
         for i, axis in enumerate(self._axes):
             x, f = sticks[i], filtered[i]
@@ -130,7 +131,7 @@ class CommandEventDetector:
                 if (f - axis.reference) * axis.direction > 0.0:
                     axis.reference = f
                     axis.grew_at_s = t_s
-                elif t_s - axis.grew_at_s + _TIME_EPS_S >= self.settle_s:
+                elif t_s - axis.grew_at_s + TIME_EPS_S >= self.settle_s:
                     axis.direction = 0.0
                     axis.reference = f
             elif dt > 0.0:

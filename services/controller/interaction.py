@@ -20,14 +20,13 @@ from dataclasses import dataclass
 from schemas.common import WindowPhase
 from services.controller.events import NO_AXES, CommandEventDetector, Sticks, sticks_active
 from services.controller.params import EventParams, WindowParams
-from services.controller.windows import WindowScheduler
-
-_TIME_EPS_S = 1e-9
+from services.controller.windows import TIME_EPS_S, WindowScheduler
 
 
 @dataclass(frozen=True, slots=True)
 class WindowState:
-    """The window at one sample: what the pilot did and what the automatic part may do."""
+    """The window at one sample: what the pilot did and what the automatic part may do (the
+    scheduler's own `SchedulerState` is only its timing; this is what laws and metrics read)."""
 
     phase: WindowPhase
     time_in_window_s: float
@@ -137,7 +136,7 @@ class InteractionWindow:
             self._centred_at_s = t_s
         self._was_active = active
         in_tail = (
-            self._centred_at_s is not None and t_s - self._centred_at_s + _TIME_EPS_S < self._tail_s
+            self._centred_at_s is not None and t_s - self._centred_at_s + TIME_EPS_S < self._tail_s
         )
         repeat = (active and self._window.hand_back == "repeat") or in_tail
         s = self._scheduler.update(t_s, event, repeat)
@@ -147,7 +146,7 @@ class InteractionWindow:
             phase is WindowPhase.STABILISING and w.pid_in_stabilising_phase
         )
         stabilising = phase is WindowPhase.STABILISING and (
-            s.time_in_window_s + _TIME_EPS_S < w.window_s - w.stabiliser_release_before_end_s
+            s.time_in_window_s + TIME_EPS_S < w.window_s - w.stabiliser_release_before_end_s
             or w.stabiliser_release_before_end_s <= 0.0
         )
         fade = 0.0 if phase is WindowPhase.IDLE else 1.0

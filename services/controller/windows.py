@@ -18,13 +18,16 @@ from dataclasses import dataclass
 
 from schemas.common import WindowPhase
 
-_TIME_EPS_S = 1e-9
-"""Sample times are sums of 10 ms steps; this keeps 0.1 s boundaries from slipping a sample."""
+TIME_EPS_S = 1e-9
+"""Sample times are sums of 10 ms steps; this keeps 0.1 s boundaries from slipping a sample
+(the one tolerance of the controller's window and event timing)."""
 
 
 @dataclass(frozen=True, slots=True)
-class WindowState:
-    """Where the scheduler is after an update."""
+class SchedulerState:
+    """Where the scheduler's clock is after an update: its timing only. What a law sees of the
+    window (event, reference, which automatic part runs, fade) is the richer
+    `services.controller.interaction.WindowState`, built from this one."""
 
     phase: WindowPhase
     time_in_window_s: float
@@ -82,7 +85,7 @@ class WindowScheduler:
         self._last_t_s = None
         self._pending = False
 
-    def update(self, t_s: float, command_event: bool, command_active: bool) -> WindowState:
+    def update(self, t_s: float, command_event: bool, command_active: bool) -> SchedulerState:
         """Advance to sample time `t_s` and return the phase this sample runs in."""
         if self._last_t_s is not None and t_s < self._last_t_s:
             t_s = self._last_t_s  # a sample from the past must not rewind the windows
@@ -90,10 +93,10 @@ class WindowScheduler:
         opened_now = False
         if self._opened_at_s is not None:
             elapsed = t_s - self._opened_at_s
-            protected = elapsed + _TIME_EPS_S < self.protect_s
+            protected = elapsed + TIME_EPS_S < self.protect_s
             if command_event and protected:
                 # Inside the balancing phase the running window executes it; later, deferred.
-                self._pending = self._pending or elapsed + _TIME_EPS_S >= self._balancing_s
+                self._pending = self._pending or elapsed + TIME_EPS_S >= self._balancing_s
                 command_event = False
             elif self._pending and not protected:
                 command_event = True
@@ -104,10 +107,10 @@ class WindowScheduler:
             opened_now = True
         elif self._opened_at_s is not None:
             elapsed = t_s - self._opened_at_s
-            if elapsed + _TIME_EPS_S >= self._window_s:
+            if elapsed + TIME_EPS_S >= self._window_s:
                 if command_active:
                     # Back to back on the grid; after a gap (missed samples) skip whole windows.
-                    n = math.floor((elapsed + _TIME_EPS_S) / self._window_s)
+                    n = math.floor((elapsed + TIME_EPS_S) / self._window_s)
                     self._opened_at_s += n * self._window_s
                     self._count += 1
                     opened_now = True
@@ -118,14 +121,14 @@ class WindowScheduler:
             opened_now = True
 
         if self._opened_at_s is None:
-            return WindowState(WindowPhase.IDLE, 0.0, self._count, None, False)
+            return SchedulerState(WindowPhase.IDLE, 0.0, self._count, None, False)
         elapsed = max(t_s - self._opened_at_s, 0.0)
         phase = (
             WindowPhase.BALANCING
-            if elapsed + _TIME_EPS_S < self._balancing_s
+            if elapsed + TIME_EPS_S < self._balancing_s
             else WindowPhase.STABILISING
         )
-        return WindowState(phase, elapsed, self._count, self._opened_at_s, opened_now)
+        return SchedulerState(phase, elapsed, self._count, self._opened_at_s, opened_now)
 
     def _open(self, t_s: float) -> None:
         self._opened_at_s = t_s
