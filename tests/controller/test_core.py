@@ -17,20 +17,11 @@ from services.common.vehicle import VehicleParams
 from services.controller.core import STATUS_FIELDS, ControllerStep, HybridController
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
+from tests.controller.samples import imu
 
 V = VehicleParams()
 DT = 0.01
 B, S, ID = WindowPhase.BALANCING, WindowPhase.STABILISING, WindowPhase.IDLE
-
-
-def imu(t: float, gyro=(0.0, 0.0, 0.0), pitch_rad: float = 0.0) -> ImuSample:
-    q = (math.cos(pitch_rad / 2), 0.0, math.sin(pitch_rad / 2), 0.0)
-    return ImuSample(
-        header=Header(source="driver", seq=0, stamp_s=t),
-        gyro_rad_s=gyro,
-        accel_m_s2=(0.0, 0.0, -9.81),
-        attitude=q,
-    )
 
 
 def pilot(t: float = 0.0, **kw) -> PilotCommand:
@@ -192,10 +183,13 @@ def test_repeated_sample_time_is_handled():
     b = c.step(0.5, imu(0.5), pilot(arm=True, surge_norm=0.6), 0.0)  # event at the same stamp
     assert b.command_event and b.window_phase is B and b.time_in_window_s == 0.0
     assert b.throttle_norm[0] > 0.0
-    c.step(0.5, imu(0.5), pilot(arm=True, surge_norm=0.6), 0.0)
+    held = c.step(0.5, imu(0.5), pilot(arm=True, surge_norm=0.6), 0.0)
     assert a.window_count + 1 == b.window_count
-    # Out-of-order stamps are treated as dt = 0 as well.
-    c.step(0.45, imu(0.45), pilot(arm=True, surge_norm=0.6), 0.0)
+    # An out-of-order stamp is a dt = 0 step as well: the same output, the window not rewound.
+    late = c.step(0.45, imu(0.45), pilot(arm=True, surge_norm=0.6), 0.0)
+    assert late.throttle_norm == held.throttle_norm
+    assert (late.window_phase, late.time_in_window_s, late.window_count) == (
+        held.window_phase, held.time_in_window_s, held.window_count)
 
 
 def test_pilot_lost_goes_neutral_and_reports_failsafe():

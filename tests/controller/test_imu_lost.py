@@ -6,34 +6,22 @@ The service's watchdog calls `HybridController.imu_lost` while no valid IMU samp
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from schemas.common import FailsafeState, Header, Mode, WindowPhase
-from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from services.common.vehicle import VehicleParams
 from services.controller.core import HybridController
 from services.controller.modes import ModeMachine
 from services.controller.params import ControllerParams
+from tests.controller.samples import imu
 
 V = VehicleParams()
 DT = 0.01
 NEUTRAL6 = (0.0,) * 6
 FLIGHT = [Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.CONTINUOUS]
-
-
-def imu(t: float, gyro=(0.0, 0.0, 0.0), pitch_rad: float = 0.0) -> ImuSample:
-    q = (math.cos(pitch_rad / 2), 0.0, math.sin(pitch_rad / 2), 0.0)
-    return ImuSample(
-        header=Header(source="driver", seq=0, stamp_s=t),
-        gyro_rad_s=gyro,
-        accel_m_s2=(0.0, 0.0, -9.81),
-        attitude=q,
-    )
 
 
 def pilot(**kw) -> PilotCommand:
