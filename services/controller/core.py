@@ -23,110 +23,31 @@ propagating a stale gyro over the gap. Resetting rather than clamping dt because
 spans the gap: any dt > 0 would integrate a rate that was never observed. After `imu_lost` and
 `reset_time_base` the laws' state (integrators, stabiliser, windows, motor-lag model) restarts
 too: the motors were neutral (or the vehicle restarted), so the old state describes nothing.
+
+Which law flies which mode is `services/controller/law_table.py`; what a step returns is
+`ControllerStep` (`services/controller/step.py`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
-from schemas.common import FailsafeState, Mode, WindowPhase
-from schemas.controller import ControllerStatus
+from schemas.common import Mode, WindowPhase
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from services.common.vehicle import VehicleParams
 from services.controller.attitude import AttitudeEstimator
 from services.controller.interaction import IDLE_STATE, InteractionWindow
+from services.controller.law_table import LAW_SECTIONS, build_law
 from services.controller.laws import Demand, FlightLaw, LawContext
-from services.controller.laws.assist import AssistLaw
-from services.controller.laws.assist_rate import AssistRateLaw
-from services.controller.laws.assist_turn import AssistTurnLaw
-from services.controller.laws.continuous import ContinuousLaw
-from services.controller.laws.manual import ManualLaw
 from services.controller.mixer import Mixer
 from services.controller.modes import DEFAULT_FLIGHT_MODE, ModeMachine, ModeState
 from services.controller.params import SECTIONS, ControllerParams
 from services.controller.stabiliser import YawLagModel
+from services.controller.step import NEUTRAL_THROTTLE, STATUS_FIELDS, ControllerStep, Throttle6
 
-Throttle6 = tuple[float, float, float, float, float, float]
-NEUTRAL_THROTTLE: Throttle6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-_SERVICE_FIELDS = frozenset({"header", "throttle_norm", "pilot_age_s", "step_latency_s"})
-STATUS_FIELDS: tuple[str, ...] = tuple(
-    name for name in ControllerStatus.model_fields if name not in _SERVICE_FIELDS
-)
-"""The ControllerStatus fields a step fills (the service adds header, throttle, age, latency)."""
-
-LAW_SECTIONS: dict[Mode, tuple[str, ...]] = {
-    Mode.MANUAL: ("balancing",),
-    Mode.ASSIST: ("balancing", "stabiliser"),
-    Mode.ASSIST_RATE: ("assist_rate", "balancing", "stabiliser"),
-    Mode.ASSIST_TURN: ("turn", "balancing", "stabiliser"),
-    Mode.CONTINUOUS: ("continuous",),
-}
-"""The parameter sections each flight law is built from (a change rebuilds the law)."""
-
-
-def build_law(mode: Mode, p: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> FlightLaw:
-    """The flight law of `mode`, built from its own parameter sections."""
-    if mode is Mode.MANUAL:
-        return ManualLaw(p.balancing, mixer)
-    if mode is Mode.ASSIST:
-        return AssistLaw(p.balancing, p.stabiliser, mixer)
-    if mode is Mode.ASSIST_RATE:
-        return AssistRateLaw(p.assist_rate, p.balancing, p.stabiliser, mixer)
-    if mode is Mode.ASSIST_TURN:
-        return AssistTurnLaw(p.turn, p.balancing, p.stabiliser, mixer, vehicle)
-    if mode is Mode.CONTINUOUS:
-        return ContinuousLaw(p.continuous, mixer)
-    raise ValueError(f"{mode} is not a flight mode")
-
-
-@dataclass(slots=True)
-class ControllerStep:
-    """Everything one control step produced: the motor outputs and the status to publish."""
-
-    armed: bool
-    throttle_norm: Throttle6
-    mode: Mode
-    window_phase: WindowPhase
-    time_in_window_s: float
-    window_count: int
-    command_surge_norm: float
-    command_yaw_norm: float
-    pitch_rad: float
-    pitch_target_rad: float
-    pitch_error_rad: float
-    omega_z_rad_s: float
-    omega_y_rad_s: float
-    stabiliser_torque_n_m: float
-    stabiliser_u_n_m: float
-    balance_force_n: float
-    saturated: bool
-    failsafe: FailsafeState
-    # Diagnostics beyond ControllerStatus (for experiments and tests).
-    roll_rad: float = 0.0
-    command_event: bool = False
-    stabiliser_active: bool = False
-    demand_fx_n: float = 0.0
-    demand_fy_n: float = 0.0
-    demand_fz_n: float = 0.0
-    demand_mz_n_m: float = 0.0
-    delivered_mz_n_m: float = 0.0
-    yaw_authority_n_m: float = 0.0
-    automatic_fx_n: float = 0.0
-    """The state-dependent part of the demand (feedback), as the law reports it."""
-    automatic_fy_n: float = 0.0
-    automatic_mz_n_m: float = 0.0
-    rate_setpoint_rad_s: float = 0.0
-    in_tail: bool = False
-    window_fade: float = 0.0
-    dt_s: float = field(default=0.0, compare=False)
-    """The interval this step integrated over, s (0 after a gap, a new time base or `imu_lost`)."""
-
-    def status_fields(self) -> dict[str, Any]:
-        """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""
-        return {name: getattr(self, name) for name in STATUS_FIELDS}
+__all__ = [  # the step's types and the law table live beside this module; found here too
+    "LAW_SECTIONS", "NEUTRAL_THROTTLE", "STATUS_FIELDS", "ControllerStep", "HybridController",
+    "Throttle6", "build_law",
+]
 
 
 def _sign(x: float) -> float:

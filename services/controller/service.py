@@ -40,7 +40,7 @@ from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMM
 from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
-from services.controller.core import ControllerStep, HybridController
+from services.controller.core import HybridController
 from services.controller.imu_guard import ImuGuard, ImuVerdict
 from services.controller.modes import DEFAULT_FLIGHT_MODE, FLIGHT_MODES
 from services.controller.params import (
@@ -51,6 +51,7 @@ from services.controller.params import (
     param_values,
 )
 from services.controller.pilot_binding import PilotBinding, PilotVerdict
+from services.controller.step import ControllerStep
 
 log = logging.getLogger("controller")
 WATCHDOG_PERIOD_S = 0.02

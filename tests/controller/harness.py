@@ -16,8 +16,9 @@ from schemas.common import Header, Mode
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from services.common.vehicle import VehicleParams
-from services.controller.core import ControllerStep, HybridController
+from services.controller.core import HybridController
 from services.controller.params import ControllerParams
+from services.controller.step import ControllerStep
 from services.driver.physics.imu import ImuModel
 from services.driver.physics.model import BlimpModel, BlimpState
 

@@ -14,9 +14,10 @@ from schemas.controller import ControllerStatus
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from services.common.vehicle import VehicleParams
-from services.controller.core import STATUS_FIELDS, ControllerStep, HybridController
+from services.controller.core import HybridController
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.step import STATUS_FIELDS, ControllerStep
 from tests.controller.samples import imu
 
 V = VehicleParams()

@@ -1,0 +1,68 @@
+"""What one control step produces: `ControllerStep`, the motor outputs with the status to publish
+and the diagnostics experiments and tests read. `STATUS_FIELDS` are the `ControllerStatus`
+fields a step fills, derived from the schema (the service adds header, throttle, age, latency).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from schemas.common import FailsafeState, Mode, WindowPhase
+from schemas.controller import ControllerStatus
+
+Throttle6 = tuple[float, float, float, float, float, float]
+NEUTRAL_THROTTLE: Throttle6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+_SERVICE_FIELDS = frozenset({"header", "throttle_norm", "pilot_age_s", "step_latency_s"})
+STATUS_FIELDS: tuple[str, ...] = tuple(
+    name for name in ControllerStatus.model_fields if name not in _SERVICE_FIELDS
+)
+"""The ControllerStatus fields a step fills (the service adds header, throttle, age, latency)."""
+
+
+@dataclass(slots=True)
+class ControllerStep:
+    """Everything one control step produced: the motor outputs and the status to publish."""
+
+    armed: bool
+    throttle_norm: Throttle6
+    mode: Mode
+    window_phase: WindowPhase
+    time_in_window_s: float
+    window_count: int
+    command_surge_norm: float
+    command_yaw_norm: float
+    pitch_rad: float
+    pitch_target_rad: float
+    pitch_error_rad: float
+    omega_z_rad_s: float
+    omega_y_rad_s: float
+    stabiliser_torque_n_m: float
+    stabiliser_u_n_m: float
+    balance_force_n: float
+    saturated: bool
+    failsafe: FailsafeState
+    # Diagnostics beyond ControllerStatus (for experiments and tests).
+    roll_rad: float = 0.0
+    command_event: bool = False
+    stabiliser_active: bool = False
+    demand_fx_n: float = 0.0
+    demand_fy_n: float = 0.0
+    demand_fz_n: float = 0.0
+    demand_mz_n_m: float = 0.0
+    delivered_mz_n_m: float = 0.0
+    yaw_authority_n_m: float = 0.0
+    automatic_fx_n: float = 0.0
+    """The state-dependent part of the demand (feedback), as the law reports it."""
+    automatic_fy_n: float = 0.0
+    automatic_mz_n_m: float = 0.0
+    rate_setpoint_rad_s: float = 0.0
+    in_tail: bool = False
+    window_fade: float = 0.0
+    dt_s: float = field(default=0.0, compare=False)
+    """The interval this step integrated over, s (0 after a gap, a new time base or `imu_lost`)."""
+
+    def status_fields(self) -> dict[str, Any]:
+        """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""
+        return {name: getattr(self, name) for name in STATUS_FIELDS}
