@@ -13,7 +13,8 @@ import numpy as np
 
 from services.common.vehicle import VehicleParams
 from services.driver.physics.batch import BatchBlimpModel
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
+from services.driver.physics.state import BlimpState
 
 # A command with every motor working, so no term of the model is trivially zero.
 BENCH_COMMAND_NORM = np.array([0.4, 0.35, 0.1, 0.05, 0.2, -0.1])

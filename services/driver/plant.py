@@ -16,7 +16,8 @@ from services.common.vehicle import VehicleParams
 from services.driver.physics.disturbances import DisturbanceParams
 from services.driver.physics.imu import ImuModel, ImuReading
 from services.driver.physics.kinematics import quaternion_from_euler
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
+from services.driver.physics.state import BlimpState
 
 NEUTRAL = (0.0,) * 6
 

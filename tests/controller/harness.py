@@ -20,7 +20,8 @@ from services.controller.core import HybridController
 from services.controller.params import ControllerParams
 from services.controller.step import ControllerStep
 from services.driver.physics.imu import ImuModel
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
+from services.driver.physics.state import BlimpState
 
 Sticks = tuple[float, float, float, float]
 """(surge, sway, heave, yaw)."""

@@ -16,7 +16,7 @@ from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_
 from services.controller.mixer import Mixer
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
-from services.driver.physics.model import BlimpState
+from services.driver.physics.state import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver
 from tests.controller.harness import LoopResult, Sticks, constant, run_closed_loop

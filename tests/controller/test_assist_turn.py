@@ -14,7 +14,7 @@ from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams, apply_param_update
-from services.driver.physics.model import BlimpState
+from services.driver.physics.state import BlimpState
 from tests.controller.harness import Sticks, run_closed_loop, swing_amplitude_rad
 
 P = ControllerParams()

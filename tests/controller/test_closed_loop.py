@@ -14,7 +14,7 @@ import pytest
 
 from schemas.common import Mode, WindowPhase
 from services.controller.params import ControllerParams, apply_param_update
-from services.driver.physics.model import BlimpState
+from services.driver.physics.state import BlimpState
 from tests.controller.harness import LoopResult, constant, run_closed_loop, swing_amplitude_rad
 
 SURGE = 0.5

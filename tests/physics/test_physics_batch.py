@@ -9,7 +9,8 @@ from conftest import DT_S
 from services.common.vehicle import VehicleParams
 from services.driver.physics.batch import BatchBlimpModel, stack_states, unstack_states
 from services.driver.physics.disturbances import DisturbanceParams
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
+from services.driver.physics.state import BlimpState
 
 
 def _scenario(n: int, seed: int) -> tuple[list[BlimpState], np.ndarray, np.ndarray]:

@@ -11,8 +11,9 @@ from pydantic import ValidationError
 
 from services.common.vehicle import VehicleParams
 from services.driver.physics.disturbances import DisturbanceParams, DisturbanceProcess
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
 from services.driver.physics.scenarios import simulate
+from services.driver.physics.state import BlimpState
 
 
 def test_defaults_are_off() -> None:

@@ -16,8 +16,9 @@ from services.driver.physics.kinematics import (
     rotation_matrix,
     skew,
 )
-from services.driver.physics.model import BlimpModel, BlimpState, mass_matrix
+from services.driver.physics.model import BlimpModel, mass_matrix
 from services.driver.physics.scenarios import simulate
+from services.driver.physics.state import BlimpState
 
 
 def reference_nu_dot(p: VehicleParams, s: BlimpState, extra: np.ndarray) -> np.ndarray:

@@ -11,8 +11,9 @@ from conftest import DT_S
 from services.common.vehicle import VehicleParams
 from services.driver.physics.imu import ImuModel
 from services.driver.physics.kinematics import rotation_matrix
-from services.driver.physics.model import BlimpModel, BlimpState, rotational_drag_eff_n_m_s
+from services.driver.physics.model import BlimpModel, rotational_drag_eff_n_m_s
 from services.driver.physics.scenarios import Trajectory, forward_step, simulate
+from services.driver.physics.state import BlimpState
 
 
 def test_forward_flight_descends_slowly_with_default_descent_term(params: VehicleParams) -> None:

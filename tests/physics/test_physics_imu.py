@@ -11,8 +11,9 @@ from conftest import DT_S
 from services.common.vehicle import VehicleParams
 from services.driver.physics.imu import ImuModel, specific_force_m_s2
 from services.driver.physics.kinematics import quaternion_multiply
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
 from services.driver.physics.scenarios import free_swing
+from services.driver.physics.state import BlimpState
 
 
 def test_at_rest_tilted_accelerometer_sees_gravity_in_body_axes(params: VehicleParams) -> None:

@@ -10,7 +10,8 @@ from conftest import DT_S
 
 from services.common.vehicle import VehicleParams, command_to_thrust_n
 from services.driver.physics.disturbances import DisturbanceParams
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
+from services.driver.physics.state import BlimpState
 
 
 def _run(model: BlimpModel, state: BlimpState, cmd: np.ndarray, steps: int) -> BlimpState:

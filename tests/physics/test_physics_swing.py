@@ -9,7 +9,7 @@ import pytest
 from conftest import DT_S
 
 from services.common.vehicle import VehicleParams
-from services.driver.physics.model import BlimpModel, BlimpState
+from services.driver.physics.model import BlimpModel
 from services.driver.physics.scenarios import (
     forward_step,
     free_swing,
@@ -18,6 +18,7 @@ from services.driver.physics.scenarios import (
     simulate,
     thruster_plane_wrench,
 )
+from services.driver.physics.state import BlimpState
 
 
 @pytest.mark.parametrize("pitch0_deg", [10.0, 2.0])

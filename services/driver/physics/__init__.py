@@ -9,11 +9,13 @@ from services.driver.physics.kinematics import (
     rotation_matrix,
 )
 from services.driver.physics.model import (
-    STATE_SIZE,
     BlimpModel,
-    BlimpState,
     mass_matrix,
     wrench_at_point,
+)
+from services.driver.physics.state import (
+    STATE_SIZE,
+    BlimpState,
 )
 
 __all__ = [

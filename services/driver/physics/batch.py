@@ -24,12 +24,14 @@ from services.common.vehicle import (
 )
 from services.driver.physics.disturbances import DisturbanceParams, DisturbanceProcess
 from services.driver.physics.model import (
-    RIGID_SIZE,
-    STATE_SIZE,
-    BlimpState,
     cg_offset_m,
     mass_matrix,
     rotational_drag_eff_n_m_s,
+)
+from services.driver.physics.state import (
+    RIGID_SIZE,
+    STATE_SIZE,
+    BlimpState,
 )
 
 

@@ -14,7 +14,7 @@ from services.driver.physics.kinematics import (
     quaternion_multiply,
     rotation_matrix,
 )
-from services.driver.physics.model import BlimpState
+from services.driver.physics.state import BlimpState
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

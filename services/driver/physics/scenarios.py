@@ -11,15 +11,17 @@ from numpy.typing import ArrayLike
 from services.common.vehicle import N_MOTORS, VehicleParams
 from services.driver.physics.kinematics import euler_from_quaternion
 from services.driver.physics.model import (
+    BlimpModel,
+    wrench_at_point,
+)
+from services.driver.physics.state import (
     NU_SLICE,
     P_SLICE,
     Q_SLICE,
     THRUST_SLICE,
     V_SLICE,
     W_SLICE,
-    BlimpModel,
     BlimpState,
-    wrench_at_point,
 )
 
 
