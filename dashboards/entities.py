@@ -13,18 +13,16 @@ so the sticks line up with the attitude in the default view. Heartbeats and tele
 health rows go on `arrival_time` and the vehicle's latest `vehicle_time`.
 
 ControllerStatus: its enum fields become state lanes and its numeric fields scalars, both read
-from the schema (`STATUS_STATE_FIELDS`, `STATUS_SCALAR_FIELDS`), so a field added to the schema
-is plotted with no change here. Each window opening is also a marker (`window_opened` = 1).
+from the schema (`dashboards.status_fields`), so a field added to the schema is plotted with no
+change here. Each window opening is also a marker (`window_opened` = 1). Telemetry's own health
+table is `dashboards.health`.
 
 Our quaternions are (w, x, y, z) body to world; Rerun's are (x, y, z, w).
 """
 
 from __future__ import annotations
 
-import enum
 import time
-import types
-import typing
 import weakref
 from collections import deque
 from collections.abc import Iterable
@@ -51,6 +49,7 @@ from dashboards.colours import (
 from dashboards.columns import Times
 from dashboards.frames import euler_from_quat, quat_wxyz_to_xyzw
 from dashboards.geometry import log_ring
+from dashboards.health import health_summary
 from dashboards.paths import (
     ARRIVAL_TIME,
     ENTITY_TABLE,
@@ -64,6 +63,11 @@ from dashboards.paths import (
     health_root,
     ring_path,
     vehicle_path,
+)
+from dashboards.status_fields import (
+    STATUS_OPTIONAL_FIELDS,
+    STATUS_SCALAR_FIELDS,
+    STATUS_STATE_FIELDS,
 )
 from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat, ServiceState
@@ -92,34 +96,6 @@ __all__ = [
     "body_path", "entity_path", "health_root", "log_message", "log_ring", "logger_for",
     "ring_path", "vehicle_path",
 ]
-
-
-# --- ControllerStatus fields, from the schema ----------------------------------------------------
-
-def _status_fields() -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
-    """(enum fields, always-present numbers, optional numbers) of ControllerStatus."""
-    states, numbers, optional = [], [], []
-    for name, info in ControllerStatus.model_fields.items():
-        annotation = info.annotation
-        args = typing.get_args(annotation)
-        is_optional = typing.get_origin(annotation) in (typing.Union, types.UnionType) and \
-            type(None) in args
-        base = next((a for a in args if a is not type(None)), annotation) if is_optional \
-            else annotation
-        if typing.get_origin(base) is typing.Annotated:
-            base = typing.get_args(base)[0]
-        if name in _LANE_ONLY:
-            continue
-        if isinstance(base, type) and issubclass(base, enum.Enum):
-            states.append(name)
-        elif base in (float, int, bool):
-            (optional if is_optional else numbers).append(name)
-    return tuple(states), tuple(numbers), tuple(optional)
-
-
-_LANE_ONLY = ("armed",)
-STATUS_STATE_FIELDS, STATUS_SCALAR_FIELDS, STATUS_OPTIONAL_FIELDS = _status_fields()
-"""Lanes (enums; `armed` is a lane too), scalars, and scalars that may be absent (None)."""
 
 
 @dataclass
@@ -155,6 +131,9 @@ class EntityLogger(BatchingLogger):
                  ) -> None:
         super().__init__(rec, options, wall_clock=wall_clock, live_rec=live_rec)
         self._vehicles: dict[str, _VehicleState] = {}
+        self._handlers: dict[type, Any] = {  # what each message type becomes
+            ImuSample: self._imu, ControllerStatus: self._status, MotorCommand: self._motors,
+            VehicleTruth: self._truth, PilotCommand: self._pilot, Heartbeat: self._heartbeat}
         self.messages_logged = 0
         geometry.log_world(self._log_static)
 
@@ -173,20 +152,10 @@ class EntityLogger(BatchingLogger):
         """Map one message of `topic` from `vehicle_id` to entities (buffered)."""
         arrival = self._wall() if arrival_s is None else arrival_s
         vehicle = self._vehicle(vehicle_id)
-        if isinstance(message, ImuSample):
-            self._imu(vehicle_id, vehicle, message, arrival)
-        elif isinstance(message, ControllerStatus):
-            self._status(vehicle_id, vehicle, message, arrival)
-        elif isinstance(message, MotorCommand):
-            self._motors(vehicle_id, vehicle, message, arrival)
-        elif isinstance(message, VehicleTruth):
-            self._truth(vehicle_id, vehicle, message, arrival)
-        elif isinstance(message, PilotCommand):
-            self._pilot(vehicle_id, vehicle, message, arrival)
-        elif isinstance(message, Heartbeat):
-            self._heartbeat(vehicle_id, vehicle, message, arrival)
-        else:
+        handler = self._handlers.get(type(message))
+        if handler is None:
             raise TypeError(f"no entity mapping for {type(message).__name__} on {topic.name}")
+        handler(vehicle_id, vehicle, message, arrival)
         self.messages_logged += 1
 
     def log_health(self, vehicle_id: str, rates_hz: dict[str, float],
@@ -213,8 +182,10 @@ class EntityLogger(BatchingLogger):
                          lambda: tuple(vehicle_path(vehicle_id, "telemetry", k, n)
                                        for n, k in cells))
         self._send_now(vehicle_path(vehicle_id, "telemetry", "summary"), times,
-                       rr.TextDocument(self._summary(vehicle, rates_hz, counts, arrival,
-                                                     stale_after_s), media_type="text/markdown"))
+                       rr.TextDocument(health_summary(
+                           vehicle.last_heartbeat, vehicle.last_heartbeat_arrival,
+                           vehicle.last_live_state, rates_hz, counts, arrival, stale_after_s),
+                           media_type="text/markdown"))
         if names:
             self._send_now(vehicle_path(vehicle_id, "telemetry", "rates"), times,
                            rr.BarChart([rates_hz[n] for n in names]))
@@ -398,29 +369,6 @@ class EntityLogger(BatchingLogger):
     def _leaves(topic: Topic, vid: str, group: str | None, names: Iterable[str]) -> tuple[str, ...]:
         base = entity_path(topic, vid, group) if group else topic.key(vid)
         return tuple(f"{base}/{n}" for n in names)
-
-    @staticmethod
-    def _summary(vehicle: _VehicleState, rates_hz: dict[str, float],
-                 counts: dict[str, dict[str, int]], arrival: float, stale_after_s: float) -> str:
-        lines = ["| service | state | uptime s | last seen s ago |", "|---|---|---|---|"]
-        for svc in sorted(vehicle.last_heartbeat):
-            hb = vehicle.last_heartbeat[svc]
-            age = arrival - vehicle.last_heartbeat_arrival[svc]
-            state = hb.state.value
-            if hb.state is ServiceState.STOPPING:  # the session's end: say how it ran
-                state = f"{vehicle.last_live_state.get(svc, 'starting')}, then stopped"
-            if age > stale_after_s:
-                state = f"**STALE** ({state})"
-            lines.append(f"| {svc} | {state} | {hb.uptime_s:.0f} | {age:.1f} |")
-        if not vehicle.last_heartbeat:
-            lines.append("| (no heartbeat yet) | | | |")
-        lines += ["", "| topic | rate Hz | received | dropped | rejected |",
-                  "|---|---|---|---|---|"]
-        for name in sorted(set(rates_hz) | set(counts)):
-            c = counts.get(name, {})
-            lines.append(f"| {name} | {rates_hz.get(name, 0.0):.1f} | {c.get('received', 0)} | "
-                         f"{c.get('dropped', 0)} | {c.get('rejected', 0)} |")
-        return "\n".join(lines)
 
 
 # --- Module-level API ----------------------------------------------------------------------------
