@@ -18,8 +18,9 @@ appears again.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
@@ -138,6 +139,32 @@ def init_sdl() -> None:
     sdl_controller.init()
 
 
+MODE_BUTTONS: tuple[tuple[str, Mode], ...] = (
+    ("mode_manual", Mode.MANUAL),
+    ("mode_assist", Mode.ASSIST),
+    ("mode_continuous", Mode.CONTINUOUS),
+    ("mode_assist_rate", Mode.ASSIST_RATE),
+    ("mode_assist_turn", Mode.ASSIST_TURN),
+)
+"""Each mode's button field in a layout, in the order a press is looked for (the first held
+button wins)."""
+
+
+def read_layout(layout: JoystickLayout | RawLayout, axis: Callable[[Any], float],
+                button: Callable[[Any], bool]) -> RawSticks:
+    """The sticks and buttons of `layout` through a device's readers: `axis(binding)` and
+    `button(key)` (a standard-mapped controller's names, or a bare joystick's numbers)."""
+    return RawSticks(
+        surge_norm=axis(layout.surge),
+        sway_norm=axis(layout.sway),
+        heave_norm=axis(layout.heave),
+        yaw_norm=axis(layout.yaw),
+        arm=button(layout.arm),
+        disarm=button(layout.disarm),
+        mode_request=next((m for name, m in MODE_BUTTONS if button(getattr(layout, name))), None),
+    )
+
+
 def _norm(value: float, invert: bool) -> float:
     value = max(-1.0, min(1.0, value))
     return (-value if invert else value) + 0.0  # + 0.0 turns -0.0 into 0.0
@@ -157,54 +184,16 @@ class _Device:
 
     def read(self, config: JoystickConfig) -> RawSticks:
         if self.controller is not None:
-            c, lay = self.controller, config.layout
-
-            def axis(b: AxisBinding) -> float:
-                return _norm(c.get_axis(AXIS_INDEX[b.axis]) / _AXIS_FULL_SCALE, b.invert)
-
-            def button(name: str) -> bool:
-                return bool(c.get_button(BUTTON_INDEX[name]))
-
-            modes = (
-                (lay.mode_manual, Mode.MANUAL),
-                (lay.mode_assist, Mode.ASSIST),
-                (lay.mode_continuous, Mode.CONTINUOUS),
-                (lay.mode_assist_rate, Mode.ASSIST_RATE),
-                (lay.mode_assist_turn, Mode.ASSIST_TURN),
-            )
-            return RawSticks(
-                surge_norm=axis(lay.surge),
-                sway_norm=axis(lay.sway),
-                heave_norm=axis(lay.heave),
-                yaw_norm=axis(lay.yaw),
-                arm=button(lay.arm),
-                disarm=button(lay.disarm),
-                mode_request=next((m for b, m in modes if button(b)), None),
-            )
-        j, raw = self.joystick, config.raw_layout
-
-        def raw_axis(b: RawAxisBinding) -> float:
-            return _norm(j.get_axis(b.axis), b.invert) if b.axis < j.get_numaxes() else 0.0
-
-        def raw_button(i: int) -> bool:
-            return i < j.get_numbuttons() and bool(j.get_button(i))
-
-        raw_modes = (
-            (raw.mode_manual, Mode.MANUAL),
-            (raw.mode_assist, Mode.ASSIST),
-            (raw.mode_continuous, Mode.CONTINUOUS),
-            (raw.mode_assist_rate, Mode.ASSIST_RATE),
-            (raw.mode_assist_turn, Mode.ASSIST_TURN),
-        )
-        return RawSticks(
-            surge_norm=raw_axis(raw.surge),
-            sway_norm=raw_axis(raw.sway),
-            heave_norm=raw_axis(raw.heave),
-            yaw_norm=raw_axis(raw.yaw),
-            arm=raw_button(raw.arm),
-            disarm=raw_button(raw.disarm),
-            mode_request=next((m for i, m in raw_modes if raw_button(i)), None),
-        )
+            c = self.controller
+            return read_layout(
+                config.layout,
+                lambda b: _norm(c.get_axis(AXIS_INDEX[b.axis]) / _AXIS_FULL_SCALE, b.invert),
+                lambda name: bool(c.get_button(BUTTON_INDEX[name])))
+        j = self.joystick
+        return read_layout(
+            config.raw_layout,
+            lambda b: _norm(j.get_axis(b.axis), b.invert) if b.axis < j.get_numaxes() else 0.0,
+            lambda i: i < j.get_numbuttons() and bool(j.get_button(i)))
 
     def close(self) -> None:
         if self.controller is not None:

@@ -120,3 +120,20 @@ def test_device_keyword_overrides_config(source: JoystickSource) -> None:
 def test_closed_source_ends(source: JoystickSource) -> None:
     source.close()
     assert source.poll(0.0) is None
+
+
+def test_both_layouts_read_every_pilot_mode_the_same_way() -> None:
+    """Without a device: the SDL-mapped and the raw layout go through one reader, every mode a
+    pilot may request has a button in both, and the first held mode button wins."""
+    from services.pilot.inputs import PILOT_MODES
+    from services.pilot.joystick import MODE_BUTTONS, JoystickLayout, RawLayout, read_layout
+
+    assert {mode for _, mode in MODE_BUTTONS} == set(PILOT_MODES)
+    for layout in (JoystickLayout(), RawLayout()):
+        axes = {layout.surge: 0.5, layout.sway: -0.25, layout.heave: 0.75, layout.yaw: -1.0}
+        held = {layout.arm, layout.mode_assist_rate, layout.mode_assist_turn}
+        out = read_layout(layout, axes.__getitem__, held.__contains__)
+        assert (out.surge_norm, out.sway_norm, out.heave_norm, out.yaw_norm) == (
+            0.5, -0.25, 0.75, -1.0)
+        assert out.arm and not out.disarm and out.mode_request is Mode.ASSIST_RATE
+        assert read_layout(layout, axes.__getitem__, set().__contains__).mode_request is None
