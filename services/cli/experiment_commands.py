@@ -15,6 +15,16 @@ from services.cli.common import (
 )
 
 
+def check_run_size(seeds: int, jobs: int, duration_max: float) -> None:
+    """The options both experiments share: seeds, worker processes, the longest flight."""
+    if seeds < 1:
+        raise CliError("--seeds must be at least 1")
+    if not 1 <= jobs <= 64:
+        raise CliError("--jobs must be in 1..64")
+    if not 0 < duration_max <= 600:
+        raise CliError("--duration-max must be in (0, 600] s")
+
+
 def _int_list(text: str, option: str) -> tuple[int, ...]:
     try:
         values = tuple(int(x) for x in text.split(",") if x.strip())
@@ -73,14 +83,9 @@ def experiment_crossing(
 
         if transport not in ("inprocess", "zenoh"):
             raise CliError(f"--transport {transport!r}: use inprocess or zenoh")
-        if seeds < 1:
-            raise CliError("--seeds must be at least 1")
+        check_run_size(seeds, jobs, duration_max)
         if manoeuvre_seeds < 1:
             raise CliError("--manoeuvre-seeds must be at least 1")
-        if not 1 <= jobs <= 64:
-            raise CliError("--jobs must be in 1..64")
-        if not 0 < duration_max <= 600:
-            raise CliError("--duration-max must be in (0, 600] s")
         mode_list = _name_list(modes, "--modes")
         bad = [m for m in mode_list if m not in VARIANTS]
         if bad:
@@ -139,12 +144,7 @@ def experiment_tradeoff(
         from services.experiment.crossing import CrossingConfig
         from services.experiment.runner import ReuseError, TradeoffRequest, tradeoff_command
 
-        if seeds < 1:
-            raise CliError("--seeds must be at least 1")
-        if not 1 <= jobs <= 64:
-            raise CliError("--jobs must be in 1..64")
-        if not 0 < duration_max <= 600:
-            raise CliError("--duration-max must be in (0, 600] s")
+        check_run_size(seeds, jobs, duration_max)
         try:
             cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
                                  pilot_kinds=_name_list(pilots, "--pilots"), seeds=seeds,

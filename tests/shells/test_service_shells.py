@@ -163,16 +163,24 @@ def query(ground: Bus, request: dict[str, Any] | bytes) -> ParamReply:
     return ParamReply.model_validate_json(reply)
 
 
+@contextmanager
+def controller_flown(bus: Bus, ground: Bus) -> Iterator[tuple[Flyer, Collector]]:
+    """The controller shell running on `bus`; from `ground`, a `Flyer` for its inputs and the
+    motor commands it sends."""
+    motors = Collector()
+    ground.subscribe(MOTOR_COMMAND, motors)
+    flyer = Flyer(ground)
+    with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
+                 "controller"):
+        yield flyer, motors
+
+
 # --- the controller ----------------------------------------------------------------------------
 
 @pytest.mark.timeout(60)
 def test_controller_arms_on_the_pilots_button_flies_the_sticks_and_exits_neutral(buses):
     with buses() as (bus, ground):
-        motors = Collector()
-        ground.subscribe(MOTOR_COMMAND, motors)
-        flyer = Flyer(ground)
-        with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
-                     "controller"):
+        with controller_flown(bus, ground) as (flyer, motors):
             assert wait_until(lambda: bool(motors.items), step=flyer.step)
             assert not motors.items[0].armed, "the controller starts disarmed"
             flyer.pilot = {"arm": True}
@@ -218,12 +226,9 @@ def test_parameter_queryable_answers_get_and_set_and_refuses_a_bad_value(buses):
 @pytest.mark.timeout(60)
 def test_controller_holds_the_motors_neutral_when_the_pilot_falls_silent(buses):
     with buses() as (bus, ground):
-        motors, status = Collector(), Collector()
-        ground.subscribe(MOTOR_COMMAND, motors)
+        status = Collector()
         ground.subscribe(CONTROLLER_STATUS, status)
-        flyer = Flyer(ground)
-        with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
-                     "controller"):
+        with controller_flown(bus, ground) as (flyer, motors):
             fly_armed(flyer, motors)
             # IMU samples go on, pilot commands stop (a radio link lost mid-flight)
             assert wait_until(lambda: bool(status.items)
@@ -236,16 +241,11 @@ def test_controller_holds_the_motors_neutral_when_the_pilot_falls_silent(buses):
 
 @pytest.mark.timeout(60)
 def test_controller_commands_neutral_when_the_imu_falls_silent(buses):
-    with buses() as (bus, ground):
-        motors = Collector()
-        ground.subscribe(MOTOR_COMMAND, motors)
-        flyer = Flyer(ground)
-        with running(controller_service.run, ControllerConfig(vehicle_id=VEHICLE), bus, ground,
-                     "controller"):
-            fly_armed(flyer, motors)
-            # nothing more is published: the shell's own watchdog loop must act (0.3 s)
-            assert wait_until(lambda: not motors.items[-1].armed), "no neutral after IMU loss"
-            assert all(t == 0.0 for t in motors.items[-1].throttle_norm)
+    with buses() as (bus, ground), controller_flown(bus, ground) as (flyer, motors):
+        fly_armed(flyer, motors)
+        # nothing more is published: the shell's own watchdog loop must act (0.3 s)
+        assert wait_until(lambda: not motors.items[-1].armed), "no neutral after IMU loss"
+        assert all(t == 0.0 for t in motors.items[-1].throttle_norm)
 
 
 # --- the driver ---------------------------------------------------------------------------------
