@@ -44,8 +44,11 @@ def armed(mode: Mode = Mode.ASSIST, params: ControllerParams | None = None) -> H
     return c
 
 
-def fly(c: HybridController, t0: float, n: int, **sticks) -> list[ControllerStep]:
-    return [c.step(t0 + k * DT, imu(t0 + k * DT), pilot(arm=True, **sticks), 0.0) for k in range(n)]
+def fly(c: HybridController, t0: float, n: int, gyro=(0.0, 0.0, 0.0), **sticks
+        ) -> list[ControllerStep]:
+    """n steps from t0 at DT with the sticks held and the IMU measuring `gyro` (rad/s)."""
+    return [c.step(t0 + k * DT, imu(t0 + k * DT, gyro=gyro), pilot(arm=True, **sticks), 0.0)
+            for k in range(n)]
 
 
 def test_no_motor_turns_before_arming():
@@ -111,12 +114,7 @@ def test_preemption_restarts_the_window_at_the_event():
 def test_yaw_stick_is_applied_in_balancing_and_ignored_by_the_stabiliser():
     c = armed()
     fly(c, 0.01, 99)
-    steps = [
-        c.step(
-            1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.0)), pilot(arm=True, yaw_norm=1.0), 0.0
-        )
-        for k in range(20)
-    ]
+    steps = fly(c, 1.0, 20, yaw_norm=1.0)
     assert all(s.delivered_mz_n_m == pytest.approx(c.mixer.mz_max_n_m) for s in steps[:10])
     # No rotation measured, no lag pending -> the stabiliser pushes only on the anticipated
     # rate (the +yaw torque still in the motors): it opposes it and never follows the stick.
@@ -126,12 +124,7 @@ def test_yaw_stick_is_applied_in_balancing_and_ignored_by_the_stabiliser():
 def test_stabiliser_acts_only_in_the_stabilising_phase():
     c = armed()
     fly(c, 0.01, 99)
-    steps = [
-        c.step(
-            1.0 + k * DT, imu(1.0 + k * DT, gyro=(0, 0, 0.2)), pilot(arm=True, surge_norm=0.3), 0.0
-        )
-        for k in range(40)
-    ]
+    steps = fly(c, 1.0, 40, gyro=(0.0, 0.0, 0.2), surge_norm=0.3)
     for s in steps:
         if s.window_phase is S:
             assert s.stabiliser_torque_n_m < 0.0 and s.stabiliser_active
