@@ -60,6 +60,12 @@ RELEASE_SETTLE_S = 3.0
 """The release measures are taken this long after the pilot lets go (the issue's 3 s)."""
 FAST_TURN_RAD_S = 0.25
 """The peak |omega_z| target's exception: samples where the stick asks for a faster turn."""
+STOP_ALLOWANCE_S = 0.4
+"""A diagnostic beside that target (not the target): the time a turn the stick just asked for
+needs to slow below FAST_TURN_RAD_S, from the physics alone: from 0.5 rad/s (the fastest full-stick
+rate of any variant) at the 0.71 rad/s^2 yaw authority of surge 0.4 (docs/controller.md) that is
+0.35 s, plus the 50 ms motor lag. A sample counts as 'settled slow' when the stick has asked for
+< FAST_TURN_RAD_S over the whole preceding STOP_ALLOWANCE_S."""
 IDLE = PHASE_CODE[WindowPhase.IDLE]
 STABILISING = PHASE_CODE[WindowPhase.STABILISING]
 _TIME_EPS_S = 1e-9
@@ -303,6 +309,18 @@ def release_measures(t: np.ndarray, pitch: np.ndarray, omega_z: np.ndarray,
             float(np.max(np.abs(np.asarray(omega_z, dtype=float)[sel]))))
 
 
+def settled_slow(t: np.ndarray, slow: np.ndarray, allowance_s: float) -> np.ndarray:
+    """Per sample: `slow` at every sample in (t - allowance_s, t] (and since the log began)."""
+    t = np.asarray(t, dtype=float)
+    slow = np.asarray(slow, dtype=bool)
+    idx = np.arange(t.size)
+    last_fast = np.maximum.accumulate(np.where(~slow, idx, -1)) if t.size else idx
+    out = slow.copy()
+    has = last_fast >= 0
+    out[has] &= t[has] - t[last_fast[has]] >= allowance_s - _TIME_EPS_S
+    return out
+
+
 def window_stats(phase: np.ndarray, window_count: np.ndarray) -> tuple[int, int]:
     """(windows seen, of them with at least one STABILISING step), by the controller's labels:
     a window is a run of non-IDLE steps with one window_count."""
@@ -406,6 +424,9 @@ class RunMetrics:
     peak_omega_z_slow_stick_rad_s: float | None
     """Peak |omega_z| over the samples where the stick asks for < FAST_TURN_RAD_S (the
     variant's own full-stick rate times the yaw stick; torque maps ask for 0)."""
+    peak_omega_z_settled_slow_stick_rad_s: float | None
+    """The same over the samples where the stick has asked for < FAST_TURN_RAD_S for at least
+    STOP_ALLOWANCE_S (a diagnostic: a turn just asked for cannot stop at once)."""
     rms_omega_y_rad_s: float
     dominant_omega_y_hz: float
     """NaN when the omega_y spectrum has no distinct peak (see DISTINCT_PEAK_RATIO)."""
@@ -483,6 +504,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
     heading = heading_change_rad(log.yaw[span])
     r_cmd_all = log.sticks[:, 3] * full_rate
     slow = np.abs(r_cmd_all[span]) < FAST_TURN_RAD_S
+    settled = settled_slow(t, np.abs(r_cmd_all) < FAST_TURN_RAD_S, STOP_ALLOWANCE_S)[span]
     phase, count = log.phase[span], log.window_count[span]
     ends = window_end_rates(phase, count, wz)
     near = window_end_rate_errors(phase, count, wz, r_cmd_all[span])
@@ -521,6 +543,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         osc_rms_omega_z_rad_s=rms(osc_all[span]),
         peak_omega_z_rad_s=peak_abs(wz),
         peak_omega_z_slow_stick_rad_s=peak_abs(wz[slow]) if np.any(slow) else None,
+        peak_omega_z_settled_slow_stick_rad_s=peak_abs(wz[settled]) if np.any(settled) else None,
         rms_omega_y_rad_s=rms(wy),
         dominant_omega_y_hz=dominant_frequency_hz(wy, rate_hz),
         omega_y_swing_band_share=band_power_share(wy, rate_hz),
@@ -665,6 +688,8 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
         **{f"median_{k}": v for k, v in med.items()},
         "max_peak_omega_z_rad_s": _max([r.peak_omega_z_rad_s for r in rs]),
         "max_peak_omega_z_slow_stick_rad_s": _max([r.peak_omega_z_slow_stick_rad_s for r in rs]),
+        "max_peak_omega_z_settled_slow_stick_rad_s": _max(
+            [r.peak_omega_z_settled_slow_stick_rad_s for r in rs]),
         "max_release_pitch_swing_deg": _max([r.release_pitch_swing_deg for r in rs]),
         "max_release_max_omega_z_rad_s": _max([r.release_max_omega_z_rad_s for r in rs]),
         "releases": sum(r.release_pitch_swing_deg is not None for r in rs),
@@ -752,7 +777,9 @@ def targets(runs: list[RunMetrics], kind: str, candidate: str, paper: str = "ass
     p = s["max_peak_omega_z_slow_stick_rad_s"]
     add(f"{name}: peak |omega_z| where the stick asks < {FAST_TURN_RAD_S} rad/s (worst run)", p,
         f"<= {FAST_TURN_RAD_S}", _le(p, FAST_TURN_RAD_S),
-        f"median run {_fmt3(s['median_peak_omega_z_rad_s'])} (all samples)")
+        f"median run {_fmt3(s['median_peak_omega_z_rad_s'])} (all samples); worst run where the "
+        f"stick asked < {FAST_TURN_RAD_S} for >= {STOP_ALLOWANCE_S:g} s: "
+        f"{_fmt3(s['max_peak_omega_z_settled_slow_stick_rad_s'])}")
     sw = s["max_release_pitch_swing_deg"]
     add(f"{name}: pitch swing {RELEASE_SETTLE_S:g} s after release, deg (worst run)", sw,
         "<= 0.2", _le(sw, 0.2), f"median {_fmt3(s['median_release_pitch_swing_deg'])}; "

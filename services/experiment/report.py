@@ -27,6 +27,7 @@ from services.experiment.metrics import (
     RELEASE_SETTLE_S,
     STICK_EVENT_NORM,
     STICK_SMOOTHING_S,
+    STOP_ALLOWANCE_S,
     SWING_PERIOD_S,
     RunMetrics,
     aggregate,
@@ -60,8 +61,12 @@ RULES = f"""## How every measure is defined, and its limits
   controlled release too.
 - **Peak |omega_z| target**: over the piloted samples whose yaw stick asks for less than
   {FAST_TURN_RAD_S} rad/s under the variant's own stick map (full-stick rate x stick; MANUAL's
-  and ASSIST's torque maps ask for 0, so every sample counts). Limit: it trusts the variant's
-  documented full-stick rate.
+  and ASSIST's torque maps ask for 0, so every sample counts). Limits: it trusts the variant's
+  documented full-stick rate, and it is sample by sample: a turn the stick asked for a moment
+  ago cannot stop at once, so the sample after a stick drops counts. Beside it (in the target's
+  note, a diagnostic): the peak over the samples where the stick has asked for less for at
+  least {STOP_ALLOWANCE_S:g} s (the physical stop from 0.5 rad/s at 0.71 rad/s^2, plus the
+  motor lag).
 - **Human windows** (the same for every variant; the {HUMAN_WINDOW_S * 1000:.0f} ms after an
   event): *pilot* = the synthetic pilot's own intention events: the arm press, each decision
   whose intended sticks moved >= 0.1 on some axis from its last intention, and the release.

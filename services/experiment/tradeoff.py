@@ -54,6 +54,12 @@ def default_sweep() -> list[SweepPoint]:
                           {"turn.release_tail_s": tail, "turn.tail_fade_s": fade}, turn_rate))
     pts.append(_point("assist_turn-literal", Mode.ASSIST_TURN, "ASSIST_TURN", "hand_back=literal",
                       {"window.hand_back": "literal"}, turn_rate))
+    pts.append(_point("assist_turn-preempt", Mode.ASSIST_TURN, "ASSIST_TURN",
+                      "protect_window=false (events preempt after window.protected_s)",
+                      {"turn.protect_window": False}, turn_rate))
+    pts.append(_point("assist_turn-rate0.5", Mode.ASSIST_TURN, "ASSIST_TURN",
+                      "max_yaw_rate_rad_s=0.5 (ArduPilot Blimp's anchor)",
+                      {"turn.max_yaw_rate_rad_s": 0.5}, turn_rate))
     pts.append(_point("assist_turn-window0.4", Mode.ASSIST_TURN, "ASSIST_TURN",
                       "window_s=0.4 (0.2 + 0.2)", {"window.window_s": 0.4,
                                                    "window.balancing_s": 0.2,

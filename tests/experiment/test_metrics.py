@@ -271,3 +271,14 @@ def test_window_end_rates_with_the_window_command_yaw():
     yaw = np.array([0, 0.5, 0.5, 0.5, 0, 0, 0])
     ends = m.window_end_rates(phase, count, wz, yaw)
     np.testing.assert_allclose(ends, [[0.2, 0.5], [0.01, 0.0]])
+
+
+def test_settled_slow_needs_the_whole_allowance_slow():
+    t = np.arange(0.0, 2.0, 0.1)
+    slow = np.ones(t.size, dtype=bool)
+    slow[5] = False  # a fast sample at t = 0.5 s
+    s = m.settled_slow(t, slow, 0.4)
+    assert s[:5].all()  # slow since the log began
+    assert not s[5:9].any()  # within 0.4 s after the fast sample (0.5 .. 0.8 s)
+    assert s[9:].all()  # 0.9 s on: 0.4 s since it
+    assert not m.settled_slow(t, ~slow, 0.4)[6]  # a fast sample itself is never settled
