@@ -11,6 +11,7 @@ from schemas.common import Mode
 from services.common.vehicle import VehicleParams
 from services.controller.params import ControllerParams
 from services.experiment import metrics as m
+from services.experiment import targets
 from services.experiment.crossing import PHASE_CODE, FlightLog
 from services.pilot.synthetic import TargetRing
 
@@ -245,7 +246,7 @@ def test_aggregates_and_targets_are_reported_honestly():
             lg.seed = seed
             lg.rate = lg.rate * scale
             runs.append(m.run_metrics(lg))
-    agg = m.aggregate(runs, candidate="assist")
+    agg = targets.aggregate(runs, candidate="assist")
     vs = agg["kinds"]["discrete"]["comparisons"]["assist_vs_manual"]
     assert vs["pairs"] == 2
     assert vs["median_rms_omega_z_rad_s_ratio"] == pytest.approx(0.2)
@@ -260,7 +261,8 @@ def test_aggregates_and_targets_are_reported_honestly():
     assert by_name[name]["measured"] is None and by_name[name]["status"] == "n/a"
     # a miss is reported as one
     worse = [m.run_metrics(_log(Mode.MANUAL, passed=9.0)), m.run_metrics(_log(Mode.ASSIST, 9.0))]
-    by_name = {t["name"]: t for t in m.aggregate(worse, "assist")["kinds"]["discrete"]["targets"]}
+    agg_worse = targets.aggregate(worse, "assist")
+    by_name = {t["name"]: t for t in agg_worse["kinds"]["discrete"]["targets"]}
     assert by_name["ASSIST / MANUAL: RMS omega_z (median ratio)"]["status"] == "MISSED"
 
 

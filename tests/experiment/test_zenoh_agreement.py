@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from schemas.common import Mode
-from services.experiment.crossing import CrossingConfig, run_flight_in_process, run_flight_zenoh
+from services.experiment.crossing import CrossingConfig, run_flight_in_process
+from services.experiment.crossing_zenoh import run_flight_zenoh
 from services.experiment.metrics import run_metrics
 
 pytestmark = [pytest.mark.zenoh]
