@@ -41,6 +41,10 @@ PURE = (
     "services/pilot/perception.py",
     "services/pilot/kinds.py",
     "services/experiment/metrics.py",
+    "services/experiment/flightlog.py",
+    "services/experiment/signals.py",
+    "services/experiment/window_measures.py",
+    "services/experiment/targets.py",
 )
 NOT_PURE = (
     "services/controller/service.py",  # the controller's shell
@@ -53,12 +57,7 @@ PURE_FORBIDDEN = frozenset({
 """Roots a pure module may not import, directly or through project modules. `os` and `sys` are
 the environment and the process. `random` is allowed for seeded `random.Random(seed)` instances
 only: its module-level functions share one unseeded global state (checked separately)."""
-KNOWN = {
-    "services/experiment/metrics.py":
-        "imports FlightLog, PHASE_CODE and participant_name from services/experiment/crossing.py, "
-        "which runs flights (os, threading, the pilot shell, services.sim): the data types belong "
-        "in a pure module of their own (pilot-eval's redesign, issue 9)",
-}
+KNOWN: dict[str, str] = {}
 """Violations that exist on main today, with the reason and who fixes them. The test fails when
 one of them is fixed and still listed here, so the list only shrinks."""
 
