@@ -11,6 +11,7 @@ from schemas.common import Mode
 from services.common.vehicle import VehicleParams
 from services.controller.params import ControllerParams
 from services.experiment import metrics as m
+from services.experiment import targets
 from services.experiment.crossing import PHASE_CODE, FlightLog
 from services.pilot.synthetic import TargetRing
 
@@ -245,7 +246,7 @@ def test_aggregates_and_targets_are_reported_honestly():
             lg.seed = seed
             lg.rate = lg.rate * scale
             runs.append(m.run_metrics(lg))
-    agg = m.aggregate(runs, candidate="assist")
+    agg = targets.aggregate(runs, candidate="assist")
     vs = agg["kinds"]["discrete"]["comparisons"]["assist_vs_manual"]
     assert vs["pairs"] == 2
     assert vs["median_rms_omega_z_rad_s_ratio"] == pytest.approx(0.2)
@@ -260,7 +261,8 @@ def test_aggregates_and_targets_are_reported_honestly():
     assert by_name[name]["measured"] is None and by_name[name]["status"] == "n/a"
     # a miss is reported as one
     worse = [m.run_metrics(_log(Mode.MANUAL, passed=9.0)), m.run_metrics(_log(Mode.ASSIST, 9.0))]
-    by_name = {t["name"]: t for t in m.aggregate(worse, "assist")["kinds"]["discrete"]["targets"]}
+    agg_worse = targets.aggregate(worse, "assist")
+    by_name = {t["name"]: t for t in agg_worse["kinds"]["discrete"]["targets"]}
     assert by_name["ASSIST / MANUAL: RMS omega_z (median ratio)"]["status"] == "MISSED"
 
 
@@ -271,3 +273,14 @@ def test_window_end_rates_with_the_window_command_yaw():
     yaw = np.array([0, 0.5, 0.5, 0.5, 0, 0, 0])
     ends = m.window_end_rates(phase, count, wz, yaw)
     np.testing.assert_allclose(ends, [[0.2, 0.5], [0.01, 0.0]])
+
+
+def test_settled_slow_needs_the_whole_allowance_slow():
+    t = np.arange(0.0, 2.0, 0.1)
+    slow = np.ones(t.size, dtype=bool)
+    slow[5] = False  # a fast sample at t = 0.5 s
+    s = m.settled_slow(t, slow, 0.4)
+    assert s[:5].all()  # slow since the log began
+    assert not s[5:9].any()  # within 0.4 s after the fast sample (0.5 .. 0.8 s)
+    assert s[9:].all()  # 0.9 s on: 0.4 s since it
+    assert not m.settled_slow(t, ~slow, 0.4)[6]  # a fast sample itself is never settled
