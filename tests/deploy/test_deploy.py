@@ -65,8 +65,9 @@ def test_zenoh_configs_have_the_role_their_name_says(path: Path):
 @pytest.mark.timeout(240)
 def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
     """`pip install .` (not -e) leaves no checkout behind: the maneuver files `script:default`
-    and `script:square` must travel in the wheel. The wheel is built as pip builds it and run
-    from its unpacked files, outside the repository."""
+    and `script:square` must travel in the wheel. The wheel is built by pip with the venv's own
+    setuptools (the dev extra's; no network) and run from its unpacked files, outside the
+    repository."""
     # From a copy of the files git would clone: an in-tree build would leave build/lib behind
     # in the checkout, and a stale build/lib would hide what the wheel really carries.
     source = tmp_path / "source"
@@ -82,7 +83,8 @@ def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
         elif (REPO / name).is_file():
             shutil.copyfile(REPO / name, target)
     build = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(source)],
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
+         "-w", str(tmp_path), str(source)],
         capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL,
     )
     assert build.returncode == 0, build.stderr
