@@ -8,9 +8,15 @@ import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
+
+if TYPE_CHECKING:  # imported where used: `blimp --help` stays quick
+    from services.common.bus import Bus
+    from services.common.runtime import ServiceRuntime
+    from services.common.zenoh_config import ZenohSettings
+    from services.controller.service import ControllerConfig
 
 # --- shared options ---------------------------------------------------------------------------
 VehicleOpt = Annotated[str, typer.Option("--vehicle-id", help="Vehicle id: keys are blimp/<id>/...")]
@@ -120,7 +126,8 @@ def check_vehicle_id(vehicle_id: str, option: str = "--vehicle-id") -> str:
 
 
 def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: list[str] | None,
-                   zenoh_config: Path | None, *, attach: tuple[str, ...] | None = None) -> Any:
+                   zenoh_config: Path | None, *, attach: tuple[str, ...] | None = None
+                   ) -> ZenohSettings:
     """Settings from the flags; with `attach` (vehicle ids, () = any) and no endpoints given,
     connect to the running `blimp sim` session(s) of those vehicles, found by session file."""
     from services.common.zenoh_config import ZenohSettings
@@ -137,8 +144,8 @@ def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: li
                          config_file=zenoh_config)
 
 
-def run_service(name: str, vehicle_id: str, settings: Any,
-                body: Callable[[Any, Any], int]) -> int:
+def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
+                body: Callable[[Bus, ServiceRuntime], int]) -> int:
     """Open the bus, build the runtime, install signal handlers, run `body(bus, runtime)`."""
     from services.common.bus import ZenohBus
     from services.common.runtime import ServiceRuntime
@@ -154,7 +161,8 @@ def run_service(name: str, vehicle_id: str, settings: Any,
         return body(bus, runtime)
 
 
-def controller_config(config: Path | None, flags: dict[str, Any], sets: list[str] | None) -> Any:
+def controller_config(config: Path | None, flags: dict[str, Any],
+                      sets: list[str] | None) -> ControllerConfig:
     """The controller's layered config, its parameters checked (shared with `blimp sim`)."""
     from services.common.config import load_layered, parse_set
     from services.controller import service
