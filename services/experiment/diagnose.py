@@ -11,6 +11,9 @@ prints, for the variant (default the candidate, ASSIST_TURN):
   cross-check, not a measure) and how much is left around it;
 - *misses*: every flight of the variant that missed the ring, flown again (deterministic), with
   where it crossed the ring's plane;
+- *energy*: against every other variant, the paired median of the integral of the square of
+  omega_y, omega_z and its oscillating part over the piloted span (RMS alone favours the
+  slower law, whose span is longer);
 - *peaks*: per pilot kind, the worst peak |omega_z| where the stick asks < 0.25 rad/s, what the
   stick asked in the 1.5 s before, and the rebuilt reference at that sample.
 The first, second and fourth need the flights' logs: the run keeps those of seed 0 in its cache.
@@ -150,21 +153,55 @@ def misses(results: dict, label: str) -> None:
               + f" (ring radius {log.ring.radius_m} m)")
 
 
+def energy(results: dict, label: str) -> None:
+    """RMS over a span divides by its length, so a slower law's same transients look smaller;
+    the integral of the square over the span (RMS^2 x flight time) does not."""
+    idx = {(r["pilot_kind"], r["participant"], r["seed"], r["mode"]): r for r in results["runs"]}
+    print(f"{label} against each baseline, paired median of the integral of the square over the "
+          "piloted span (RMS^2 x time), and of the RMS ratio:")
+    kinds = sorted({k[0] for k in idx})
+    for base in sorted({k[3] for k in idx} - {label}):
+        for kind in kinds:
+            rows = {f: [] for f in ("rms_omega_y_rad_s", "rms_omega_z_rad_s",
+                                    "osc_rms_omega_z_rad_s")}
+            for (k, p, s, m), r in idx.items():
+                o = idx.get((k, p, s, base))
+                if k != kind or m != label or o is None:
+                    continue
+                for f, vals in rows.items():
+                    if r[f] and o[f]:
+                        vals.append(((r[f] ** 2 * r["flight_time_s"])
+                                     / (o[f] ** 2 * o["flight_time_s"]), r[f] / o[f]))
+            cells = [f"{f.split('_rad')[0]} {np.median([v[0] for v in vals]):.3f} "
+                     f"(RMS {np.median([v[1] for v in vals]):.3f})"
+                     for f, vals in rows.items() if vals]
+            print(f"  vs {base}, {kind}: " + "; ".join(cells))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", type=Path, required=True, help="a crossing run's metrics.json")
     ap.add_argument("--cache", type=Path, required=True, help="that run's --cache folder")
     ap.add_argument("--variant", default=None, help="default: the run's candidate")
+    ap.add_argument("--parts", default="outside,osc,peaks,energy,misses",
+                    help="which diagnostics (osc and peaks rebuild ASSIST_TURN's reference)")
     args = ap.parse_args()
+    parts = set(args.parts.split(","))
     results = json.loads(args.results.read_text())
     label = args.variant or results["aggregate"]["candidate"]
     params = CrossingConfig(**results["config"]).controller_params_obj(label)
     logs = _logs(args.cache, label)
     print(f"{label}: {len(logs)} flight logs in {args.cache}")
-    outside(logs)
-    osc(logs, params)
-    peaks(logs, params)
-    misses(results, label)
+    if "outside" in parts:
+        outside(logs)
+    if "osc" in parts:
+        osc(logs, params)
+    if "peaks" in parts:
+        peaks(logs, params)
+    if "energy" in parts:
+        energy(results, label)
+    if "misses" in parts:
+        misses(results, label)
 
 
 if __name__ == "__main__":
