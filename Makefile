@@ -48,8 +48,13 @@ web-lag: $(STAMP) system-deps
 	BLIMP_LAG_TEST=1 BLIMP_LAG_BUDGET_S=1 LAG_FIGURE=docs/img/web_lag.png \
 		$(BIN)/python -m pytest -q -s tests/dashboards/test_web_lag.py -p no:randomly
 
-experiment: $(STAMP)
-	$(BIN)/blimp experiment crossing --out docs/results/crossing
+experiment: $(STAMP)  # the published results (README, "The ring-crossing experiment"); ~30 min on 2 cores
+	$(BIN)/blimp experiment crossing --out docs/results/crossing --seeds 10 --manoeuvre-seeds 10 --jobs 2
+	$(BIN)/blimp experiment tradeoff --out docs/results/tradeoff --seeds 10 --pilots analog --jobs 2 \
+		--reuse docs/results/crossing/metrics.json
+	$(BIN)/blimp experiment tradeoff --out docs/results/tradeoff-discrete --seeds 10 --pilots discrete \
+		--points manual,assist,assist-literal,assist_turn,assist_turn-preempt,assist_turn-rate0.5,assist_turn-literal,continuous \
+		--jobs 2 --reuse docs/results/crossing/metrics.json
 
 schemas: $(STAMP)
 	$(BIN)/blimp schemas export build/schemas
