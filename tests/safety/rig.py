@@ -91,7 +91,22 @@ class Ground:
                 if predicate(r.message):
                     return r
             time.sleep(0.01)
-        raise AssertionError(f"no {name} matching within {timeout_s} s")
+        raise AssertionError(f"no {name} matching within {timeout_s} s; {self.last_state()}")
+
+    def last_state(self) -> str:
+        """What the vehicle last said it was doing: the reason a wait failed."""
+        with self.lock:
+            status = self.log.get("controller_status", [])[-1:]
+            motor = self.log.get("motor_command", [])[-1:]
+        said = []
+        if status:
+            m = status[0].message
+            said.append(f"last status {m.mode.value}, failsafe {m.failsafe.value}, "
+                        f"{time.monotonic() - status[0].arrival_s:.1f} s ago")
+        if motor:
+            said.append(f"last motor command armed={motor[0].message.armed}, "
+                        f"{time.monotonic() - motor[0].arrival_s:.1f} s ago")
+        return "; ".join(said) or "nothing heard from the vehicle"
 
     # --- the flight ---------------------------------------------------------------------------
     def arm_and_fly(self, surge: float = 0.6) -> None:

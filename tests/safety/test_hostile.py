@@ -99,7 +99,9 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
 
         assert ctl.poll() is None and drv.poll() is None, "no service crashed"
         recent = time.monotonic()
-        g.wait_for("motor_command", thrusting, recent)  # and the flight goes on
+        # and the flight goes on (the services drain the flood first: on a loaded 2-core machine
+        # that took longer than the rig's default 15 s once)
+        g.wait_for("motor_command", thrusting, recent, 45.0)
 
         # Counters: every payload accounted for, by kind.
         c = settled(g, "controller", recent)
