@@ -13,24 +13,33 @@ title says how to read it, and hovering a curve names it. Entity paths are those
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import rerun.blueprint as rrb
 
 from dashboards.paths import (
     RINGS_ROOT,
     VEHICLE_TIME,
+    WORLD_ROOT,
     body_path,
     entity_path,
     health_root,
     vehicle_path,
 )
-from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
+from dashboards.sinks import KEEP, LATEST, MERGE, LiveLayout, Route
+from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND, ROOT, SIM_TRUTH
+from services.common.vehicle import MOTOR_NAMES
 
 PLOT_WINDOW_S = 20.0
 """Time-series views show the last this-many seconds before the time cursor."""
 WINDOW_LANE_S = 3.0
 """The close-up window lane shows the last this-many seconds: single windows (0.2-0.4 s) read."""
 _NO_LEGEND = rrb.PlotLegend(visible=False)
+STICKS = ("surge", "sway", "heave", "yaw")
+LIVE_STICKS = "sticks"
+"""Live stream only: the four sticks as one entity (the file has one entity per stick)."""
+LIVE_PITCH = "pitch"
+"""Live stream only: pitch and its target as one entity."""
 
 
 def _window(seconds: float = PLOT_WINDOW_S) -> rrb.VisibleTimeRange:
@@ -81,6 +90,7 @@ def pitch_view(vid: str) -> rrb.TimeSeriesView:
     return _plot(f"{vid}: pitch, target rad · dot = window opened",
                  [f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_rad')}",
                   f"+ {entity_path(CONTROLLER_STATUS, vid, 'pitch_target_rad')}",
+                  f"+ {entity_path(CONTROLLER_STATUS, vid, LIVE_PITCH)}",
                   f"+ {entity_path(CONTROLLER_STATUS, vid, 'window_opened')}"])
 
 
@@ -110,8 +120,8 @@ def window_count_view(vid: str) -> rrb.TimeSeriesView:
 
 def sticks_view(vid: str) -> rrb.TimeSeriesView:
     return _plot(f"{vid}: sticks · surge/sway/heave red/green/blue",
-                 [f"+ {entity_path(PILOT_COMMAND, vid, axis)}"
-                  for axis in ("surge", "sway", "heave", "yaw")])
+                 [f"+ {entity_path(PILOT_COMMAND, vid, axis)}" for axis in STICKS]
+                 + [f"+ {entity_path(PILOT_COMMAND, vid, LIVE_STICKS)}"])
 
 
 def motors_view(vid: str) -> rrb.TimeSeriesView:
@@ -172,3 +182,82 @@ def dashboard_blueprint(vehicle_ids: Sequence[str]) -> rrb.Blueprint:
         rrb.BlueprintPanel(state="collapsed"),
         auto_views=False,
     )
+
+
+# --- The live stream: what a live viewer is sent (see dashboards.sinks) --------------------------
+
+def _vehicle_routes(vid: str) -> tuple[dict[str, Route], dict[str, tuple[str, ...]], str]:
+    """Routes of one vehicle's live entities, merged entities' members, and the health root."""
+    routes: dict[str, Route] = {}
+    members: dict[str, tuple[str, ...]] = {}
+
+    def merge(target: str, leaves: Sequence[str]) -> None:
+        members[target] = tuple(leaves)
+        for i, leaf in enumerate(leaves):
+            routes[leaf] = (MERGE, target, i)
+
+    angles, rates = ("roll", "pitch", "yaw"), ("omega_x", "omega_y", "omega_z")
+    for topic, group, names in ((IMU, "attitude", angles), (IMU, "gyro", rates),
+                                (SIM_TRUTH, "attitude", angles), (SIM_TRUTH, "rate", rates)):
+        base = entity_path(topic, vid, group)
+        merge(base, [f"{base}/{n}" for n in names])
+    merge(MOTOR_COMMAND.key(vid), [f"{MOTOR_COMMAND.key(vid)}/{n}" for n in MOTOR_NAMES])
+    merge(entity_path(PILOT_COMMAND, vid, LIVE_STICKS),
+          [entity_path(PILOT_COMMAND, vid, n) for n in STICKS])
+    merge(entity_path(CONTROLLER_STATUS, vid, LIVE_PITCH),
+          [entity_path(CONTROLLER_STATUS, vid, n) for n in ("pitch_rad", "pitch_target_rad")])
+    for name in ("window_phase", "mode", "failsafe", "armed", "window_count", "window_opened",
+                 "events"):
+        path = entity_path(CONTROLLER_STATUS, vid, name)
+        routes[path] = (KEEP, path, 0)
+    for path in (entity_path(PILOT_COMMAND, vid, "events"),
+                 vehicle_path(vid, "telemetry", "summary")):
+        routes[path] = (KEEP, path, 0)
+    for path in (body_path(vid), vehicle_path(vid, "trail"), vehicle_path(vid, "body", "thrust")):
+        routes[path] = (LATEST, path, 0)
+    return routes, members, health_root(vid)
+
+
+@lru_cache(maxsize=256)
+def _routes_of(vid: str) -> tuple[dict[str, Route], dict[str, tuple[str, ...]], str]:
+    return _vehicle_routes(vid)
+
+
+def _vid_of(entity: str) -> str | None:
+    parts = entity.strip("/").split("/")
+    return parts[1] if len(parts) >= 3 and parts[0] == ROOT else None
+
+
+def _route(entity: str) -> Route | None:
+    vid = _vid_of(entity)
+    if vid is None:
+        return None
+    routes, _, health = _routes_of(vid)
+    found = routes.get(entity.strip("/"))
+    if found is not None:
+        return found
+    # Each service's live state and its events (not its counters: the file has those).
+    if entity.startswith(health + "/") and entity.rsplit("/", 1)[-1] in ("state", "events"):
+        return (KEEP, entity, 0)
+    return None
+
+
+def _keep_static(entity: str) -> bool:
+    """World frame, rings and each body's geometry: static, drawn by the 3D view."""
+    path = entity.strip("/")
+    if path == "" or path.startswith(WORLD_ROOT + "/"):
+        return True
+    vid = _vid_of(path)
+    return vid is not None and path.startswith(body_path(vid) + "/")
+
+
+def _members(target: str) -> tuple[str, ...]:
+    vid = _vid_of(target)
+    return () if vid is None else _routes_of(vid)[1].get(target.strip("/"), ())
+
+
+def live_layout() -> LiveLayout:
+    """What a live viewer gets: what `dashboard_blueprint` shows and no more, the series of a
+    plot as one entity (a browser ingests a few dozen messages a second; each entity is one
+    message per send). The recording file keeps every entity at full rate."""
+    return LiveLayout(route=_route, keep_static=_keep_static, group_members=_members)

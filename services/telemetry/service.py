@@ -32,6 +32,7 @@ import rerun as rr
 from dashboards.blueprint import dashboard_blueprint
 from dashboards.entities import LOGGED_TOPICS, EntityLogger, LoggerOptions, log_ring
 from dashboards.recording import ViewerOptions, open_recording
+from dashboards.sinks import QueuedSink
 from schemas.health import ServiceState
 from schemas.topics import ROOT, Topic
 from services.common.runtime import ServiceRuntime
@@ -355,9 +356,14 @@ def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
         pipeline.stop()
         t2 = time.monotonic()
         viewer_let_go = live.close(timeout_s=0.5)
+        live_sinks = [s for s in pipeline.logger.sinks if isinstance(s, QueuedSink)]
         log.info("stopped: heartbeat %.2f s, logger %.2f s, sinks %.2f s (dropped on stop: %d, "
-                 "live viewer dropped: %d)", t1 - t0, t2 - t1, time.monotonic() - t2,
-                 pipeline.dropped_on_stop, pipeline.logger.live_dropped)
+                 "live viewer dropped: %d, live viewer messages: %d in %.0f s)", t1 - t0,
+                 t2 - t1, time.monotonic() - t2, pipeline.dropped_on_stop,
+                 pipeline.logger.live_dropped, sum(s.messages_sent for s in live_sinks),
+                 t0 - started)
+        for sink in live_sinks:
+            log.info("live viewer messages by entity: %s", sink.sent_by_entity.most_common(12))
         if live.save_path is not None:
             announce(f"recorded {live.save_path}; view it with: blimp replay {live.save_path}")
         if not viewer_let_go:

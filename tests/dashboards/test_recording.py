@@ -73,7 +73,10 @@ def test_file_and_live_viewer_sinks_together(tmp_path):
             rec.flush()
         client = ViewerClient.connect(viewer.url)
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not client.get_state().recordings:
+        # The live stream is sent every send period: wait for its data, not just the recording.
+        while time.monotonic() < deadline and not any(
+                "vehicle_time" in [tl.name for tl in r.timelines]
+                for r in client.get_state().recordings):
             time.sleep(0.2)
         state = client.get_state()
         live.close()
