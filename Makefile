@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 DURATION ?= 30
 ARGS ?=
 
-.PHONY: sim test bench lint system-deps plots screenshot web-lag pilot-screenshot experiment schemas clean
+.PHONY: sim test bench lint system-deps plots screenshot web-lag native-lag pilot-screenshot experiment schemas clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -47,6 +47,11 @@ pilot-screenshot: $(STAMP) system-deps
 web-lag: $(STAMP) system-deps
 	BLIMP_LAG_TEST=1 BLIMP_LAG_BUDGET_S=1 LAG_FIGURE=docs/img/web_lag.png \
 		$(BIN)/python -m pytest -q -s tests/dashboards/test_web_lag.py -p no:randomly
+
+# The same for the native viewer (headless `rerun` on `blimp sim --rerun-connect`).
+native-lag: $(STAMP) system-deps
+	BLIMP_LAG_TEST=1 BLIMP_LAG_BUDGET_S=1 LAG_FIGURE=docs/img/native_lag.png \
+		$(BIN)/python -m pytest -q -s tests/dashboards/test_native_lag.py -p no:randomly
 
 experiment: $(STAMP)
 	$(BIN)/blimp experiment crossing --out docs/results/crossing

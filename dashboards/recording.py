@@ -64,9 +64,11 @@ class ViewerOptions:
     save_dir: Path = Path("recordings")
     """Where the headless default (no display, nothing else asked for) records."""
     spawn_port: int = 9876
-    server_memory_limit: str = "256MiB"
-    """Memory the gRPC server (web mode) keeps for viewers that connect late (the newest data
-    is kept; at ~0.7 MB/s per simulated vehicle that is the last few minutes)."""
+    server_memory_limit: str = "4MiB"
+    """Memory the gRPC server (web mode) keeps for viewers that join late, newest first (static
+    data is always kept). The live stream is ~66 KB/s per simulated vehicle, so this is about the
+    last minute: a browser that joins late takes that in before it is live (~10 s here), where
+    256 MiB of backlog took 20 s at one minute into a session and would take hours later."""
 
 
 @dataclass

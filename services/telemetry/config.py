@@ -47,6 +47,10 @@ class TelemetryConfig(BaseModel):
     web_port: int = Field(9090, ge=0, le=65535)
     grpc_port: int = Field(9876, ge=0, le=65535)
     connect_url: str | None = Field(None, description="Stream to a running viewer at this URL.")
+    server_memory_limit: str = Field(
+        "4MiB", pattern=r"^\d+(\.\d+)?\s*([KMG]i?B|B|%)$",
+        description="Web mode: what the gRPC server keeps for viewers that join late (newest "
+        "first; static data is always kept).")
     save_path: Path | None = Field(None, description="Record to this .rrd file.")
     save_dir: Path = Field(Path("recordings"), description="Headless default: record here.")
     recording_id: str | None = Field(None, description="Share one recording across processes.")

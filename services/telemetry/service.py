@@ -73,7 +73,8 @@ def vehicle_of(key: str) -> str | None:
 def viewer_options(config: TelemetryConfig) -> ViewerOptions:
     return ViewerOptions(spawn=config.spawn, web=config.web, web_port=config.web_port,
                          grpc_port=config.grpc_port, connect_url=config.connect_url,
-                         save_path=config.save_path, save_dir=config.save_dir)
+                         save_path=config.save_path, save_dir=config.save_dir,
+                         server_memory_limit=config.server_memory_limit)
 
 
 class TelemetryPipeline:

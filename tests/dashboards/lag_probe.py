@@ -199,6 +199,8 @@ def run(args: argparse.Namespace) -> dict:
             del os.environ["BLIMP_RUNTIME_DIR"]
         assert info is not None, "blimp sim wrote no session file"
         newest = {"t": float("nan")}
+        if args.join_after_s:
+            time.sleep(args.join_after_s)  # a viewer that joins mid-session
         with ZenohBus(build_config(ZenohSettings(connect=info.endpoints)), vid) as bus:
             bus.subscribe(IMU, lambda m, _k: newest.__setitem__("t", m.header.stamp_s))
             with sync_playwright() as p:
@@ -325,6 +327,7 @@ def main() -> None:
     ap.add_argument("--sim-arg", action="append", default=[])
     ap.add_argument("--env", action="append", default=[], help="KEY=VALUE for the sim")
     ap.add_argument("--autogroup-nice", type=int)
+    ap.add_argument("--join-after-s", type=float, default=0.0)
     ap.add_argument("--trace")
     ap.add_argument("--trace-at-s", type=float, default=20.0)
     ap.add_argument("--out")

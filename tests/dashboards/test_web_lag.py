@@ -33,7 +33,9 @@ pytestmark = [pytest.mark.zenoh, pytest.mark.slow,
               pytest.mark.skipif(os.environ.get("BLIMP_LAG_TEST") != "1",
                                  reason="the web lag measurement runs with BLIMP_LAG_TEST=1")]
 VID = "lag"
-DEFAULT_VIEWPORT = "960x540"
+DEFAULT_VIEWPORT = "640x360"
+"""Software WebGL costs CPU per pixel: at 1280x720 the dashboard draws <1 frame/s on a loaded
+2-core machine, and a viewer cannot be within 1 s at 1 frame/s (README, "The dashboard")."""
 
 
 @pytest.mark.timeout(420)
