@@ -202,7 +202,7 @@ class QueuedSink:
     """
 
     def __init__(self, rec: rr.RecordingStream, *, thin_period_s: float | None = 0.1,
-                 send_period_s: float = 0.5, layout: LiveLayout | None = None,
+                 send_period_s: float = 0.4, layout: LiveLayout | None = None,
                  max_pending: int = 5000) -> None:
         if layout is None:
             from dashboards.blueprint import live_layout

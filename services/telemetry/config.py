@@ -58,8 +58,8 @@ class TelemetryConfig(BaseModel):
     queue_size: int = Field(20000, ge=100, le=1_000_000,
                             description="Messages buffered between the bus and the logger.")
     flush_interval_s: float = Field(
-        0.25, gt=0, le=5, description="Rows reach the viewer this often (one Rerun chunk per "
-        "entity per flush: fewer chunks are less work for a web viewer).")
+        0.2, gt=0, le=5, description="Buffered rows are sent this often (one Rerun chunk per "
+        "entity per flush; live viewers get them gathered every 0.4 s, see dashboards.sinks).")
     max_vehicles: int = Field(16, ge=1, le=256,
                               description="Vehicles tracked at most; later ones are counted.")
     stop_drain_s: float = Field(0.3, gt=0, le=5,

@@ -50,6 +50,12 @@ class Output:
     def text(self) -> str:
         return "".join(self.lines)
 
+    def close(self, proc: subprocess.Popen[str]) -> None:
+        """After the process ended: the reader has met the end of the pipe; close the pipe."""
+        self._thread.join(5)
+        if proc.stdout is not None:
+            proc.stdout.close()
+
 
 @dataclass
 class Session:
@@ -94,6 +100,7 @@ def watched_sim(tmp_path: Path, vehicle_id: str, session_s: float,
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(10)
+        session.output.close(proc)
 
 
 def percentile(values: list[float], q: float) -> float:
