@@ -7,15 +7,16 @@ and a sender thread; when the viewer stalls, the queue fills and further sends a
 counted, never blocking the logger, and the file keeps every row. The same recording id is used
 for both streams, so a file and a live view are the same recording.
 
-What binds a live viewer is the number of messages, not rows (measured, see
-/work/notes/issue-12.md and `tests/dashboards/lag_probe.py`): Rerun's viewer ingests incoming
+What binds a live viewer is the number of messages, not rows (measured with
+`tests/dashboards/lag_probe.py`; README, "The dashboard"): Rerun's viewer ingests incoming
 messages only inside a frame, for at most ~10 ms per frame, and headless Chromium with software
-WebGL draws the dashboard at ~1-2 frames/s on a loaded 2-core machine, so a browser takes a few
+WebGL draws the dashboard at ~1-4 frames/s on a loaded 2-core machine, so a browser takes a few
 dozen messages a second. Every `send_columns` call is one message (one chunk of one entity):
 the full recording sends ~400 a second. So the live stream is built to a `LiveLayout`
 (`dashboards.blueprint.live_layout`): only what the dashboard shows, the series of one plot
 merged into one multi-instance entity, poses, trails and arrows sent only at their newest, all of
-it gathered and sent every `send_period_s`. That makes ~20-30 messages a second per vehicle.
+it gathered and sent after a flush, at most every `send_period_s`: ~30 messages a second per
+vehicle.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import pyarrow as pa
 import rerun as rr
 
 log = logging.getLogger(__name__)
+
 
 class DirectSink:
     """Sends on the caller's thread (a file sink never stalls for long)."""
@@ -194,11 +196,12 @@ _SETTLE_S = 0.02
 class QueuedSink:
     """The live viewers' sink: a bounded queue, a sender thread, and a `LiveLayout`.
 
-    The sender wakes every `send_period_s`, takes everything queued and sends it shaped by the
-    layout (see the module doc); when the queue is full, sends are dropped and counted, never
-    blocking the logger. `thin_period_s`: scalar streams give this sink at most one row per this
-    much vehicle time. Static data and blueprints are never dropped (they wait for room, up to a
-    second). With `layout=None` everything is sent as is (one message per send).
+    The sender takes everything queued right after a flush of the logger, at most every
+    `send_period_s`, and sends it shaped by the layout (see the module doc; by default
+    `dashboards.blueprint.live_layout()`); when the queue is full, sends are dropped and counted,
+    never blocking the logger. `thin_period_s`: scalar streams give this sink at most one row per
+    this much vehicle time. Static data and blueprints are never dropped (they wait for room, up
+    to a second).
     """
 
     def __init__(self, rec: rr.RecordingStream, *, thin_period_s: float | None = 0.1,
