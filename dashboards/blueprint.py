@@ -8,6 +8,11 @@ and the window counter; then sticks and motors. Plots scroll: each shows the las
 `PLOT_WINDOW_S` before the time cursor. Legends are off (they covered the curves); each view's
 title says how to read it, and hovering a curve names it. Entity paths are those of
 `dashboards.paths`.
+
+`live_layout` is what live viewers are sent of it (`dashboards.sinks`): the entities these views
+show, a plot's series merged into one entity (its views list both the file's per-series entities
+and the merged one, so one blueprint serves a recording and a live view). The health panel's
+rate plot and the counters are in the file only (the summary table is live).
 """
 
 from __future__ import annotations
