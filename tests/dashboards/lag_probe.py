@@ -4,8 +4,10 @@ A profiling tool (not a test): `python -m tests.dashboards.lag_probe --label NAM
 starts `blimp sim --web`, opens the web viewer in Chromium through Playwright, and every second
 reads the viewer's cursor and data range (`tests.helpers.viewer_state`) beside the newest IMU
 sample on the bus. It prints one JSON line: lag median / p95 / max, how long the page took to
-answer, the data range's lag (what the viewer has ingested, apart from where its cursor is), and
-the CPU seconds per wall second of the browser's processes and of telemetry. Options change one
+answer, the data range's lag (what the viewer has ingested, apart from where its cursor is), the
+page's frames per second (a requestAnimationFrame counter), the CPU seconds per wall second of
+the browser's processes and threads (the sim's have exited by then: not counted), and the
+messages telemetry sent live. `--trace F` records 10 s of Chrome trace. Options change one
 thing each: the URL (`--url-extra '&renderer=webgl'`), Chromium flags, the viewport, telemetry
 settings (`--telemetry-set`).
 """
@@ -216,14 +218,13 @@ def run(args: argparse.Namespace) -> dict:
                     started = time.monotonic()
                     all0 = _all_cpu()
                     sim_procs = _tree(proc.pid)
-                    telemetry = _by_name(sim_procs, "telemetry")
                     browser_procs = [p for p in psutil.process_iter()
                                      if "chromium" in p.name() or "chrome" in p.name()]
                     renderer = _by_name(browser_procs, "--type=renderer")
                     gpu = _by_name(browser_procs, "--type=gpu-process")
+                    # The sim's processes have exited when this is read again: not counted.
                     c0 = {"renderer": _cpu_s(renderer), "gpu": _cpu_s(gpu),
-                          "browser_all": _cpu_s(browser_procs), "telemetry": _cpu_s(telemetry),
-                          "sim_all": _cpu_s(sim_procs)}
+                          "browser_all": _cpu_s(browser_procs)}
                     threads0 = _threads(gpu + renderer)
                     if args.autogroup_nice is not None:  # the browser's own session too
                         for bp in gpu + renderer:
@@ -274,8 +275,7 @@ def run(args: argparse.Namespace) -> dict:
                         time.sleep(max(0.0, 1.0 - (time.monotonic() - asked)))
                     wall = time.monotonic() - started
                     c1 = {"renderer": _cpu_s(renderer), "gpu": _cpu_s(gpu),
-                          "browser_all": _cpu_s(browser_procs), "telemetry": _cpu_s(telemetry),
-                          "sim_all": _cpu_s(sim_procs)}
+                          "browser_all": _cpu_s(browser_procs)}
                     cpu = {k: round((c1[k] - c0[k]) / wall, 2) for k in c0}
                     cpu["top"] = _top(all0, _all_cpu(), wall)
                     cpu["threads"] = _top(threads0, _threads(gpu + renderer), wall)[:8]
