@@ -137,7 +137,8 @@ def draw(samples: list[tuple[float, float]], path: Path, budget_s: float, title:
     ax.axhline(budget_s, color="tab:red", ls="--", lw=1, label=f"{budget_s:g} s budget")
     ax.set_xlabel("vehicle time of the newest sample (s)")
     ax.set_ylabel("lag (s)")
-    ax.set_yscale("symlog", linthresh=2.0)
+    if max(lag) > 3 * budget_s:  # a warm-up: log above 2 s so the live part stays readable
+        ax.set_yscale("symlog", linthresh=2.0)
     ax.set_ylim(bottom=0.0, top=max(budget_s * 1.5, max(lag) * 1.2))
     ax.set_title(title, fontsize=9)
     ax.legend(loc="upper right", fontsize=8)
