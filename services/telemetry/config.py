@@ -47,6 +47,10 @@ class TelemetryConfig(BaseModel):
     web_port: int = Field(9090, ge=0, le=65535)
     grpc_port: int = Field(9876, ge=0, le=65535)
     connect_url: str | None = Field(None, description="Stream to a running viewer at this URL.")
+    server_memory_limit: str = Field(
+        "4MiB", pattern=r"^\d+(\.\d+)?\s*([KMG]i?B|B|%)$",
+        description="Web mode: what the gRPC server keeps for viewers that join late (newest "
+        "first; static data is always kept).")
     save_path: Path | None = Field(None, description="Record to this .rrd file.")
     save_dir: Path = Field(Path("recordings"), description="Headless default: record here.")
     recording_id: str | None = Field(None, description="Share one recording across processes.")
@@ -54,8 +58,8 @@ class TelemetryConfig(BaseModel):
     queue_size: int = Field(20000, ge=100, le=1_000_000,
                             description="Messages buffered between the bus and the logger.")
     flush_interval_s: float = Field(
-        0.25, gt=0, le=5, description="Rows reach the viewer this often (one Rerun chunk per "
-        "entity per flush: fewer chunks are less work for a web viewer).")
+        0.2, gt=0, le=5, description="Buffered rows are sent this often (one Rerun chunk per "
+        "entity per flush; live viewers get them gathered every 0.4 s, see dashboards.sinks).")
     max_vehicles: int = Field(16, ge=1, le=256,
                               description="Vehicles tracked at most; later ones are counted.")
     stop_drain_s: float = Field(0.3, gt=0, le=5,
