@@ -78,6 +78,20 @@ def _free_port_on(host: str) -> int:
         return sock.getsockname()[1]
 
 
+def _wait_listening(host: str, port: int, proc: subprocess.Popen[str],
+                    timeout_s: float = 30.0) -> None:
+    """Until a TCP connect to host:port succeeds (the router listens), or fail with why."""
+    import socket
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert proc.poll() is None, f"the ground router exited {proc.returncode}"
+        with suppress(OSError), socket.create_connection((host, port), timeout=0.5):
+            return
+        assert time.monotonic() < deadline, f"the ground router never listened on {host}:{port}"
+        time.sleep(0.05)
+
+
 def _onboard_router_config(tmp: Path, sbc_if: str, ground_endpoint: str, port: int) -> Path:
     text = (REPO / "deploy" / "zenoh" / "vehicle-router.json5").read_text()
     assert '"wlan0"' in text and "tcp/192.168.4.1:7447" in text and "127.0.0.1:7448" in text
@@ -147,6 +161,10 @@ def test_ground_link_cut_keeps_the_onboard_loop_and_fires_the_failsafe(tmp_path)
             *netns, py, "-m", "tests.deploy.onboard_probe", f"tcp/127.0.0.1:{onboard_port}",
             vehicle, str(probe_s), str(probe_out)))
         probe_started = time.monotonic()
+        # The pilot is a zenoh client with flags only, which (zenoh's client default) gives up if
+        # the router is not listening yet: start it after the ground router listens, as a person
+        # starting the ground station would (a loaded machine once lost that race).
+        _wait_listening(ground_ip, ground_port, ground_router)
         procs["pilot"] = stack.enter_context(spawn(
             py, "-m", "services.cli", "pilot", "--vehicle-id", vehicle, "--zenoh-mode", "client",
             "--connect", ground_endpoint, "--input", f"script:{maneuver}",
