@@ -24,12 +24,12 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import psutil
 
+from tests.dashboards.lag_session import Output
 from tests.helpers.procs import BLIMP, env, free_port
 from tests.helpers.viewer_state import VIEWER_STATE_JS, viewer_times
 
@@ -38,29 +38,6 @@ STARTED_JS = """() => {
   const canvas = document.getElementById('the_canvas_id');
   return window._handle !== undefined && canvas !== null && canvas.classList.contains('visible');
 }"""
-
-
-class Output:
-    """A process's output, read on a thread so its pipe never fills."""
-
-    def __init__(self, proc: subprocess.Popen[str]) -> None:
-        self.lines: list[str] = []
-        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
-        self._thread.start()
-
-    def _read(self, proc: subprocess.Popen[str]) -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            self.lines.append(line)
-
-    def find(self, pattern: str, deadline: float) -> str:
-        while time.monotonic() < deadline:
-            for line in list(self.lines):
-                found = re.search(pattern, line)
-                if found:
-                    return found.group(1)
-            time.sleep(0.2)
-        raise AssertionError(f"{pattern!r} not in the output:\n{''.join(self.lines[-40:])}")
 
 
 def _cpu_s(procs: list[psutil.Process]) -> float:
