@@ -42,7 +42,8 @@ def test_bench_all_quick_runs_every_group(tmp_path):
     assert report.quick
     # The table: counts as integers, targets with a verdict.
     assert re.search(r"pilot events timed \(peers\)\s+\d+\n", result.stdout)  # an int
-    assert ".000" not in result.stdout
+    # No padded float ("256.000"); three significant figures may well read 0.000191.
+    assert not re.search(r"\.000(?!\d)", result.stdout), result.stdout
     assert re.search(r"<= 2x\s+(met|MISSED)", result.stdout)
     assert json.loads(out.read_text())["schema_version"] == 1
 
