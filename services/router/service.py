@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 from schemas.health import ServiceState
+from services.common.bus import Bus
 from services.common.runtime import ServiceRuntime
 
 log = logging.getLogger("router")
 
 
-def run(bus: Any, runtime: ServiceRuntime, listen: tuple[str, ...]) -> int:
+def run(bus: Bus, runtime: ServiceRuntime, listen: tuple[str, ...]) -> int:
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     log.info("router listening on %s", ", ".join(listen) or "the config file's endpoints")

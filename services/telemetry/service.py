@@ -35,6 +35,7 @@ from dashboards.recording import ViewerOptions, open_recording
 from dashboards.sinks import QueuedSink
 from schemas.health import ServiceState
 from schemas.topics import ROOT, Topic
+from services.common.bus import Bus, BusStats
 from services.common.runtime import ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.telemetry.config import TelemetryConfig
@@ -81,7 +82,7 @@ class TelemetryPipeline:
     """Bus -> bounded queue -> worker thread -> Rerun. Start, feed (or subscribe), stop."""
 
     def __init__(self, rec: rr.RecordingStream | None, config: TelemetryConfig, *,
-                 bus_stats: Any = None, vehicle_params: VehicleParams | None = None,
+                 bus_stats: BusStats | None = None, vehicle_params: VehicleParams | None = None,
                  wall_clock: Callable[[], float] = time.time,
                  live_rec: rr.RecordingStream | None = None) -> None:
         self.rec = rec
@@ -116,7 +117,7 @@ class TelemetryPipeline:
 
     # -- bus side (any thread; must not block) ----------------------------------------------------
 
-    def subscribe(self, bus: Any) -> None:
+    def subscribe(self, bus: Bus) -> None:
         """Subscribe to every logged topic of every configured vehicle selector."""
         if self._bus_stats is None:
             self._bus_stats = bus.stats
@@ -319,7 +320,7 @@ class TelemetryPipeline:
         return list(self._known)
 
 
-def run(config: TelemetryConfig, bus: Any, runtime: ServiceRuntime,
+def run(config: TelemetryConfig, bus: Bus, runtime: ServiceRuntime,
         announce: Callable[[str], None] = print) -> int:
     """Record the configured vehicles until `runtime.stop` (or `duration_s`); returns 0."""
     params = load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
