@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers.procs import REPO, spawn
+from tests.helpers.procs import REPO, spawn, wait_listening
 
 pytestmark = [pytest.mark.slow, pytest.mark.zenoh]
 
@@ -76,20 +76,6 @@ def _free_port_on(host: str) -> int:
     with socket.socket() as sock:
         sock.bind((host, 0))
         return sock.getsockname()[1]
-
-
-def _wait_listening(host: str, port: int, proc: subprocess.Popen[str],
-                    timeout_s: float = 30.0) -> None:
-    """Until a TCP connect to host:port succeeds (the router listens), or fail with why."""
-    import socket
-
-    deadline = time.monotonic() + timeout_s
-    while True:
-        assert proc.poll() is None, f"the ground router exited {proc.returncode}"
-        with suppress(OSError), socket.create_connection((host, port), timeout=0.5):
-            return
-        assert time.monotonic() < deadline, f"the ground router never listened on {host}:{port}"
-        time.sleep(0.05)
 
 
 def _onboard_router_config(tmp: Path, sbc_if: str, ground_endpoint: str, port: int) -> Path:
@@ -164,7 +150,7 @@ def test_ground_link_cut_keeps_the_onboard_loop_and_fires_the_failsafe(tmp_path)
         # The pilot is a zenoh client with flags only, which (zenoh's client default) gives up if
         # the router is not listening yet: start it after the ground router listens, as a person
         # starting the ground station would (a loaded machine once lost that race).
-        _wait_listening(ground_ip, ground_port, ground_router)
+        wait_listening(ground_port, ground_ip, ground_router)
         procs["pilot"] = stack.enter_context(spawn(
             py, "-m", "services.cli", "pilot", "--vehicle-id", vehicle, "--zenoh-mode", "client",
             "--connect", ground_endpoint, "--input", f"script:{maneuver}",

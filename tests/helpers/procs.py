@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -60,3 +62,16 @@ def free_port() -> int:
     from services.sim import free_tcp_port
 
     return free_tcp_port()
+
+
+def wait_listening(port: int, host: str = "127.0.0.1", proc: subprocess.Popen[str] | None = None,
+                   timeout_s: float = 30.0) -> None:
+    """Until something accepts TCP connections on host:port (a router is up: a zenoh client
+    started before it gives up at once); fails at once if `proc`, the listener, exited."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert proc is None or proc.poll() is None, f"the listener exited {proc.returncode}"
+        with suppress(OSError), socket.create_connection((host, port), timeout=0.5):
+            return
+        assert time.monotonic() < deadline, f"nothing listens on {host}:{port} after {timeout_s} s"
+        time.sleep(0.05)

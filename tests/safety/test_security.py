@@ -10,7 +10,6 @@ on the same link, so a test cannot pass because nothing flows at all.
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -28,20 +27,10 @@ from schemas.topics import CONTROLLER_STATUS, HEARTBEAT, IMU, MOTOR_COMMAND, PIL
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.secure import SecureSession, make_certs, materialise, prepare
-from tests.helpers.procs import BLIMP, free_port, spawn
+from tests.helpers.procs import BLIMP, free_port, spawn, wait_listening
 
 pytestmark = [pytest.mark.zenoh]
 VID = "sec"
-
-
-def wait_listening(port: int, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.1)
-    raise AssertionError(f"router not listening on {port}")
 
 
 @contextmanager
