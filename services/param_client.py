@@ -15,10 +15,13 @@ def query_params(vehicle_id: str, settings: Any, body: dict[str, Any],
     """Send one get/set query to the vehicle's controller; its parameter values after it."""
     from schemas.params import ParamReply
     from schemas.topics import CONTROLLER_PARAMS
+    from services.cli.common import service_signing
     from services.common.bus import ZenohBus
     from services.common.zenoh_config import build_config
 
+    signing = service_signing("param")
     with ZenohBus(build_config(settings), vehicle_id) as bus:
+        bus.signing = signing
         replies = bus.query(CONTROLLER_PARAMS.key(vehicle_id), json.dumps(body).encode(),
                             timeout_s)
     if not replies:

@@ -16,7 +16,13 @@ from __future__ import annotations
 
 import typer
 
-from services.cli import experiment_commands, service_commands, sim_command, tool_commands
+from services.cli import (
+    experiment_commands,
+    keys_commands,
+    service_commands,
+    sim_command,
+    tool_commands,
+)
 from services.cli.common import setup_logging as _setup_logging  # services/mavlink/cli.py's
 
 __all__ = ["app", "main", "_setup_logging"]
@@ -31,6 +37,7 @@ app.add_typer(schemas_app, name="schemas")
 app.add_typer(param_app, name="param")
 app.add_typer(dashboard_app, name="dashboard")
 app.add_typer(experiment_app, name="experiment")
+app.add_typer(keys_commands.keys_app, name="keys")
 
 # The commands in the order `blimp --help` lists them.
 app.command()(service_commands.driver)

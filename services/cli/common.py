@@ -52,12 +52,13 @@ def _user_errors() -> tuple[type[BaseException], ...]:
                                          VehicleParamsError, FileNotFoundError, SessionBusyError,
                                          MissingExtraError]
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
+    from services.common.keys import KeyFileError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
     from services.secure import SecureSetupError
 
     errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
-               SecureSetupError]
+               SecureSetupError, KeyFileError]
     return tuple(errors)
 
 
@@ -155,10 +156,43 @@ def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
     config = build_config(settings)
     if settings.connect:
         logging.getLogger(name).info("zenoh: connecting to %s", " ".join(settings.connect))
+    signing = service_signing(name)
     with ZenohBus(config, vehicle_id) as bus:
+        bus.signing = signing
         runtime = ServiceRuntime(bus, name)
+        runtime.start_warnings += link_warnings(name, signing)
         runtime.install_signal_handlers()
         return body(bus, runtime)
+
+
+def service_signing(name: str) -> Any:
+    """The service's command signing from `$BLIMP_KEYS` (None: unsigned, warned about);
+    a router relays and signs nothing."""
+    if name == "router":
+        return None
+    from services.common.bus_signing import signing_for
+
+    return signing_for(name)
+
+
+INSECURE_LINK_ENV = "BLIMP_INSECURE_LINK"
+"""Set (to 1) by `install.sh --insecure-link`: the radio link is plain TCP, unauthenticated."""
+
+
+def link_warnings(name: str, signing: Any) -> list[str]:
+    """What every service says at start about a weakened link: unsigned commands (no
+    `$BLIMP_KEYS`), a radio link installed with `--insecure-link`."""
+    import os
+
+    from services.common.bus_signing import UNSIGNED_WARNING
+
+    out = []
+    if signing is None and name != "router":
+        out.append(UNSIGNED_WARNING)
+    if os.environ.get(INSECURE_LINK_ENV, "").strip() not in ("", "0"):
+        out.append("the radio link is INSECURE (installed with --insecure-link): plain TCP, no "
+                   "certificates; anyone on the radio network can reach the routers")
+    return out
 
 
 def controller_config(config: Path | None, flags: dict[str, Any],

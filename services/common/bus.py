@@ -13,6 +13,7 @@ delivers synchronously, in publish order, which is what unit tests want.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import threading
 import time
@@ -24,7 +25,8 @@ from typing import Any, Generic, Protocol, TypeVar
 from pydantic import BaseModel
 
 from schemas.codec import DecodeError, RejectKind, decode, encode
-from schemas.topics import Qos, Topic, key_matches
+from schemas.topics import Qos, Topic, key_matches, topic_for_key
+from services.common.bus_signing import BusSigning
 from services.common.mailbox import Dispatcher
 
 log = logging.getLogger("bus")
@@ -119,7 +121,7 @@ class Bus(Protocol):
 
     def latest(self, topic: Topic, **fill: str) -> Latest[Any]: ...
 
-    def put_raw(self, key: str, payload: bytes) -> None: ...
+    def put_raw(self, key: str, payload: bytes, attachment: bytes | None = None) -> None: ...
 
     def declare_queryable(self, key: str, handler: QueryHandler,
                           max_payload_bytes: int = 8192) -> None: ...
@@ -140,17 +142,25 @@ class _BusBase:
         self.vehicle_id = vehicle_id
         self.stats = BusStats()
         self._error_log: dict[str, tuple[float, int]] = {}
+        self.signing: BusSigning | None = None
+        """Set (services.common.bus_signing.signing_for): command-bearing topics are signed
+        on publish and verified before decoding; None: unsigned operation."""
 
     def _accept(self, topic: Topic, pattern: str, payload: bytes, key: str,
-                callback: Callback) -> None:
+                callback: Callback, attachment: bytes | None = None) -> None:
         if not key_matches(pattern, key):
             self.stats.reject(topic.name, DecodeError(
                 f"{topic.model.__name__}: key {key[:80]!r} is not a concrete key of {pattern}",
                 RejectKind.KEY))
             return
+        proof = self._verified(topic, key, payload, attachment)
+        if proof is False:
+            return
         message = decode(topic.model, payload, topic.max_payload_bytes)
         if isinstance(message, DecodeError):
             self.stats.reject(topic.name, message)
+            return
+        if proof is not None and not self._signed_by_sender(topic, proof, message):
             return
         with self.stats.lock:
             self.stats.topics[topic.name].received += 1
@@ -160,6 +170,40 @@ class _BusBase:
             with self.stats.lock:
                 self.stats.callback_errors += 1
             self._log_callback_error(topic.name)
+
+    def _verified(self, topic: Topic, key: str, payload: bytes,
+                  attachment: bytes | None) -> Any:
+        """The signature's Proof, None when nothing is to be checked, False when refused
+        (counted under the refusal's kind)."""
+        if self.signing is None:
+            return None
+        verdict = self.signing.verify(topic, key, payload, attachment)
+        if verdict is None or not hasattr(verdict, "kind"):
+            return verdict
+        self.stats.reject(topic.name, DecodeError(
+            f"{topic.model.__name__}: {verdict.reason}", verdict.kind))
+        return False
+
+    def _signed_by_sender(self, topic: Topic, proof: Any, message: Any) -> bool:
+        refused = BusSigning.check_message(proof, message)
+        if refused is not None:
+            self.stats.reject(topic.name, DecodeError(
+                f"{topic.model.__name__}: {refused.reason}", refused.kind))
+        return refused is None
+
+    def _refused_query(self, key: str, payload: bytes | None,
+                       attachment: bytes | None) -> bytes | None:
+        """A signed queryable (the controller's parameters) answers only signed queries of
+        an allowed role: the refusal's reply, or None to go on."""
+        topic = topic_for_key(key)
+        if self.signing is None or topic is None:
+            return None
+        verdict = self.signing.verify(topic, key, payload or b"", attachment)
+        if verdict is None or not hasattr(verdict, "kind"):
+            return None  # checked: signed by a role the topic allows (the ground station)
+        self.stats.reject(topic.name, DecodeError(f"query: {verdict.reason}", verdict.kind))
+        return json.dumps({"ok": False, "error": f"refused ({verdict.kind}): "
+                                                 f"{verdict.reason}"}).encode()
 
     def _log_callback_error(self, topic_name: str) -> None:
         now = time.monotonic()
@@ -218,11 +262,18 @@ class _ZenohPublisher:
         self._name = topic.name
         self._publisher = bus.session.declare_publisher(key, **_qos_kwargs(topic.qos))
         self._model = topic.model
+        self._bus, self._topic, self._key = bus, topic, key
 
     def put(self, message: BaseModel) -> None:
         if not isinstance(message, self._model):
             raise TypeError(f"expected {self._model.__name__}, got {type(message).__name__}")
-        self._publisher.put(encode(message))
+        payload = encode(message)
+        signing = self._bus.signing
+        signature = signing.sign(self._topic, self._key, payload) if signing else None
+        if signature is None:
+            self._publisher.put(payload)
+        else:
+            self._publisher.put(payload, attachment=signature)
         with self._stats.lock:
             self._stats.topics[self._name].published += 1
 
@@ -269,8 +320,8 @@ class ZenohBus(_BusBase):
         pattern = self._key(topic, vehicle_id, fill)
         limit = topic.max_payload_bytes
 
-        def handle(item: tuple[bytes, str]) -> None:
-            self._accept(topic, pattern, item[0], item[1], callback)
+        def handle(item: tuple[bytes, str, bytes | None]) -> None:
+            self._accept(topic, pattern, item[0], item[1], callback, item[2])
 
         def overwritten() -> None:  # called under the mailbox's lock; stats' lock is separate
             with self.stats.lock:
@@ -288,13 +339,19 @@ class ZenohBus(_BusBase):
             if size > limit:
                 self._oversized(topic, size)
                 return
-            offer((payload.to_bytes(), str(sample.key_expr)))
+            attachment = sample.attachment
+            offer((payload.to_bytes(), str(sample.key_expr),
+                   None if attachment is None else attachment.to_bytes()))
 
         self._declared.append(self.session.declare_subscriber(pattern, on_sample))
 
-    def put_raw(self, key: str, payload: bytes) -> None:
-        """Publish bytes with no validation: for tests that inject malformed payloads."""
-        self.session.put(key, payload)
+    def put_raw(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+        """Publish bytes with no validation (and, unless given, no signature): for tests that
+        inject malformed or forged payloads."""
+        if attachment is None:
+            self.session.put(key, payload)
+        else:
+            self.session.put(key, payload, attachment=attachment)
 
     def declare_token(self, key: str) -> None:
         self._declared.append(self.session.liveliness().declare_token(key))
@@ -319,8 +376,12 @@ class ZenohBus(_BusBase):
 
         def handle(query: Any) -> None:
             payload = query.payload.to_bytes() if query.payload is not None else None
+            attachment = query.attachment.to_bytes() if query.attachment is not None else None
+            refused = self._refused_query(str(query.key_expr), payload, attachment)
+            answer = refused if refused is not None else _checked_query(
+                handler, payload, max_payload_bytes)
             with contextlib.suppress(Exception):  # the querier may be gone
-                query.reply(query.key_expr, _checked_query(handler, payload, max_payload_bytes))
+                query.reply(query.key_expr, answer)
             with contextlib.suppress(Exception):
                 query.drop()
 
@@ -329,7 +390,9 @@ class ZenohBus(_BusBase):
         self._declared.append(self.session.declare_queryable(key, dispatcher.mailbox.offer))
 
     def query(self, key: str, payload: bytes, timeout_s: float = 2.0) -> list[bytes]:
-        replies = self.session.get(key, payload=payload, timeout=timeout_s)
+        signature = self.signing.sign_key(key, payload) if self.signing else None
+        extra = {} if signature is None else {"attachment": signature}
+        replies = self.session.get(key, payload=payload, timeout=timeout_s, **extra)
         out: list[bytes] = []
         for reply in replies:
             if reply.ok is not None:

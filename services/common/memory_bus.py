@@ -37,7 +37,10 @@ class _MemoryPublisher:
             raise TypeError(f"expected {self._topic.model.__name__}, got {type(message).__name__}")
         with self._bus.stats.lock:
             self._bus.stats.topics[self._topic.name].published += 1
-        self._bus.put_raw(self._key, encode(message))
+        payload = encode(message)
+        signing = self._bus.signing
+        signature = signing.sign(self._topic, self._key, payload) if signing else None
+        self._bus.put_raw(self._key, payload, signature)
 
 
 class MemoryBus(_BusBase):
@@ -52,6 +55,8 @@ class MemoryBus(_BusBase):
         super().__init__(vehicle_id)
         self.hub: dict[str, Any] = hub if hub is not None else defaultdict(list)
         self.raw_log: list[tuple[str, bytes]] = []
+        self.attachments: dict[int, bytes | None] = {}
+        """The signature (Zenoh attachment) of raw_log[i], as it travelled."""
         self._tokens: list[str] = []
 
     def __enter__(self) -> MemoryBus:
@@ -82,8 +87,9 @@ class MemoryBus(_BusBase):
         pattern = self._key(topic, vehicle_id, fill)
         self._list(pattern).append((self, topic, callback))
 
-    def put_raw(self, key: str, payload: bytes) -> None:
+    def put_raw(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         self.raw_log.append((key, payload))
+        self.attachments[len(self.raw_log) - 1] = attachment
         for pattern, subs in list(self.hub.items()):
             if pattern.startswith("\x00") or not _intersects(pattern, key):
                 continue
@@ -91,16 +97,21 @@ class MemoryBus(_BusBase):
                 if len(payload) > topic.max_payload_bytes:
                     bus._oversized(topic, len(payload))
                 else:
-                    bus._accept(topic, pattern, payload, key, callback)
+                    bus._accept(topic, pattern, payload, key, callback, attachment)
 
     def declare_queryable(self, key: str, handler: QueryHandler,
                           max_payload_bytes: int = 8192) -> None:
         self._list(_QUERYABLES).append((self, key, handler, max_payload_bytes))
 
     def query(self, key: str, payload: bytes, timeout_s: float = 2.0) -> list[bytes]:
-        return [_checked_query(handler, payload, limit)
-                for _bus, qkey, handler, limit in list(self._list(_QUERYABLES))
-                if _intersects(qkey, key)]
+        signature = self.signing.sign_key(key, payload) if self.signing else None
+        answers = []
+        for bus, qkey, handler, limit in list(self._list(_QUERYABLES)):
+            if _intersects(qkey, key):
+                refused = bus._refused_query(key, payload, signature)
+                answers.append(refused if refused is not None
+                               else _checked_query(handler, payload, limit))
+        return answers
 
     def declare_token(self, key: str) -> None:
         self._list(_TOKENS).append(key)

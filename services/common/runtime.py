@@ -66,6 +66,8 @@ class ServiceRuntime:
         self.stamp_source: Callable[[], float] | None = (
             None  # vehicle clock, when the service has one
         )
+        self.start_warnings: list[str] = []
+        """Logged when the service starts (unsigned commands, an insecure radio link)."""
 
     def install_signal_handlers(self) -> None:
         """SIGTERM and SIGINT set `stop`, so the service's loop ends and its `finally` runs."""
@@ -77,6 +79,8 @@ class ServiceRuntime:
         signal.signal(signal.SIGINT, handler)
 
     def start(self) -> None:
+        for warning in self.start_warnings:
+            logging.getLogger(self.service).warning("%s", warning)
         self.bus.declare_token(PRESENCE.key(self.bus.vehicle_id, service=self.service))
         self.publish_heartbeat()
         sd_notify("READY=1")  # systemd Type=notify units: up once the first heartbeat is out

@@ -96,6 +96,9 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     _setup_logging()
     if settings.connect:
         logging.getLogger("mavlink").info("zenoh: connecting to %s", " ".join(settings.connect))
+    from services.cli.common import service_signing
+
+    signing = service_signing("mavlink")  # one signer: one increasing timestamp for all
     with contextlib.ExitStack() as stack:
         buses: dict[str, Any] = {}
         runtimes = []
@@ -103,6 +106,7 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
             # Only the first session listens (a port binds once); the others connect.
             s = settings if i == 0 else dataclasses.replace(settings, listen=())
             bus = stack.enter_context(ZenohBus(zenoh_config(s), vehicle_id))
+            bus.signing = signing
             buses[vehicle_id] = bus
             runtimes.append(ServiceRuntime(bus, "mavlink"))
         runtimes[0].install_signal_handlers()
