@@ -25,7 +25,7 @@ def query_params(vehicle_id: str, settings: Any, body: dict[str, Any],
         replies = bus.query(CONTROLLER_PARAMS.key(vehicle_id), json.dumps(body).encode(),
                             timeout_s)
     if not replies:
-        hint = ("" if settings.connect else
+        hint = ("" if settings.connect or settings.config_file else
                 " (no blimp sim session found for it: start `blimp sim` or pass --connect)")
         raise ParamRefused(f"no controller answered for vehicle {vehicle_id!r}{hint}")
     reply = ParamReply.model_validate_json(replies[0])

@@ -110,9 +110,17 @@ def secure_sim(config: object, work_dir: Path) -> None:
     only for the controller's and the pilot's heartbeats (telemetry may publish nothing)."""
     import sys
 
+    from services.common.keys import init_keys
     from services.sim import free_tcp_port
 
+    work_dir = work_dir.resolve()  # the session file's paths work from any folder
     session = prepare(work_dir, free_tcp_port(), "mtls")
+    keys = work_dir / "keys"
+    init_keys(keys)  # the role keys that sign commands, apart from the certificates
+    config.keys_dir = keys  # type: ignore[attr-defined]
+    config.session_endpoints = (f"tls/127.0.0.1:{session.port}",)  # type: ignore[attr-defined]
+    config.session_configs = {role: str(path.resolve())  # type: ignore[attr-defined]
+                              for role, path in session.client_configs.items()}
     config.zenoh_args = {name: session.zenoh_args(name) for name in SERVICE_ROLES}  # type: ignore[attr-defined]
     config.router_argv = tuple(session.router_argv(sys.executable, "ground"))  # type: ignore[attr-defined]
     config.wait_for = ("controller", "pilot")  # type: ignore[attr-defined]

@@ -46,6 +46,11 @@ class SessionInfo(BaseModel):
     lockstep: bool = False
     recording: str | None = Field(None, description="The .rrd file being written, if any.")
     web_url: str | None = Field(None, description="The web viewer's URL, if served.")
+    zenoh_configs: dict[str, str] = Field(
+        default_factory=dict, description="A secured session (`blimp sim --secure`): role -> "
+        "the Zenoh client config with that role's certificate, to attach with instead of "
+        "`endpoints`.")
+    keys_dir: str | None = Field(None, description="A signed session: its role keys' folder.")
 
 
 def runtime_dir() -> Path:
@@ -150,6 +155,18 @@ def remove_session(vehicle_id: str, pid: int | None = None) -> None:
 
 
 def new_session(vehicle_id: str, endpoints: tuple[str, ...], *, lockstep: bool = False,
-                recording: str | None = None) -> SessionInfo:
+                recording: str | None = None, zenoh_configs: dict[str, str] | None = None,
+                keys_dir: str | None = None) -> SessionInfo:
     return SessionInfo(vehicle_id=vehicle_id, pid=os.getpid(), endpoints=endpoints,
-                       started_unix_s=time.time(), lockstep=lockstep, recording=recording)
+                       started_unix_s=time.time(), lockstep=lockstep, recording=recording,
+                       zenoh_configs=zenoh_configs or {}, keys_dir=keys_dir)
+
+
+def attach_credentials(vehicle_ids: tuple[str, ...], role: str) -> tuple[str, str | None] | None:
+    """For a secured session of one of these vehicles (() = any): the Zenoh client config of
+    `role` and the keys folder; None when none of them is secured."""
+    sessions = [find_session(v) for v in vehicle_ids] if vehicle_ids else live_sessions()
+    for info in sessions:
+        if info is not None and role in info.zenoh_configs:
+            return info.zenoh_configs[role], info.keys_dir
+    return None

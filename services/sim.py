@@ -76,11 +76,16 @@ class SimConfig:
     zenoh_args: dict[str, tuple[str, ...]] = field(default_factory=dict)
     router_argv: tuple[str, ...] = ()
     wait_for: tuple[str, ...] | None = None
+    # What the session file tells the commands that attach (a secured session: the router's
+    # endpoint, each role's client config and the keys), and the children's keys.
+    session_endpoints: tuple[str, ...] = ()
+    session_configs: dict[str, str] = field(default_factory=dict)
+    keys_dir: Path | None = None
 
 
 class Child:
     def __init__(self, name: str, argv: list[str], out: object, *, terminal: bool = False,
-                 vehicle_id: str = "") -> None:
+                 vehicle_id: str = "", keys_dir: Path | None = None) -> None:
         self.name = name
         self.vehicle_id = vehicle_id
         self.argv = argv
@@ -92,7 +97,7 @@ class Child:
             stdin=None if terminal else subprocess.DEVNULL,
             start_new_session=True, text=True, bufsize=1,
             preexec_fn=functools.partial(_die_with_parent, os.getpid()),
-            env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"},
+            env=_child_env(keys_dir),
         )
         self.stopping = False
         self.task_done: str | None = None
@@ -123,6 +128,28 @@ class Child:
                 self.proc.wait(2.0)
         self.reader.join(timeout=2.0)
         return self.proc.returncode
+
+
+def _child_env(keys_dir: Path | None) -> dict[str, str]:
+    from services.common.keys import KEYS_ENV
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"}
+    if keys_dir is not None:
+        env[KEYS_ENV] = str(keys_dir.resolve())
+    else:
+        env.pop(KEYS_ENV, None)  # an unsigned session: every child alike
+    return env
+
+
+def signing_banner(config: SimConfig) -> str:
+    """What the session's commands are proven by, in one line (the README says the same)."""
+    if config.keys_dir is not None:
+        return (f"commands signed (role keys in {config.keys_dir}): pilot, motor, IMU and "
+                "parameter messages without a valid signature of their role are refused")
+    return ("commands are NOT signed: any process on this machine that reaches the session's "
+            "loopback ports can send pilot commands (arm, fly, takeover), motor commands, IMU "
+            "samples and parameter sets; the checks of source, session, sequence and stamp "
+            "still apply (use --secure for signed commands through a mutual-TLS router)")
 
 
 def child_argv(name: str, config: SimConfig) -> list[str]:
@@ -195,11 +222,15 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
 
     names = [n for n in SERVICES if n != "telemetry" or config.telemetry]
     config.ports = {n: free_tcp_port() for n in names}
+    endpoints = config.session_endpoints or endpoints_of(config)
     session_file = write_session(new_session(
-        config.vehicle_id, endpoints_of(config), lockstep=config.lockstep,
-        recording=str(config.recording) if config.recording else None))
-    _say(out, f"session {config.vehicle_id}: {' '.join(endpoints_of(config))} "
+        config.vehicle_id, endpoints, lockstep=config.lockstep,
+        recording=str(config.recording) if config.recording else None,
+        zenoh_configs=config.session_configs,
+        keys_dir=str(config.keys_dir.resolve()) if config.keys_dir else None))
+    _say(out, f"session {config.vehicle_id}: {' '.join(endpoints)} "
               f"(in {session_file}; `blimp param get` and `blimp telemetry` find it)")
+    _say(out, signing_banner(config))
     stop = threading.Event()
     reason = {"why": "duration reached"}
 
@@ -221,11 +252,12 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
         _say(terminal_out, f"keyboard pilot: the services' output goes to {log_path}")
     try:
         if config.router_argv:
-            children["router"] = Child("router", list(config.router_argv), out)
+            children["router"] = Child("router", list(config.router_argv), out,
+                                       keys_dir=config.keys_dir)
         for name in names:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
             children[name] = Child(name, child_argv(name, config), out, terminal=keyboard,
-                                   vehicle_id=config.vehicle_id)
+                                   vehicle_id=config.vehicle_id, keys_dir=config.keys_dir)
         while not stop.is_set():
             for name, child in children.items():
                 code = child.proc.poll()

@@ -127,15 +127,27 @@ def check_vehicle_id(vehicle_id: str, option: str = "--vehicle-id") -> str:
 
 
 def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: list[str] | None,
-                   zenoh_config: Path | None, *, attach: tuple[str, ...] | None = None
-                   ) -> ZenohSettings:
+                   zenoh_config: Path | None, *, attach: tuple[str, ...] | None = None,
+                   role: str = "ground") -> ZenohSettings:
     """Settings from the flags; with `attach` (vehicle ids, () = any) and no endpoints given,
-    connect to the running `blimp sim` session(s) of those vehicles, found by session file."""
+    connect to the running `blimp sim` session(s) of those vehicles, found by session file. A
+    secured session (`--secure`) is attached to with `role`'s certificate (its Zenoh client
+    config) and, unless `$BLIMP_KEYS` says otherwise, its keys."""
+    import os
+
+    from services.common.keys import KEYS_ENV
     from services.common.zenoh_config import ZenohSettings
 
     endpoints = tuple(connect or ())
     if attach is not None and not endpoints and not listen and zenoh_config is None:
-        from services.session import attach_endpoints
+        from services.session import attach_credentials, attach_endpoints
+
+        secured = attach_credentials(attach, role)
+        if secured is not None:
+            config_file, keys_dir = secured
+            if keys_dir and not os.environ.get(KEYS_ENV):
+                os.environ[KEYS_ENV] = keys_dir  # this command signs with the session's keys
+            return ZenohSettings(config_file=Path(config_file))
 
         found: list[str] = []
         for vid in attach or (None,):

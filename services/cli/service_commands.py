@@ -163,7 +163,7 @@ def telemetry(
             "vehicle_file": vehicle_file}, parse_set(set_))
         attach = tuple(v for v in cfg.vehicles if v != "*")
         settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config,
-                                  attach=() if "*" in cfg.vehicles else attach)
+                                  attach=() if "*" in cfg.vehicles else attach, role="telemetry")
         return run_service("telemetry", cfg.vehicle_id, settings,
                            lambda b, r: service.run(cfg, b, r,
                                                     announce=lambda m: typer.echo(m, err=True)))

@@ -202,8 +202,8 @@ class _BusBase:
         if verdict is None or not hasattr(verdict, "kind"):
             return None  # checked: signed by a role the topic allows (the ground station)
         self.stats.reject(topic.name, DecodeError(f"query: {verdict.reason}", verdict.kind))
-        return json.dumps({"ok": False, "error": f"refused ({verdict.kind}): "
-                                                 f"{verdict.reason}"}).encode()
+        return json.dumps({"ok": False,
+                           "error": f"{verdict.kind}: {verdict.reason}"}).encode()
 
     def _log_callback_error(self, topic_name: str) -> None:
         now = time.monotonic()

@@ -243,11 +243,12 @@ def test_parameter_queries_need_the_ground_key(tmp_path):
     assert tx.query(CONTROLLER_PARAMS.key("v1"), body) == [b'{"ok": true}']
     unsigned = MemoryBus("v1", tx.hub)
     [refused] = unsigned.query(CONTROLLER_PARAMS.key("v1"), body)
-    assert json.loads(refused)["ok"] is False and "unsigned" in json.loads(refused)["error"]
+    assert json.loads(refused)["ok"] is False
+    assert json.loads(refused)["error"].startswith("unsigned")
     tele = MemoryBus("v1", tx.hub)
     tele.signing = BusSigning(keys["telemetry"], keys)
     [refused] = tele.query(CONTROLLER_PARAMS.key("v1"), body)
-    assert "wrong_role" in json.loads(refused)["error"]
+    assert json.loads(refused)["error"].startswith("wrong_role")
     assert len(calls) == 1
     assert dict(rx.stats.topics[CONTROLLER_PARAMS.name].rejected_by_kind) == {
         "unsigned": 1, "wrong_role": 1}
