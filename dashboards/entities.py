@@ -160,7 +160,7 @@ class EntityLogger(BatchingLogger):
 
     def log_health(self, vehicle_id: str, rates_hz: dict[str, float],
                    counts: dict[str, dict[str, int]], arrival_s: float | None = None,
-                   stale_after_s: float = 3.0) -> None:
+                   stale_after_s: float = 3.0, recording: str | None = None) -> None:
         """Telemetry's own view of one vehicle: per-topic receive rates and counts, a summary.
 
         `counts` is {topic name: {"received": n, "dropped": n, "rejected": n}}.
@@ -184,7 +184,8 @@ class EntityLogger(BatchingLogger):
         self._send_now(vehicle_path(vehicle_id, "telemetry", "summary"), times,
                        rr.TextDocument(health_summary(
                            vehicle.last_heartbeat, vehicle.last_heartbeat_arrival,
-                           vehicle.last_live_state, rates_hz, counts, arrival, stale_after_s),
+                           vehicle.last_live_state, rates_hz, counts, arrival, stale_after_s,
+                           recording),
                            media_type="text/markdown"))
         if names:
             self._send_now(vehicle_path(vehicle_id, "telemetry", "rates"), times,

@@ -9,10 +9,12 @@ from schemas.health import Heartbeat, ServiceState
 def health_summary(last_heartbeat: dict[str, Heartbeat], last_arrival_s: dict[str, float],
                    last_live_state: dict[str, str], rates_hz: dict[str, float],
                    counts: dict[str, dict[str, int]], arrival_s: float,
-                   stale_after_s: float) -> str:
+                   stale_after_s: float, recording: str | None = None) -> str:
     """`last_live_state`: per service its last state before STOPPING (how the session ran);
-    `counts`: {topic name: {"received": n, "dropped": n, "rejected": n}}."""
-    lines = ["| service | state | uptime s | last seen s ago |", "|---|---|---|---|"]
+    `counts`: {topic name: {"received": n, "dropped": n, "rejected": n}}; `recording`: one line
+    on the recording file (its failures first of all)."""
+    lines = [recording, ""] if recording else []
+    lines += ["| service | state | uptime s | last seen s ago |", "|---|---|---|---|"]
     for svc in sorted(last_heartbeat):
         hb = last_heartbeat[svc]
         age = arrival_s - last_arrival_s[svc]

@@ -23,6 +23,7 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
+from dashboards.rrd_writer import RrdFileWriter
 from dashboards.screenshot import rerun_executable, viewer_env
 
 APPLICATION_ID = "blimp"
@@ -86,6 +87,8 @@ class LiveRecording:
     save_path: Path | None = None
     grpc_url: str | None = None
     web_url: str | None = None
+    writer: RrdFileWriter | None = None
+    """Writes the file stream to `save_path`, counting failed writes (dashboards.rrd_writer)."""
 
     @property
     def rec(self) -> rr.RecordingStream:
@@ -104,7 +107,9 @@ class LiveRecording:
         is complete either way, and the caller may then exit without waiting for the viewer)."""
         if self.file_rec is not None:
             self.file_rec.flush()
-            self.file_rec.disconnect()
+            self.file_rec.disconnect()  # closes the writer's pipe: it writes the last bytes
+            if self.writer is not None:
+                self.writer.close()
         if self.view_rec is None:
             return True
         view_rec = self.view_rec
@@ -144,10 +149,10 @@ def open_recording(options: ViewerOptions, *, application_id: str = APPLICATION_
         save_path = Path(save_path)
         save_path.parent.mkdir(parents=True, exist_ok=True)
         live.file_rec = rr.RecordingStream(application_id, recording_id=recording_id)
-        # No footer: a footer's chunk manifest is kept in memory for the whole session and
-        # grew telemetry by ~60 MB/min; the file stays a valid, streamable RRD.
-        live.file_rec.set_sinks(rr.FileSink(str(save_path), write_footer=False),
-                                default_blueprint=blueprint)
+        # Rerun's FileSink reports no write error (a full disk lost a whole session silently):
+        # it writes into a pipe our writer copies to the file, counting every failed write. The
+        # default blueprint is sent below.
+        live.writer = RrdFileWriter(live.file_rec, save_path)
         live.save_path = save_path
         live.sinks.append(f"file {save_path}")
     viewer_sinks: list[object] = []

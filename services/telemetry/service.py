@@ -32,6 +32,7 @@ import rerun as rr
 from dashboards.blueprint import dashboard_blueprint
 from dashboards.entities import LOGGED_TOPICS, EntityLogger, LoggerOptions, log_ring
 from dashboards.recording import ViewerOptions, open_recording
+from dashboards.rrd_writer import RrdFileWriter, WriterHealth
 from dashboards.sinks import QueuedSink
 from schemas.health import ServiceState
 from schemas.topics import ROOT, Topic
@@ -114,6 +115,10 @@ class TelemetryPipeline:
         self._blueprint_vehicles: list[str] = []
         self._last_health = 0.0
         self._last_received: dict[tuple[str, str], int] = {}
+        self.recording_health: Callable[[], WriterHealth] | None = None
+        """The recording file's writer (set by `run` when saving): its errors are counted in
+        the heartbeat and shown at the top of the health summary at once."""
+        self._reported_write_errors = 0
 
     # -- bus side (any thread; must not block) ----------------------------------------------------
 
@@ -259,6 +264,10 @@ class TelemetryPipeline:
             self._safe(lambda: self.logger.send_blueprint(blueprint))
         now = self._wall()
         self._safe(lambda: self.logger.maybe_flush(now))
+        writer = self.recording_health() if self.recording_health is not None else None
+        if writer is not None and writer.write_errors != self._reported_write_errors:
+            self._reported_write_errors = writer.write_errors
+            force_health = True  # a failing recording is shown at once, not at the next period
         if force_health or now - self._last_health >= self.config.health_period_s:
             period = max(now - self._last_health, 1e-6)
             self._last_health = now
@@ -282,7 +291,8 @@ class TelemetryPipeline:
                 rates[topic.name] = (n - self._last_received.get(cell, 0)) / period_s
                 counts[topic.name] = {"received": n, "dropped": dropped.get(cell, 0),
                                       "rejected": rejected.get(topic.name, 0)}
-            self.logger.log_health(vid, rates, counts, now, self.config.stale_after_s)
+            self.logger.log_health(vid, rates, counts, now, self.config.stale_after_s,
+                                   recording_line(self.recording_health))
         self._last_received = received
 
     def _safe(self, fn: Callable[[], object]) -> None:
@@ -309,6 +319,11 @@ class TelemetryPipeline:
                                "foreign_vehicles": self.foreign_vehicles,
                                "dropped_on_stop": self.dropped_on_stop,
                                "live_dropped": self.logger.live_dropped}
+        if self.recording_health is not None:
+            writer = self.recording_health()
+            out.update({"recording.written_bytes": writer.written_bytes,
+                        "recording.write_errors": writer.write_errors,
+                        "recording.lost_bytes": writer.lost_bytes})
         for kind, table in cells.items():
             for (_, name), n in table.items():
                 key = f"{name}.{kind}"
@@ -320,9 +335,35 @@ class TelemetryPipeline:
         return list(self._known)
 
 
+def recording_line(health: Callable[[], WriterHealth] | None) -> str | None:
+    """The health summary's first line about the recording file, or None when not saving."""
+    if health is None:
+        return None
+    h = health()
+    if h.write_errors:
+        return (f"**RECORDING FAILING**: {h.write_errors} failed writes, {h.lost_bytes} bytes "
+                f"lost ({h.last_error}); the flight goes on")
+    return f"recording: {h.written_bytes / 1e6:.1f} MB written, no write error"
+
+
+def recording_failing(writer: RrdFileWriter | None, reported: list[int]) -> bool:
+    """True once per new batch of write errors (logged once per batch, not per error)."""
+    if writer is None:
+        return False
+    h = writer.health()
+    if h.write_errors == reported[0]:
+        return False
+    if reported[0] == 0:
+        log.error("the recording cannot be written: %s (the flight goes on; counted as "
+                  "recording.write_errors)", h.last_error)
+    reported[0] = h.write_errors
+    return True
+
+
 def run(config: TelemetryConfig, bus: Bus, runtime: ServiceRuntime,
         announce: Callable[[str], None] = print) -> int:
-    """Record the configured vehicles until `runtime.stop` (or `duration_s`); returns 0."""
+    """Record the configured vehicles until `runtime.stop` (or `duration_s`); returns 0, or 1
+    when the recording lost data."""
     params = load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
     concrete = [v for v in config.vehicles if v != "*"]
     live = open_recording(viewer_options(config), recording_id=config.recording_id,
@@ -330,6 +371,8 @@ def run(config: TelemetryConfig, bus: Bus, runtime: ServiceRuntime,
                           blueprint=dashboard_blueprint(concrete), announce=announce)
     pipeline = TelemetryPipeline(live.file_rec, config, bus_stats=bus.stats,
                                  vehicle_params=params, live_rec=live.view_rec)
+    if live.writer is not None:
+        pipeline.recording_health = live.writer.health
     for rec in live.streams:
         for ring in config.rings:
             log_ring(rec, ring.center_ned_m, ring.radius_m, normal_ned=ring.normal_ned,
@@ -340,17 +383,19 @@ def run(config: TelemetryConfig, bus: Bus, runtime: ServiceRuntime,
     runtime.start()
     runtime.set_state(ServiceState.RUNNING)
     started = time.monotonic()
+    failures = [0]
     try:
         while not runtime.stop.wait(0.1):
             if config.duration_s is not None and time.monotonic() - started >= config.duration_s:
                 break
-            wanted = ServiceState.DEGRADED if pipeline.dropping else ServiceState.RUNNING
-            if runtime.state is not wanted:
-                if wanted is ServiceState.DEGRADED:
+            failing = recording_failing(live.writer, failures)
+            wanted = (ServiceState.DEGRADED if pipeline.dropping or failing
+                      else ServiceState.RUNNING)
+            if runtime.state is not wanted or failing:
+                if wanted is ServiceState.DEGRADED and not failing:
                     log.warning("dropping messages: the logger cannot keep up (%s)",
                                 pipeline.counters())
-                runtime.set_state(wanted)
-        return 0
+                runtime.set_state(wanted)  # a heartbeat now: the failure is seen at once
     finally:
         t0 = time.monotonic()
         runtime.shutdown()  # the STOPPING heartbeat still reaches our own recording
@@ -366,11 +411,19 @@ def run(config: TelemetryConfig, bus: Bus, runtime: ServiceRuntime,
                  t0 - started)
         for sink in live_sinks:
             log.info("live viewer messages by entity: %s", sink.sent_by_entity.most_common(12))
-        if live.save_path is not None:
-            announce(f"recorded {live.save_path}; view it with: blimp replay {live.save_path}")
+        if live.save_path is not None and live.writer is not None:
+            health = live.writer.health()
+            if health.write_errors:
+                announce(f"recording {live.save_path} INCOMPLETE: {health.write_errors} failed "
+                         f"writes, {health.lost_bytes} bytes lost ({health.last_error})")
+            else:
+                announce(f"recorded {live.save_path}; view it with: blimp replay "
+                         f"{live.save_path}")
         if not viewer_let_go:
             # Rerun's sender is stuck on a stalled viewer and would hold the interpreter's exit
             # (and its atexit flush) for ever; the file is complete, so leave now.
             log.warning("a live viewer did not take its last data; exiting without it")
             logging.shutdown()
             os._exit(0)
+    # An incomplete recording is a failed run for scripts, though the flight went on.
+    return 1 if live.writer is not None and live.writer.health().write_errors else 0
