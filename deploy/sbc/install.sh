@@ -1,13 +1,20 @@
 #!/usr/bin/env bash
 # Install blimp-assist as system services: on the blimp's SBC (default) or on the ground station.
 #
-#   sudo deploy/sbc/install.sh --ground-address 192.168.4.1 [--radio-interface wlan0]
-#   sudo deploy/sbc/install.sh --role ground
+#   sudo deploy/sbc/install.sh --role ground --ground-address 192.168.4.1
+#   sudo deploy/sbc/install.sh --ground-address 192.168.4.1 --credentials DIR [--radio-interface wlan0]
 #
 # Options:
 #   --role vehicle|ground   vehicle: onboard router, driver (hardware), controller; pip extra
 #                           [vehicle]. ground: router, telemetry, pilot; pip extra [ground].
-#   --ground-address ADDR   the ground station's router address (vehicle; default 192.168.4.1)
+#   --ground-address ADDR   the ground station's router address (default 192.168.4.1): where the
+#                           vehicle connects; on the ground, also a name in the router's certificate
+#   --credentials DIR       vehicle: the folder the ground install made (/etc/blimp/vehicle-
+#                           credentials on the ground station; copy it over, e.g. scp -r): the CA's
+#                           certificate, the vehicle's certificate and key, and the ground,
+#                           controller and driver keys that sign and check commands
+#   --insecure-link         plain TCP on the radio link, no certificates (every service warns at
+#                           start); commands are still signed when keys are installed
 #   --radio-interface IF    the SBC's interface of the radio link (vehicle; default wlan0): the
 #                           onboard router keeps the IMU and motor commands off it
 #   --vehicle-id ID         keys are blimp/ID/... (default blimp1)
@@ -23,7 +30,7 @@
 set -euo pipefail
 
 role=vehicle ground_address=192.168.4.1 radio_if=wlan0 vehicle_id=blimp1
-wheelhouse="" root="" enable=1
+wheelhouse="" root="" enable=1 credentials="" insecure=0
 die() { echo "error: $*" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -32,9 +39,11 @@ while [ $# -gt 0 ]; do
     --radio-interface) radio_if="${2:?}"; shift 2 ;;
     --vehicle-id) vehicle_id="${2:?}"; shift 2 ;;
     --wheelhouse) wheelhouse="${2:?}"; shift 2 ;;
+    --credentials) credentials="${2:?}"; shift 2 ;;
+    --insecure-link) insecure=1; shift ;;
     --root) root="${2:?}"; shift 2 ;;
     --no-enable) enable=0; shift ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,33p' "$0"; exit 0 ;;
     *) die "unknown option $1 (see --help)" ;;
   esac
 done
@@ -43,6 +52,15 @@ case "$role" in vehicle|ground) ;; *) die "--role $role: use vehicle or ground" 
 [[ "$ground_address" =~ ^[A-Za-z0-9.:_-]+$ ]] || die "--ground-address $ground_address: not a host name or address"
 [[ "$radio_if" =~ ^[A-Za-z0-9._-]{1,15}$ ]] || die "--radio-interface $radio_if: not an interface name"
 [ -z "$wheelhouse" ] || [ -d "$wheelhouse" ] || die "--wheelhouse $wheelhouse: no such folder"
+if [ "$role" = vehicle ] && [ "$insecure" -eq 0 ]; then
+  [ -n "$credentials" ] || die "the vehicle needs --credentials DIR (made by the ground install: /etc/blimp/vehicle-credentials), or --insecure-link"
+fi
+if [ -n "$credentials" ]; then
+  [ "$role" = vehicle ] || die "--credentials is for the vehicle (the ground install makes them)"
+  for f in ca.crt vehicle.crt vehicle.key keys/ground.key keys/controller.key keys/driver.key; do
+    [ -f "$credentials/$f" ] || die "--credentials $credentials: no $f (use the folder the ground install made)"
+  done
+fi
 [ -n "$root" ] || [ "$(id -u)" -eq 0 ] || die "run as root (sudo), or stage with --root DIR"
 repo="$(cd "$(dirname "$0")/../.." && pwd)"
 python="${PYTHON:-python3}"
@@ -94,20 +112,70 @@ put() {  # put SRC DEST [sed-expression]: install a config file unless DEST exis
   if [ $# -ge 3 ]; then sed -e "$3" "$1" >"$etc/$2"; else cp "$1" "$etc/$2"; fi
   chmod 644 "$etc/$2"; say "wrote $etc/$2"
 }
+owned() {  # owned PATH...: the service user's (a real install), private
+  [ -n "$R" ] || chown -R blimp:blimp "$@"
+}
+certs_paths='s|"deploy/certs/|"/etc/blimp/certs/|g'
+keys_line="" link_line=""
+if [ "$role" = ground ] && [ "$insecure" -eq 0 ]; then
+  # The deployment's CA, the router's and each role's certificates (the CA key stays here, on the
+  # ground machine), and the role keys that sign commands.
+  bash "$repo/deploy/certs/make-certs.sh" "$etc/certs" "$ground_address" >/dev/null
+  "$R/opt/blimp/venv/bin/blimp" keys init "$etc/keys" >/dev/null
+  # What the vehicle needs, and only that: moved out of the ground's folders into one bundle.
+  bundle="$etc/vehicle-credentials"
+  if [ ! -d "$bundle" ]; then
+    install -d -m 700 "$bundle" "$bundle/keys"
+    cp "$etc/certs/ca.crt" "$etc/certs/vehicle.crt" "$bundle/"
+    mv "$etc/certs/vehicle.key" "$bundle/"
+    cp "$etc/keys/ground.key" "$bundle/keys/"
+    mv "$etc/keys/controller.key" "$etc/keys/driver.key" "$bundle/keys/"
+    chmod 600 "$bundle/vehicle.key" "$bundle"/keys/*.key
+    say "wrote $bundle: copy it to the SBC (scp -r) and install there with --credentials"
+  fi
+  owned "$etc/certs" "$etc/keys"
+  [ -n "$R" ] || chown root:root "$etc/certs/ca.key"  # signs identities: root's, not a service's
+  keys_line="BLIMP_KEYS=/etc/blimp/keys"
+elif [ "$role" = vehicle ] && [ -n "$credentials" ]; then
+  install -d -m 700 "$etc/certs" "$etc/keys"
+  for f in ca.crt vehicle.crt vehicle.key; do [ -e "$etc/certs/$f" ] || cp "$credentials/$f" "$etc/certs/"; done
+  for k in ground controller driver; do [ -e "$etc/keys/$k.key" ] || cp "$credentials/keys/$k.key" "$etc/keys/"; done
+  chmod 600 "$etc/certs/vehicle.key" "$etc"/keys/*.key
+  owned "$etc/certs" "$etc/keys"
+  keys_line="BLIMP_KEYS=/etc/blimp/keys"
+  say "credentials in $etc/certs and $etc/keys (the vehicle's own certificate and key only)"
+fi
+[ "$insecure" -eq 0 ] || link_line="BLIMP_INSECURE_LINK=1"
 put /dev/stdin blimp.env <<EOF
 # Read by the blimp units (EnvironmentFile=).
 BLIMP_VEHICLE_ID=$vehicle_id
+$keys_line
+$link_line
 EOF
 if [ "$role" = vehicle ]; then
-  put "$repo/deploy/zenoh/vehicle-router.json5" vehicle-router.json5 \
-    "s|tcp/192.168.4.1:7447|tcp/$ground_address:7447|; s|\"wlan0\"|\"$radio_if\"|"
+  if [ "$insecure" -eq 1 ]; then
+    put "$repo/deploy/zenoh/vehicle-router-insecure.json5" vehicle-router.json5 \
+      "s|tcp/192.168.4.1:7447|tcp/$ground_address:7447|; s|\"wlan0\"|\"$radio_if\"|"
+  else
+    put "$repo/deploy/zenoh/vehicle-router.json5" vehicle-router.json5 \
+      "s|tls/192.168.4.1:7447|tls/$ground_address:7447|; s|\"wlan0\"|\"$radio_if\"|; $certs_paths"
+  fi
   put "$repo/deploy/zenoh/vehicle-onboard.json5" vehicle-onboard.json5
   put <(cat "$repo/deploy/vehicles/gt-mab.toml"; echo; cat "$repo/deploy/vehicles/gt-mab-hardware.toml") vehicle.toml
   units=(blimp-router-onboard.service blimp-driver.service blimp-controller.service)
   target=blimp-vehicle.target
 else
-  put "$repo/deploy/zenoh/router.json5" router.json5
-  put "$repo/deploy/zenoh/ground-client.json5" ground-client.json5
+  if [ "$insecure" -eq 1 ]; then
+    put "$repo/deploy/zenoh/router.json5" router.json5
+    put "$repo/deploy/zenoh/ground-client.json5" ground-client.json5
+    put "$repo/deploy/zenoh/ground-client.json5" telemetry-client.json5
+  else  # mutual TLS and the per-role access control; the tools are the router's TLS clients
+    put "$repo/deploy/zenoh/router-mtls.json5" router.json5 "$certs_paths"
+    put "$repo/deploy/zenoh/client-mtls-ground.json5" ground-client.json5 \
+      "s|tls/192.168.4.1:7447|tls/127.0.0.1:7447|; $certs_paths"
+    put "$repo/deploy/zenoh/client-mtls-telemetry.json5" telemetry-client.json5 \
+      "s|tls/192.168.4.1:7447|tls/127.0.0.1:7447|; $certs_paths"
+  fi
   units=(blimp-router-ground.service blimp-telemetry.service blimp-pilot.service)
   target=blimp-ground.target
 fi

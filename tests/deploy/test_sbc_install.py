@@ -79,20 +79,49 @@ def test_ground_units_verify_clean(tmp_path):
     assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
 
 
+def vehicle_credentials(folder: Path) -> Path:
+    """What the ground install hands the vehicle (its /etc/blimp/vehicle-credentials): the CA's
+    certificate, the vehicle's certificate and key, the ground, controller and driver keys."""
+    from services.common.keys import init_keys
+    from services.secure import make_certs
+
+    make_certs(folder / "all-certs")
+    init_keys(folder / "all-keys")
+    bundle = folder / "vehicle-credentials"
+    (bundle / "keys").mkdir(parents=True)
+    for name in ("ca.crt", "vehicle.crt", "vehicle.key"):
+        shutil.copy(folder / "all-certs" / name, bundle / name)
+    for role in ("ground", "controller", "driver"):
+        shutil.copy(folder / "all-keys" / f"{role}.key", bundle / "keys" / f"{role}.key")
+    return bundle
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_vehicle_install_staged_then_verified(tmp_path):
     _analyzer()
     root = tmp_path / "sbc"
+    credentials = vehicle_credentials(tmp_path)
     result = subprocess.run(
         ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root),
-         "--ground-address", "10.1.2.3", "--radio-interface", "wlp1s0", "--vehicle-id", "sbc7"],
+         "--ground-address", "10.1.2.3", "--radio-interface", "wlp1s0", "--vehicle-id", "sbc7",
+         "--credentials", str(credentials)],
         capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, result.stdout + result.stderr
     etc = root / "etc" / "blimp"
-    assert (etc / "blimp.env").read_text().count("BLIMP_VEHICLE_ID=sbc7") == 1
+    env_file = (etc / "blimp.env").read_text()
+    assert env_file.count("BLIMP_VEHICLE_ID=sbc7") == 1
+    assert "BLIMP_KEYS=/etc/blimp/keys" in env_file and "INSECURE" not in env_file
     router = (etc / "vehicle-router.json5").read_text()
-    assert "tcp/10.1.2.3:7447" in router and '"wlp1s0"' in router and "wlan0" not in router
+    assert "tls/10.1.2.3:7447" in router and '"wlp1s0"' in router and "wlan0" not in router
+    assert '"/etc/blimp/certs/vehicle.key"' in router and "deploy/certs" not in router
+    # The vehicle holds its own certificate and key and the CA's certificate, no other key.
+    assert sorted(p.name for p in (etc / "certs").iterdir()) == ["ca.crt", "vehicle.crt",
+                                                                  "vehicle.key"]
+    assert sorted(p.name for p in (etc / "keys").iterdir()) == ["controller.key", "driver.key",
+                                                                 "ground.key"]
+    for secret in (etc / "certs" / "vehicle.key", *(etc / "keys").iterdir()):
+        assert secret.stat().st_mode & 0o077 == 0, secret
     import zenoh
 
     zenoh.Config.from_file(str(etc / "vehicle-router.json5"))  # still a valid config
@@ -128,7 +157,8 @@ def test_vehicle_install_staged_then_verified(tmp_path):
     # A second run keeps the operator's edited configuration.
     (etc / "blimp.env").write_text("BLIMP_VEHICLE_ID=edited\n")
     again = subprocess.run(
-        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--no-enable"],
+        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--no-enable",
+         "--credentials", str(credentials)],
         capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
     assert again.returncode == 0, again.stderr
     assert (etc / "blimp.env").read_text() == "BLIMP_VEHICLE_ID=edited\n"
@@ -140,6 +170,9 @@ def test_vehicle_install_staged_then_verified(tmp_path):
     (["--vehicle-id", "Bad Id"], "--vehicle-id Bad Id"),
     (["--ground-address", "a;rm -rf /"], "--ground-address"),
     (["--bogus"], "unknown option --bogus"),
+    (["--ground-address", "10.0.0.1"], "the vehicle needs --credentials DIR"),
+    (["--credentials", "/nonexistent"], "no ca.crt"),
+    (["--role", "ground", "--credentials", "/x"], "--credentials is for the vehicle"),
 ])
 def test_install_refuses_bad_options_in_one_line(args, reason, tmp_path):
     result = subprocess.run(["bash", str(REPO / "deploy" / "sbc" / "install.sh"),
