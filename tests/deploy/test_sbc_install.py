@@ -188,3 +188,43 @@ def test_vehicle_router_keeps_loop_onboard_in_the_shipped_config():
     text = (REPO / "deploy" / "zenoh" / "vehicle-router.json5").read_text()
     assert '"blimp/*/imu"' in text and '"blimp/*/motors/**"' in text
     assert json.dumps("wlan0") in text
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_ground_install_provisions_the_secure_link(tmp_path):
+    """The ground install makes the deployment's CA, certificates and role keys; the CA key
+    stays there; the vehicle's key and the controller's and driver's keys leave the ground's
+    folders for the one bundle the vehicle install takes."""
+    import zenoh
+
+    root = tmp_path / "ground"
+    result = subprocess.run(
+        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--role",
+         "ground", "--ground-address", "10.9.8.7", "--no-enable"],
+        capture_output=True, text=True, timeout=280, stdin=subprocess.DEVNULL)
+    assert result.returncode == 0, result.stdout + result.stderr
+    etc = root / "etc" / "blimp"
+    assert "BLIMP_KEYS=/etc/blimp/keys" in (etc / "blimp.env").read_text()
+    certs = {p.name for p in (etc / "certs").iterdir()}
+    assert {"ca.crt", "ca.key", "router.crt", "router.key", "ground.key",
+            "telemetry.key"} <= certs and "vehicle.key" not in certs
+    assert sorted(p.name for p in (etc / "keys").iterdir()) == ["ground.key", "telemetry.key"]
+    bundle = etc / "vehicle-credentials"
+    assert sorted(str(p.relative_to(bundle)) for p in bundle.rglob("*") if p.is_file()) == [
+        "ca.crt", "keys/controller.key", "keys/driver.key", "keys/ground.key", "vehicle.crt",
+        "vehicle.key"]
+    for secret in (*(etc / "keys").iterdir(), *(bundle / "keys").iterdir(),
+                   bundle / "vehicle.key", etc / "certs" / "ca.key"):
+        assert secret.stat().st_mode & 0o077 == 0, secret
+    router = (etc / "router.json5").read_text()
+    assert "enable_mtls: true" in router and '"/etc/blimp/certs/router.key"' in router
+    for client in ("ground-client.json5", "telemetry-client.json5"):
+        text = (etc / client).read_text()
+        assert "tls/127.0.0.1:7447" in text and "/etc/blimp/certs/" in text, client
+        zenoh.Config.from_file(str(etc / client))
+    san = subprocess.run(["openssl", "x509", "-noout", "-ext", "subjectAltName", "-in",
+                          str(etc / "certs" / "router.crt")], capture_output=True, text=True,
+                         timeout=10)
+    assert "10.9.8.7" in san.stdout, san.stdout  # the address the vehicle connects to
+    assert "telemetry-client.json5" in (UNITS / "blimp-telemetry.service").read_text()
