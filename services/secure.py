@@ -28,10 +28,12 @@ class SecureSetupError(RuntimeError):
     """The certificates or configs could not be made; the message is one line for the CLI."""
 
 
-def make_certs(certs_dir: Path) -> None:
-    """Run deploy/certs/make-certs.sh into certs_dir (existing files are kept)."""
+def make_certs(certs_dir: Path, *router_hosts: str) -> None:
+    """Run deploy/certs/make-certs.sh into certs_dir (existing files are kept); the router's
+    certificate also names `router_hosts`."""
     try:
-        result = subprocess.run(["bash", str(MAKE_CERTS), str(certs_dir)], capture_output=True,
+        result = subprocess.run(["bash", str(MAKE_CERTS), str(certs_dir), *router_hosts],
+                                capture_output=True,
                                 text=True, timeout=60, check=False)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise SecureSetupError(f"make-certs.sh: {exc}") from exc
