@@ -258,3 +258,24 @@ def NOW_WALL() -> float:  # noqa: N802 - the bus signs on the wall clock
     import time
 
     return time.time()
+
+
+def test_every_service_start_warns_about_unsigned_commands_and_an_insecure_link(monkeypatch,
+                                                                                  caplog):
+    from services.cli.common import link_warnings
+    from services.common.runtime import ServiceRuntime
+
+    monkeypatch.setenv("BLIMP_INSECURE_LINK", "1")
+    warnings = link_warnings("controller", None)
+    assert [w.split(":")[0] for w in warnings] == [
+        "commands are NOT signed", "the radio link is INSECURE (installed with --insecure-link)"]
+    assert len(link_warnings("router", None)) == 1  # a router signs nothing: only the link
+    monkeypatch.delenv("BLIMP_INSECURE_LINK")
+    assert link_warnings("driver", object()) == []
+    runtime = ServiceRuntime(MemoryBus("v1"), "controller")
+    runtime.start_warnings += warnings
+    with caplog.at_level("WARNING"):
+        runtime.start()
+    runtime.stop.set()
+    runtime.shutdown()
+    assert [r.getMessage() for r in caplog.records if r.name == "controller"] == warnings
