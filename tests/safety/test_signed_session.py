@@ -121,6 +121,17 @@ def test_a_secure_sim_is_reachable_and_unsigned_or_wrongly_signed_commands_are_r
             assert tele.returncode == 0, tele.stderr[-1500:]
             assert rrd.stat().st_size > 10_000, "the second telemetry recorded the flight"
 
+            # A second pilot attaches with the ground certificate and key: its signed commands
+            # reach the controller and are verified, then ignored as another session's.
+            short = tmp_path / "short.txt"
+            short.write_text("0.0 0 0 0 0\n2.0 end\n")
+            second = _blimp(tmp_path, runtime, "pilot", "--vehicle-id", VID, "--input",
+                            f"script:{short}", "--set", "exit_when_done=true", timeout_s=90)
+            assert second.returncode == 0, second.stderr[-1500:]
+            assert "signed with the ground key" in second.stderr, second.stderr[-1500:]
+            _wait(lambda: watch.counters.get("pilot_foreign", 0) > 0, 20,
+                  "the second pilot's commands counted as another session's", proc)
+
             # A parameter set with another deployment's ground key, and with none at all.
             other = tmp_path / "other-keys"
             init_keys(other)
