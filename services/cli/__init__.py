@@ -49,6 +49,7 @@ schemas_app.command("export")(tool_commands.schemas_export)
 app.command()(tool_commands.topics)
 param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
+param_app.command("list")(tool_commands.param_list)
 app.command()(tool_commands.bench)
 app.command("sim-plots")(tool_commands.sim_plots)
 

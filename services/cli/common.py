@@ -15,6 +15,7 @@ import typer
 if TYPE_CHECKING:  # imported where used: `blimp --help` stays quick
     from services.common.bus import Bus
     from services.common.runtime import ServiceRuntime
+    from services.common.timeouts import Timeouts
     from services.common.zenoh_config import ZenohSettings
     from services.controller.service import ControllerConfig
 
@@ -162,15 +163,25 @@ def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
 
 
 def controller_config(config: Path | None, flags: dict[str, Any],
-                      sets: list[str] | None) -> ControllerConfig:
-    """The controller's layered config, its parameters checked (shared with `blimp sim`)."""
+                      sets: list[str] | None, driver: Timeouts | None = None) -> ControllerConfig:
+    """The controller's layered config, its parameters and timeouts checked (shared with `blimp
+    sim`, which passes the driver's own timeouts; else the driver's documented ones)."""
     from services.common.config import load_layered, parse_set
+    from services.common.timeouts import DOCUMENTED, check_order
     from services.controller import service
-    from services.controller.params import ControllerParams, apply_param_update
+    from services.controller.params import (
+        ControllerParams,
+        apply_param_update,
+        controller_timeouts,
+    )
 
     cfg = load_layered(service.ControllerConfig, config, flags, parse_set(sets))
     try:
-        apply_param_update(ControllerParams(), cfg.params)
+        params = apply_param_update(ControllerParams(), cfg.params)
     except ValueError as exc:
         raise CliError(f"controller params: {exc}") from exc
+    try:
+        check_order(controller_timeouts(params, cfg.imu_timeout_s, driver or DOCUMENTED))
+    except ValueError as exc:
+        raise CliError(f"timeouts out of order: {exc}") from exc
     return cfg

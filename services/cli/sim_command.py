@@ -28,13 +28,19 @@ def _checked_sets(model: Any, pairs: list[str] | None, vehicle_id: str,
                   flags: dict[str, Any] | None = None) -> tuple[str, ...]:
     """`--x-set K=V` as the child's `--set K=V` arguments, validated against the child's own
     config model here, so a bad value is one line before any child starts."""
-    from services.common.config import load_layered, parse_set
-
-    load_layered(model, None, {"vehicle_id": vehicle_id, **(flags or {})}, parse_set(pairs))
+    _loaded(model, pairs, vehicle_id, flags)
     out: list[str] = []
     for pair in pairs or []:
         out += ["--set", pair]
     return tuple(out)
+
+
+def _loaded(model: Any, pairs: list[str] | None, vehicle_id: str,
+            flags: dict[str, Any] | None = None) -> Any:
+    from services.common.config import load_layered, parse_set
+
+    return load_layered(model, None, {"vehicle_id": vehicle_id, **(flags or {})},
+                        parse_set(pairs))
 
 
 def sim(
@@ -78,7 +84,9 @@ def sim(
 
         vf = {"vehicle_file": vehicle_file}
         driver_args = _checked_sets(DriverConfig, driver_set, vehicle_id, vf)
-        controller_config(None, {"vehicle_id": vehicle_id, **vf}, controller_set)
+        driver_timeouts = _loaded(DriverConfig, driver_set, vehicle_id, vf).timeouts()
+        controller_config(None, {"vehicle_id": vehicle_id, **vf}, controller_set,
+                          driver=driver_timeouts)  # the timeouts' order, with both real values
         controller_args = tuple(a for p in controller_set or [] for a in ("--set", p))
         pilot_args = _checked_sets(PilotConfig, [*pilot_extra, *(pilot_set or [])], vehicle_id,
                                    {"input": pilot_spec})

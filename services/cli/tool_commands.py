@@ -75,13 +75,17 @@ def dashboard_screenshot(
 
 
 def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:
-    """Write one JSON Schema per message, so a client in any language can talk to the blimp."""
+    """Write one JSON Schema per message (and the controller's parameters), so a client in any
+    language can talk to the blimp."""
 
     def main() -> int:
         from schemas import MESSAGE_MODELS
 
         out_dir.mkdir(parents=True, exist_ok=True)
-        for model in MESSAGE_MODELS:
+        from services.controller.params import ControllerParams
+
+        # The runtime parameters too: each field's bounds, unit and changeable_while_armed.
+        for model in (*MESSAGE_MODELS, ControllerParams):
             path = out_dir / f"{model.__name__}.schema.json"
             path.write_text(json.dumps(model.model_json_schema(), indent=2) + "\n")
             typer.echo(str(path))
@@ -130,6 +134,41 @@ def param_set(
         check_vehicle_id(vehicle_id)
         return _param_query(vehicle_id, connect, {"op": "set", "source": "ground",
                                                  "values": parse_set(assignments)})
+
+    guarded(main)
+
+
+def param_list(
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+    offline: Annotated[bool, typer.Option("--offline", help="Print the defaults; ask no controller.")] = False,
+) -> None:
+    """Print every parameter: name, value, unit, bounds, may it change while armed, meaning.
+
+    Values from the running controller (of the blimp sim session, or --connect); with no
+    session, or with --offline, the defaults, and the first line says which."""
+
+    def main() -> int:
+        from services.param_client import ParamRefused, default_values, param_table, query_params
+        from services.session import find_session
+
+        check_vehicle_id(vehicle_id)
+        if offline:
+            origin, values = "# defaults (--offline: no controller asked)", default_values()
+        elif not connect and find_session(vehicle_id) is None:
+            origin = (f"# defaults: no running session of vehicle {vehicle_id!r} "
+                      "(start `blimp sim`, or pass --connect to reach a controller)")
+            values = default_values()
+        else:
+            settings = zenoh_settings("peer", connect, None, None, attach=(vehicle_id,))
+            try:
+                values = query_params(vehicle_id, settings, {"op": "get"})
+            except ParamRefused as exc:
+                raise CliError(str(exc)) from None
+            origin = f"# values of the running controller of vehicle {vehicle_id!r}"
+        typer.echo(origin)
+        typer.echo("# armed = may change while the vehicle is armed (no: disarm first)")
+        typer.echo(param_table(values))
+        return 0
 
     guarded(main)
 

@@ -8,6 +8,14 @@ parameters untouched and says why in one line. `values` may be dotted (`{"window
 0.12` sends) or one of the flat names of the first release (`LEGACY_NAMES`, kept until every
 caller has moved).
 
+What each parameter declares, beside its bounds and meaning (`meta`, in the JSON Schema too, read
+back as `PARAM_INFO`): its unit and whether it may change while the vehicle is armed. The
+`safety` section may not: a set that would change one of its values while armed is refused
+("safety.pilot_timeout_s cannot change while armed: disarm first"); the caller says whether the
+vehicle is armed. Every caller of a set (`blimp param set`, the MAVLink bridge's PARAM_SET, a
+config file) goes through `apply_param_update`, so the window rule (`WINDOW_RULE`) and the lock
+are the same for all of them.
+
 Reset rules when a set takes effect (`HybridController.set_params`, at the next step):
 - window, events: the running window is abandoned and event detection starts from the current
   sticks (the next event opens a window with the new timing); the window count is kept.
@@ -20,9 +28,13 @@ Reset rules when a set takes effect (`HybridController.set_params`, at the next 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from services.common.timeouts import DOCUMENTED, Timeouts
+from services.controller.param_meta import ParamInfo, declarations, meta
 
 _WINDOW_SUM_TOLERANCE_S = 1e-9
 
@@ -40,16 +52,20 @@ class WindowParams(_Section):
         gt=0.0,
         le=2.0,
         description="T_w: interaction window, s; the human perception-reaction time (paper: 0.2).",
+        json_schema_extra=meta("s"),
     )
     balancing_s: float = Field(
-        0.1, ge=0.0, le=2.0, description="T_b: balancing phase at the start of each window, s."
+        0.1, ge=0.0, le=2.0, description="T_b: balancing phase at the start of each window, s.",
+        json_schema_extra=meta("s"),
     )
     stabilising_s: float = Field(
         0.1,
         ge=0.0,
         le=2.0,
         description="T_s: stabilising phase after the balancing phase, s. balancing_s + "
-        "stabilising_s must equal window_s.",
+        "stabilising_s = window_s: a set of one of the three alone keeps the other two "
+        "consistent (WINDOW_RULE).",
+        json_schema_extra=meta("s"),
     )
     hand_back: Literal["repeat", "literal"] = Field(
         "repeat",
@@ -57,6 +73,7 @@ class WindowParams(_Section):
         "stick is held (the human has the vehicle alone only with the sticks centred); "
         "'literal' (the paper's words) runs one window per command event, then the sticks alone "
         "until the next event, even while a stick is held.",
+        json_schema_extra=meta(""),
     )
     protected_s: float = Field(
         0.1,
@@ -67,11 +84,13 @@ class WindowParams(_Section):
         "every step, so nothing of it waits); after it, the next window opens when the "
         "protection ends. 0: the paper's literal preemption; 0.1 (default): no balancing "
         "phase is cut short. ASSIST_TURN protects its whole window (turn.protect_window).",
+        json_schema_extra=meta("s"),
     )
     pid_in_stabilising_phase: bool = Field(
         True,
         description="Keep the pitch PID running through the stabilising phase (it damps the "
         "swing further); false runs it in the balancing phase only, as the paper states.",
+        json_schema_extra=meta(""),
     )
     stabiliser_release_before_end_s: float = Field(
         0.0,
@@ -80,6 +99,7 @@ class WindowParams(_Section):
         description="Stop the bang-bang this long before the stabilising phase ends, s, so the "
         "torque still lagging in the motors (tau_m ~ 0.05 s) is delivered inside the phase; "
         "0 (the paper) pushes to the end of the phase. At most stabilising_s.",
+        json_schema_extra=meta("s"),
     )
 
     @model_validator(mode="after")
@@ -108,6 +128,7 @@ class EventParams(_Section):
         "command (onset); a moving stick coming back more than this from the furthest point "
         "of its movement is one too (reversal). Normalised stick units; 0.08 is four times the "
         "0.02 RMS of physiological tremor (the paper's step-wise reading used 0.05).",
+        json_schema_extra=meta("stick"),
     )
     tremor_filter_s: float = Field(
         0.05,
@@ -116,6 +137,7 @@ class EventParams(_Section):
         description="Time constant of the low-pass through which a moving stick's extreme and "
         "reversals are judged, s; removes ~75 % of 8-12 Hz tremor, passes 150-300 ms hand "
         "moves (0: raw sticks).",
+        json_schema_extra=meta("s"),
     )
     settle_s: float = Field(
         0.15,
@@ -123,6 +145,7 @@ class EventParams(_Section):
         le=2.0,
         description="A movement ends when the stick has not moved further for this long, s; "
         "then the stick rests where it settled.",
+        json_schema_extra=meta("s"),
     )
     drift_time_constant_s: float = Field(
         1.0,
@@ -130,6 +153,7 @@ class EventParams(_Section):
         le=60.0,
         description="A resting stick's reference follows its filtered position with this time "
         "constant, s, so slow drift of the thumb is not mistaken for a command.",
+        json_schema_extra=meta("s"),
     )
     debounce_s: float = Field(
         0.05,
@@ -137,6 +161,7 @@ class EventParams(_Section):
         le=0.2,
         description="Minimum time between two stick events, s; a change inside it fires when "
         "it ends if it still stands. Button and mode events are never debounced.",
+        json_schema_extra=meta("s"),
     )
 
 
@@ -144,13 +169,15 @@ class BalancingParams(_Section):
     """The balancing controller of the windowed laws: pitch (and roll) PID around the command."""
 
     kp_n_per_rad: float = Field(
-        0.6, ge=0.0, le=10.0, description="Kp: horizontal force per rad of pitch error, N/rad."
+        0.6, ge=0.0, le=10.0, description="Kp: horizontal force per rad of pitch error, N/rad.",
+        json_schema_extra=meta("N/rad"),
     )
     ki_n_per_rad_s: float = Field(
         0.3,
         ge=0.0,
         le=10.0,
         description="Ki: force per rad*s of integrated pitch error, N/(rad s).",
+        json_schema_extra=meta("N/(rad s)"),
     )
     kd_n_s_per_rad: float = Field(
         0.45,
@@ -158,12 +185,15 @@ class BalancingParams(_Section):
         le=10.0,
         description="Kd: force per rad/s of pitch rate (gyro), N s/rad. At the 0.26 m thruster "
         "lever this is the term that damps the swing.",
+        json_schema_extra=meta("N s/rad"),
     )
     integrator_limit_n: float = Field(
-        0.02, ge=0.0, le=1.0, description="Clamp on the integral term's force, N (anti-windup)."
+        0.02, ge=0.0, le=1.0, description="Clamp on the integral term's force, N (anti-windup).",
+        json_schema_extra=meta("N"),
     )
     output_limit_n: float = Field(
-        0.06, gt=0.0, le=1.0, description="Clamp on the PID's correction around the command, N."
+        0.06, gt=0.0, le=1.0, description="Clamp on the PID's correction around the command, N.",
+        json_schema_extra=meta("N"),
     )
     planar_authority_fraction: float = Field(
         0.85,
@@ -171,6 +201,7 @@ class BalancingParams(_Section):
         le=1.0,
         description="Full surge/sway stick commands this fraction of the full planar force; "
         "the rest is headroom for the PID and yaw authority for the stabiliser. MANUAL: 1.",
+        json_schema_extra=meta("fraction"),
     )
     theta0_per_surge_rad: float = Field(
         0.157,
@@ -178,6 +209,7 @@ class BalancingParams(_Section):
         le=0.6,
         description="Balancing target theta0 per unit surge stick, rad: the GT-MAB's balance "
         "pitch for the full-stick force, sin(theta0) = F r2 / (m g r1), F = 0.85 * 0.084 N.",
+        json_schema_extra=meta("rad/stick"),
     )
 
 
@@ -185,7 +217,8 @@ class StabiliserParams(_Section):
     """The stabilising controller: bang-bang on omega_z (or on its error to a rate request)."""
 
     deadband_rad_s: float = Field(
-        0.01, ge=0.0, le=0.5, description="|omega_z| (anticipated) below which it stops, rad/s."
+        0.01, ge=0.0, le=0.5, description="|omega_z| (anticipated) below which it stops, rad/s.",
+        json_schema_extra=meta("rad/s"),
     )
     hysteresis_rad_s: float = Field(
         0.01,
@@ -193,6 +226,7 @@ class StabiliserParams(_Section):
         le=0.5,
         description="Extra |omega_z| above the deadband needed to start pushing, rad/s; keeps "
         "gyro noise from chattering the bang-bang.",
+        json_schema_extra=meta("rad/s"),
     )
     u_fraction: float = Field(
         1.0,
@@ -200,6 +234,7 @@ class StabiliserParams(_Section):
         le=1.0,
         description="Bang-bang amplitude u as a fraction of the yaw torque the mixer has left "
         "after the translational command.",
+        json_schema_extra=meta("fraction"),
     )
     motor_lag_anticipation_s: float = Field(
         0.05,
@@ -207,6 +242,7 @@ class StabiliserParams(_Section):
         le=0.5,
         description="Motor lag tau_m assumed to predict the yaw rate the thrust still in the "
         "motors will add, s (0 switches anticipation off).",
+        json_schema_extra=meta("s"),
     )
 
 
@@ -219,6 +255,7 @@ class AssistRateParams(_Section):
         le=1.0,
         description="Turn rate r_cmd at full yaw stick, rad/s: what one 100 ms stabilising "
         "phase can take back below 0.05 rad/s when the stick is released.",
+        json_schema_extra=meta("rad/s"),
     )
     yaw_kp_n_m_s_per_rad: float = Field(
         0.06,
@@ -226,34 +263,55 @@ class AssistRateParams(_Section):
         le=1.0,
         description="Balancing-phase yaw torque per rad/s of (r_cmd - omega_z), N m s/rad, "
         "clamped to the stick's torque; default Iz / 0.1 s.",
+        json_schema_extra=meta("N m s/rad"),
     )
 
 
 class ContinuousParams(_Section):
     """CONTINUOUS: the conventional always-on stabiliser, with its own gains and limits."""
 
-    kp_n_per_rad: float = Field(0.6, ge=0.0, le=10.0, description="Pitch Kp, N/rad.")
-    ki_n_per_rad_s: float = Field(0.3, ge=0.0, le=10.0, description="Pitch Ki, N/(rad s).")
-    kd_n_s_per_rad: float = Field(0.45, ge=0.0, le=10.0, description="Pitch Kd, N s/rad.")
-    integrator_limit_n: float = Field(0.02, ge=0.0, le=1.0, description="Integral clamp, N.")
-    output_limit_n: float = Field(0.06, gt=0.0, le=1.0, description="PID correction clamp, N.")
+    kp_n_per_rad: float = Field(
+        0.6, ge=0.0, le=10.0, description="Pitch Kp, N/rad.",
+        json_schema_extra=meta("N/rad"),
+    )
+    ki_n_per_rad_s: float = Field(
+        0.3, ge=0.0, le=10.0, description="Pitch Ki, N/(rad s).",
+        json_schema_extra=meta("N/(rad s)"),
+    )
+    kd_n_s_per_rad: float = Field(
+        0.45, ge=0.0, le=10.0, description="Pitch Kd, N s/rad.",
+        json_schema_extra=meta("N s/rad"),
+    )
+    integrator_limit_n: float = Field(
+        0.02, ge=0.0, le=1.0, description="Integral clamp, N.",
+        json_schema_extra=meta("N"),
+    )
+    output_limit_n: float = Field(
+        0.06, gt=0.0, le=1.0, description="PID correction clamp, N.",
+        json_schema_extra=meta("N"),
+    )
     planar_authority_fraction: float = Field(
-        0.85, gt=0.0, le=1.0, description="Full surge/sway stick -> this fraction of full force."
+        0.85, gt=0.0, le=1.0, description="Full surge/sway stick -> this fraction of full force.",
+        json_schema_extra=meta("fraction"),
     )
     theta0_per_surge_rad: float = Field(
-        0.157, ge=0.0, le=0.6, description="Pitch target per unit surge stick, rad."
+        0.157, ge=0.0, le=0.6, description="Pitch target per unit surge stick, rad.",
+        json_schema_extra=meta("rad/stick"),
     )
     yaw_rate_kp_n_m_s_per_rad: float = Field(
-        0.02, ge=0.0, le=1.0, description="Yaw-rate Kp, N m s/rad."
+        0.02, ge=0.0, le=1.0, description="Yaw-rate Kp, N m s/rad.",
+        json_schema_extra=meta("N m s/rad"),
     )
     yaw_rate_ki_n_m_per_rad: float = Field(
-        0.01, ge=0.0, le=1.0, description="Yaw-rate Ki, N m/rad."
+        0.01, ge=0.0, le=1.0, description="Yaw-rate Ki, N m/rad.",
+        json_schema_extra=meta("N m/rad"),
     )
     max_yaw_rate_rad_s: float = Field(
         0.5,
         gt=0.0,
         le=3.0,
         description="Yaw-rate setpoint at full yaw stick, rad/s (ArduPilot Blimp MAX_VEL_YAW).",
+        json_schema_extra=meta("rad/s"),
     )
 
 
@@ -266,6 +324,7 @@ class TurnParams(_Section):
         le=1.0,
         description="Turn rate requested at full yaw stick, rad/s (ArduPilot Blimp: 0.5; 0.4 "
         "keeps the stop after a release within ~0.6 s at the 0.71 rad/s^2 of surge 0.4).",
+        json_schema_extra=meta("rad/s"),
     )
     yaw_accel_rad_s2: float = Field(
         0.5,
@@ -273,6 +332,7 @@ class TurnParams(_Section):
         le=2.0,
         description="The stick map's rate reference changes at most this fast, rad/s^2: below "
         "the 0.71 rad/s^2 yaw authority at surge 0.4, so feedback keeps headroom.",
+        json_schema_extra=meta("rad/s^2"),
     )
     rate_time_constant_s: float = Field(
         0.25,
@@ -280,6 +340,7 @@ class TurnParams(_Section):
         le=2.0,
         description="The rate reference approaches the requested rate with this time constant "
         "once within the acceleration limit, s.",
+        json_schema_extra=meta("s"),
     )
     yaw_drag_fraction: float = Field(
         1.0,
@@ -287,18 +348,21 @@ class TurnParams(_Section):
         le=2.0,
         description="Hold torque of the stick map as a fraction of the vehicle's modelled yaw "
         "drag times the reference rate (1: the model's; feedback in the window trims the rest).",
+        json_schema_extra=meta("fraction"),
     )
     yaw_kp_n_m_s_per_rad: float = Field(
         0.06,
         ge=0.0,
         le=1.0,
         description="Balancing-phase yaw torque per rad/s of (reference - omega_z), N m s/rad.",
+        json_schema_extra=meta("N m s/rad"),
     )
     protect_window: bool = Field(
         True,
         description="No event cuts an ASSIST_TURN window short: a new command takes effect at "
         "once through the stick map (every phase), and its window opens when the running one "
         "ends, so every window keeps its stabilising phase. False: window.protected_s.",
+        json_schema_extra=meta(""),
     )
     release_tail_s: float = Field(
         2.5,
@@ -307,6 +371,7 @@ class TurnParams(_Section):
         description="After the sticks centre, windows continue this long, s: stopping 0.4 "
         "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs action over more than "
         "a period (1.5 s left 0.28 deg of swing 3 s after a release, 2.5 s 0.19; 10 seeds).",
+        json_schema_extra=meta("s"),
     )
     tail_fade_s: float = Field(
         1.5,
@@ -314,6 +379,7 @@ class TurnParams(_Section):
         le=5.0,
         description="The last part of the tail over which the automatic action fades to zero, "
         "s (cutting it at once brings the swing back). At most release_tail_s.",
+        json_schema_extra=meta("s"),
     )
 
     @model_validator(mode="after")
@@ -328,7 +394,8 @@ class TurnParams(_Section):
 
 class VerticalParams(_Section):
     heave_gain: float = Field(
-        1.0, ge=0.0, le=1.0, description="Heave stick to vertical force, fraction of authority."
+        1.0, ge=0.0, le=1.0, description="Heave stick to vertical force, fraction of authority.",
+        json_schema_extra=meta("fraction"),
     )
     descent_compensation_n: float = Field(
         0.0,
@@ -336,6 +403,7 @@ class VerticalParams(_Section):
         le=0.1,
         description="Extra upward force at full surge (scaled by |surge|) to offset the descent "
         "in forward flight, N; 0 leaves altitude to the pilot.",
+        json_schema_extra=meta("N"),
     )
 
 
@@ -345,6 +413,7 @@ class AttitudeParams(_Section):
         ge=0.0,
         le=30.0,
         description="With a fused attitude: complementary filter time constant, s (0 = raw).",
+        json_schema_extra=meta("s"),
     )
     tilt_time_constant_s: float = Field(
         0.5,
@@ -352,36 +421,44 @@ class AttitudeParams(_Section):
         le=30.0,
         description="Without a fused attitude: complementary filter time constant on the "
         "accelerometer tilt, s (0 = raw tilt). A gyro bias b offsets the estimate by ~b tau.",
+        json_schema_extra=meta("s"),
     )
 
 
 class SafetyParams(_Section):
+    """Failsafe timing and arming thresholds: locked while armed (`changeable_while_armed`), and
+    the timeouts ordered with the other services' (`services.common.timeouts`)."""
+
     pilot_timeout_s: float = Field(
-        0.5,
+        DOCUMENTED.pilot_timeout_s,
         gt=0.0,
         le=5.0,
         description="A pilot command older than this (or none) puts an armed vehicle in "
         "FAILSAFE, motors neutral, s (PX4: 0.5, ArduPilot: 1.0).",
+        json_schema_extra=meta("s", changeable_while_armed=False),
     )
     failsafe_disarm_s: float = Field(
-        5.0,
+        DOCUMENTED.failsafe_disarm_s,
         gt=0.0,
         le=600.0,
         description="After this long in FAILSAFE the vehicle disarms, s.",
+        json_schema_extra=meta("s", changeable_while_armed=False),
     )
     neutral_tolerance_norm: float = Field(
         0.05,
         ge=0.0,
         le=0.5,
         description="Sticks within this of centre count as neutral for arming and resuming.",
+        json_schema_extra=meta("stick", changeable_while_armed=False),
     )
     max_step_dt_s: float = Field(
-        0.25,
+        DOCUMENTED.max_step_dt_s,
         gt=0.0,
         le=1.0,
         description="A step more than this after the previous IMU sample is a gap: it integrates "
-        "nothing and the attitude filter re-seeds from the sample, s (below the service's "
-        "0.3 s IMU watchdog).",
+        "nothing and the attitude filter re-seeds from the sample, s (at most the driver's "
+        "motor timeout and the controller's IMU timeout: services.common.timeouts).",
+        json_schema_extra=meta("s", changeable_while_armed=False),
     )
 
 
@@ -481,13 +558,23 @@ def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def apply_param_update(params: ControllerParams, values: dict[str, Any]) -> ControllerParams:
-    """`params` with `values` applied and re-validated; ValueError with a one-line reason if not."""
+def apply_param_update(params: ControllerParams, values: dict[str, Any], *,
+                       armed: bool = False) -> ControllerParams:
+    """`params` with `values` applied and re-validated; ValueError with a one-line reason if not.
+
+    `armed`: the vehicle is armed now, so a change of a parameter that is not
+    `changeable_while_armed` is refused (setting it to the value it has is not a change)."""
     flat = _flatten(values)
     known = set(dotted_names())
     unknown = sorted(set(flat) - known)
     if unknown:
         raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    flat = complete_window(params.window, flat)
+    if armed:
+        locked = sorted(n for n, v in flat.items()
+                        if not PARAM_INFO[n].changeable_while_armed and v != params.get(n))
+        if locked:
+            raise ValueError(f"{', '.join(locked)} cannot change while armed: disarm first")
     merged = params.model_dump()
     for dotted, value in flat.items():
         section, _, name = dotted.partition(".")
@@ -500,3 +587,57 @@ def apply_param_update(params: ControllerParams, values: dict[str, Any]) -> Cont
         msg = str(first["msg"]).removeprefix("Value error, ")
         reason = f"{loc}: {msg}" if first["loc"] else msg
         raise ValueError(reason) from exc
+
+
+def controller_timeouts(params: ControllerParams, imu_timeout_s: float,
+                        others: Timeouts = DOCUMENTED) -> Timeouts:
+    """The timeouts a controller with `params` and `imu_timeout_s` runs with, the driver's taken
+    from `others` (its documented values unless the caller configured both): what
+    `services.common.timeouts.check_order` judges at start and at each set."""
+    s = params.safety
+    return replace(others, max_step_dt_s=s.max_step_dt_s, imu_timeout_s=imu_timeout_s,
+                   pilot_timeout_s=s.pilot_timeout_s, failsafe_disarm_s=s.failsafe_disarm_s)
+
+
+WINDOW_S, BALANCING_S, STABILISING_S = "window.window_s", "window.balancing_s", \
+    "window.stabilising_s"
+WINDOW_RULE = (
+    "balancing_s + stabilising_s = window_s, always. The durations a set names are kept as "
+    "given; one it does not name makes up the sum: one phase named alone keeps window_s (the other "
+    "phase takes the rest), window_s named alone keeps balancing_s (stabilising_s takes the rest), "
+    "two named give the third; all three named must add up."
+)
+"""The one window rule, for every caller (CLI, the controller's queryable, MAVLink PARAM_SET):
+MAVLink sets one parameter at a time, so a rule that refused a phase set alone would leave the
+phases unchangeable there."""
+
+
+def complete_window(current: WindowParams, flat: dict[str, Any]) -> dict[str, Any]:
+    """`flat` (dotted names) with the window duration `WINDOW_RULE` implies added.
+
+    A value that is not a number is left for validation to refuse; a completion that leaves a
+    duration negative is refused here, saying what to set instead."""
+    named = {n: flat[n] for n in (WINDOW_S, BALANCING_S, STABILISING_S) if n in flat}
+    if len(named) in (0, 3) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in named.values()):
+        return flat
+    window = named.get(WINDOW_S, current.window_s)
+    if STABILISING_S not in named:
+        balancing = named.get(BALANCING_S, current.balancing_s)
+        missing, value = STABILISING_S, window - balancing
+    elif BALANCING_S not in named:
+        missing, value = BALANCING_S, window - named[STABILISING_S]
+    else:
+        missing, value = WINDOW_S, named[BALANCING_S] + named[STABILISING_S]
+    value = round(value, 9)  # 0.2 - 0.12 is 0.08000000000000002: keep the decimal meant
+    if value < 0.0:
+        given = ", ".join(f"{n}={v:g}" for n, v in named.items())
+        raise ValueError(
+            f"{given} leaves {missing} {value:g} (window_s {current.window_s:g}, balancing_s "
+            f"{current.balancing_s:g}): set window_s and both phases together")
+    return {**flat, missing: value}
+
+
+PARAM_INFO: dict[str, ParamInfo] = declarations(ControllerParams)
+"""Every parameter's declaration, by dotted name, in declaration order."""

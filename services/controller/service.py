@@ -39,6 +39,7 @@ from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND
 from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import SequenceCounter, ServiceRuntime
+from services.common.timeouts import DOCUMENTED, check_order
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.controller.core import HybridController
 from services.controller.imu_guard import ImuGuard, ImuVerdict
@@ -48,6 +49,7 @@ from services.controller.params import (
     SECTIONS,
     ControllerParams,
     apply_param_update,
+    controller_timeouts,
     param_values,
 )
 from services.controller.pilot_binding import PilotBinding, PilotVerdict
@@ -73,12 +75,13 @@ class ControllerConfig(BaseModel):
         "flight with any such wait is not the deterministic one: the experiment refuses it).",
     )
     imu_timeout_s: float = Field(
-        0.3,
+        DOCUMENTED.imu_timeout_s,
         gt=0,
         le=2.0,
         description="No valid IMU sample for this long: FAILSAFE (IMU_LOST), motors neutral. Also "
         "the largest forward stamp jump taken as continuous, and how long a silent driver "
-        "session keeps another session out.",
+        "session keeps another session out. Ordered with the other timeouts "
+        "(services.common.timeouts).",
     )
     vehicle_file: Path | None = None
     params: dict[str, Any] = Field(default_factory=dict, description="ControllerParams overrides.")
@@ -101,6 +104,7 @@ class ControllerNode:
             load_vehicle_params(config.vehicle_file) if config.vehicle_file else VehicleParams()
         )
         params = apply_param_update(ControllerParams(), config.params)
+        check_order(controller_timeouts(params, config.imu_timeout_s))
         self.config = config
         self.core = HybridController(vehicle, params, initial_mode=config.initial_mode)
         self.bus, self.runtime = bus, runtime
@@ -297,6 +301,12 @@ class ControllerNode:
         self.status_pub.put(self.last_status)
 
     # --- parameters --------------------------------------------------------------------------
+    def vehicle_armed(self) -> bool:
+        """Armed, for the parameters locked while armed (`safety.*`): the one place the
+        parameter path reads the arming state. FAILSAFE counts as armed: it resumes flight on
+        centred sticks until it disarms."""
+        return self.core.mode is not Mode.DISARMED
+
     def handle_param_query(self, payload: bytes | None) -> bytes:
         if not payload:
             request = ParamRequest(op="get")
@@ -316,7 +326,9 @@ class ControllerNode:
                         False, f"parameters may be set only by: {', '.join(sorted(allowed))}")
                 try:
                     _strict_check(request.values)
-                    new = apply_param_update(self.core.params, request.values)
+                    new = apply_param_update(self.core.params, request.values,
+                                             armed=self.vehicle_armed())
+                    check_order(controller_timeouts(new, self.config.imu_timeout_s))
                 except ValueError as exc:
                     self._count("param_refused")
                     return self._param_reply(False, str(exc))

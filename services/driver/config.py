@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from enum import StrEnum
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from schemas.common import VehicleId
+from services.common.timeouts import DOCUMENTED, IMU_RATE_HZ, Timeouts, check_order
 
 
 class ClockMode(StrEnum):
@@ -21,11 +23,13 @@ class DriverConfig(BaseModel):
     vehicle_id: VehicleId = "blimp1"
     backend: str = Field("sim", pattern=r"^(sim|hardware)$")
     clock: ClockMode = ClockMode.REALTIME
-    imu_rate_hz: float = Field(100.0, ge=10, le=1000)
+    imu_rate_hz: float = Field(IMU_RATE_HZ, ge=10, le=1000)
     physics_rate_hz: float = Field(200.0, ge=100, le=5000, description="RK4 step rate.")
     motor_latency_s: float = Field(0.0, ge=0, le=0.5, description="Sim: command to motor delay.")
     motor_timeout_s: float = Field(
-        0.25, gt=0, le=5, description="No motor command for this long: motors neutral."
+        DOCUMENTED.motor_timeout_s, gt=0, le=5,
+        description="No motor command for this long: motors neutral. Ordered with the "
+        "controller's timeouts (services.common.timeouts).",
     )
     lockstep_timeout_s: float = Field(
         0.5, gt=0, le=30, description="Lockstep: re-publish the sample after this wait."
@@ -46,3 +50,14 @@ class DriverConfig(BaseModel):
     fused_attitude: bool = True
     initial_yaw_rate_rad_s: float = Field(0.0, ge=-5, le=5, description="Sim: initial spin.")
     initial_pitch_rad: float = Field(0.0, ge=-1, le=1, description="Sim: initial pitch.")
+
+    def timeouts(self) -> Timeouts:
+        """This driver's timeouts beside the controller's documented ones."""
+        return replace(DOCUMENTED, imu_period_s=1.0 / self.imu_rate_hz,
+                       motor_timeout_s=self.motor_timeout_s)
+
+    @model_validator(mode="after")
+    def _timeouts_in_order(self) -> DriverConfig:
+        if self.clock is ClockMode.REALTIME:  # lockstep has no motor timeout
+            check_order(self.timeouts())
+        return self

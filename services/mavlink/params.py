@@ -3,20 +3,19 @@
 Pure. MAVLink's param_id holds 16 characters and the controller's names are longer
 (`window.stabiliser_release_before_end_s` is 38), so each gets an ArduPilot-style short name:
 a group prefix (WIN_, EVT_, PIT_, STB_, ...) and the quantity. Types and ranges are read from
-`ControllerParams`' own field constraints, not repeated here (a parameter with named values,
-`window.hand_back`, is its index: 0, 1, ...); the controller's queryable stays
-the judge of every set (cross-field rules such as balancing_s + stabilising_s = window_s).
+the controller's own parameter declarations (`PARAM_INFO`), not repeated here (a parameter with
+named values, `window.hand_back`, is its index: 0, 1, ...); the controller's queryable stays
+the judge of every set: the window rule (a phase set alone gives the other phase the rest of
+the window) and the lock of `safety.*` while armed are applied there, as for `blimp param set`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, get_args, get_origin
+from typing import Any
 
-from annotated_types import Ge, Gt, Le, Lt
-
-from services.controller.params import ControllerParams
+from services.controller.params import PARAM_INFO
 
 MAV_PARAM_TYPE_UINT8 = 1
 MAV_PARAM_TYPE_REAL32 = 9
@@ -78,14 +77,6 @@ SHORT_NAMES: tuple[tuple[str, str], ...] = (
 """MAVLink short name -> the controller's dotted parameter name (section.field)."""
 
 
-def _field(dotted: str) -> Any | None:
-    """The pydantic field of `section.field` in ControllerParams, or None if it has none."""
-    section, _, name = dotted.partition(".")
-    outer = ControllerParams.model_fields.get(section)
-    inner = getattr(outer.annotation, "model_fields", {}) if outer is not None else {}
-    return inner.get(name)
-
-
 @dataclass(frozen=True)
 class ParamSpec:
     short_name: str
@@ -136,30 +127,18 @@ class ParamSpec:
 
 
 def _spec(short_name: str, name: str) -> ParamSpec:
-    field = _field(name)
-    assert field is not None
-    if get_origin(field.annotation) is Literal:
-        choices = tuple(str(c) for c in get_args(field.annotation))
+    info = PARAM_INFO[name]
+    if info.choices:
         return ParamSpec(short_name, name, MAV_PARAM_TYPE_UINT8, 0.0, True,
-                         float(len(choices) - 1), True, choices)
-    if field.annotation is bool:
+                         float(len(info.choices) - 1), True, info.choices)
+    if info.is_bool:
         return ParamSpec(short_name, name, MAV_PARAM_TYPE_UINT8, 0.0, True, 1.0, True)
-    lower = upper = None
-    lower_inc = upper_inc = True
-    for bound in field.metadata:
-        if isinstance(bound, Ge):
-            lower, lower_inc = float(bound.ge), True
-        elif isinstance(bound, Gt):
-            lower, lower_inc = float(bound.gt), False
-        elif isinstance(bound, Le):
-            upper, upper_inc = float(bound.le), True
-        elif isinstance(bound, Lt):
-            upper, upper_inc = float(bound.lt), False
-    return ParamSpec(short_name, name, MAV_PARAM_TYPE_REAL32, lower, lower_inc, upper, upper_inc)
+    return ParamSpec(short_name, name, MAV_PARAM_TYPE_REAL32, info.lower, info.lower_inclusive,
+                     info.upper, info.upper_inclusive)
 
 
 SPECS: tuple[ParamSpec, ...] = tuple(
-    _spec(s, n) for s, n in SHORT_NAMES if _field(n) is not None
+    _spec(s, n) for s, n in SHORT_NAMES if n in PARAM_INFO
 )
 BY_SHORT = {s.short_name: s for s in SPECS}
 BY_NAME = {s.name: s for s in SPECS}
@@ -198,27 +177,8 @@ class ParamTable:
         return None if i is None else (i, self.specs[i])
 
 
-WINDOW_S, BALANCING_S, STABILISING_S = "window.window_s", "window.balancing_s", \
-    "window.stabilising_s"
-WINDOW_PHASES = (WINDOW_S, BALANCING_S, STABILISING_S)
-
-
-def set_request(spec: ParamSpec, value: float, current: dict[str, Any]) -> dict[str, Any]:
-    """The controller values one MAVLink PARAM_SET means.
-
-    MAVLink sets one parameter at a time, but the controller requires balancing_s +
-    stabilising_s = window_s; so a set of either phase keeps the window and gives the other
-    phase the rest, and a set of the window keeps the balancing phase and gives the
-    stabilising phase the rest (refused by the controller if that is negative).
-    """
-    new = spec.to_controller(value)
-    values: dict[str, Any] = {spec.name: new}
-    if spec.name in WINDOW_PHASES and all(n in current for n in WINDOW_PHASES):
-        window, balancing = float(current[WINDOW_S]), float(current[BALANCING_S])
-        if spec.name == BALANCING_S:
-            values[STABILISING_S] = round(window - new, 9)
-        elif spec.name == STABILISING_S:
-            values[BALANCING_S] = round(window - new, 9)
-        else:
-            values[STABILISING_S] = round(new - balancing, 9)
-    return values
+def set_request(spec: ParamSpec, value: float) -> dict[str, Any]:
+    """The controller values one MAVLink PARAM_SET means: that one parameter, as the controller
+    takes it. Whatever else the set implies (the other window phase) is the controller's one
+    window rule, applied by its queryable; the bridge echoes every value that changed."""
+    return {spec.name: spec.to_controller(value)}

@@ -301,7 +301,7 @@ class Bridge:
                       messages.statustext(mavlink.MAV_SEVERITY_WARNING, f"no parameter {name}"))
             return
         reason = spec.check(msg.param_value)
-        values = None if reason else set_request(spec, msg.param_value, reply.values)
+        values = None if reason else set_request(spec, msg.param_value)
         result = None if reason else self.query_params(sysid, set_body(values))
         if result is not None and not result.ok:
             reason = result.error or "refused"
@@ -320,7 +320,9 @@ class Bridge:
             return
         self.counters["param_sets"] += 1
         assert result is not None and values is not None
-        changed = [s for s in table.specs if s.name in values]
+        # The set and whatever the controller's rules changed with it (the other window phase).
+        changed = [s for s in table.specs
+                   if s.name in values or result.values.get(s.name) != reply.values.get(s.name)]
         self.send(sysid, *(messages.param_value(s, result.values[s.name], table.index_of(
             s.short_name) or 0, table.count) for s in changed))
 

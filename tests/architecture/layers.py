@@ -31,6 +31,7 @@ PACKAGES = ("schemas", "services", "dashboards")
 PURE = (
     "schemas/*.py",
     "services/common/vehicle.py",
+    "services/common/timeouts.py",  # the services' timeouts and their order, read by all three
     "services/controller/*.py",
     "services/controller/laws/*.py",
     "services/driver/physics/*.py",

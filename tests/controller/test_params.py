@@ -36,7 +36,9 @@ def test_continuous_has_its_own_limits():
 
 def test_phases_must_fill_the_window():
     with pytest.raises(ValueError, match="must equal window_s"):
-        apply_param_update(ControllerParams(), {"window.balancing_s": 0.15})
+        apply_param_update(ControllerParams(), {"window.window_s": 0.2,
+                                                "window.balancing_s": 0.15,
+                                                "window.stabilising_s": 0.1})
     p = apply_param_update(
         ControllerParams(),
         {"window.window_s": 0.3, "window.balancing_s": 0.15, "window.stabilising_s": 0.15},
@@ -86,7 +88,7 @@ def test_every_legacy_name_maps_to_a_real_parameter():
         ),
         ({"window.window_s": "fast"}, "window.window_s: Input should be a valid number"),
         (
-            {"window.balancing_s": 0.05},
+            {"window.window_s": 0.2, "window.balancing_s": 0.05, "window.stabilising_s": 0.1},
             "window: balancing_s + stabilising_s (0.15) must equal window_s (0.2)",
         ),
         ({"safety.pilot_timeout_s": float("nan")}, "safety.pilot_timeout_s:"),

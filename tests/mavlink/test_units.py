@@ -71,7 +71,7 @@ def test_ranges_come_from_the_controller_and_agree_with_its_validation():
                 continue
             local_ok = spec.check(value) is None
             try:
-                apply_param_update(defaults, set_request(spec, value, param_values(defaults)))
+                apply_param_update(defaults, set_request(spec, value))
                 controller_ok = True
             except ValueError:
                 controller_ok = False
@@ -84,16 +84,18 @@ def test_ranges_come_from_the_controller_and_agree_with_its_validation():
 def test_float32_values_come_back_as_the_decimal_typed():
     spec = next(s for s in SPECS if s.short_name == "WIN_BAL_T")
     as_float32 = 0.11999999731779099
-    values = set_request(spec, as_float32, param_values(ControllerParams()))
-    assert values == {"window.balancing_s": 0.12, "window.stabilising_s": 0.08}
-    apply_param_update(ControllerParams(), values)  # accepted by the controller's sum rule
+    values = set_request(spec, as_float32)
+    assert values == {"window.balancing_s": 0.12}
+    window = apply_param_update(ControllerParams(), values).window  # the controller's one rule
+    assert (window.balancing_s, window.stabilising_s) == (0.12, 0.08)
 
 
 def test_a_window_set_keeps_the_balancing_phase():
     spec = next(s for s in SPECS if s.short_name == "WIN_T")
-    values = set_request(spec, 0.3, param_values(ControllerParams()))
-    assert values == {"window.window_s": 0.3, "window.stabilising_s": 0.2}
-    apply_param_update(ControllerParams(), values)
+    values = set_request(spec, 0.3)
+    assert values == {"window.window_s": 0.3}
+    window = apply_param_update(ControllerParams(), values).window
+    assert (window.window_s, window.balancing_s, window.stabilising_s) == (0.3, 0.1, 0.2)
 
 
 def test_a_parameter_with_named_values_is_an_index():
@@ -101,7 +103,7 @@ def test_a_parameter_with_named_values_is_an_index():
     assert spec.choices == ("repeat", "literal") and spec.param_type == MAV_PARAM_TYPE_UINT8
     assert spec.to_mavlink("literal") == 1.0 and spec.to_controller(1.0) == "literal"
     assert spec.check(1.0) is None and "0 repeat" in spec.check(2.0)
-    apply_param_update(ControllerParams(), set_request(spec, 1.0, {}))
+    apply_param_update(ControllerParams(), set_request(spec, 1.0))
 
 
 def test_param_lookup_by_index_and_by_name():

@@ -25,6 +25,7 @@ from schemas import (
     WindowPhase,
 )
 from schemas.codec import DecodeError, decode, encode
+from services.controller.params import ControllerParams
 from tests.helpers.procs import run_blimp
 
 
@@ -136,7 +137,11 @@ def test_json_schema_export(tmp_path):
     result = run_blimp("schemas", "export", str(tmp_path / "out"))
     assert result.returncode == 0, result.stderr
     files = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert files == sorted(f"{m.__name__}.schema.json" for m in MESSAGE_MODELS)
+    assert files == sorted(f"{m.__name__}.schema.json"
+                           for m in (*MESSAGE_MODELS, ControllerParams))
+    params = json.loads((tmp_path / "out" / "ControllerParams.schema.json").read_text())
+    timeout = params["$defs"]["SafetyParams"]["properties"]["pilot_timeout_s"]
+    assert (timeout["unit"], timeout["changeable_while_armed"]) == ("s", False)
     imu = json.loads((tmp_path / "out" / "ImuSample.schema.json").read_text())
     assert imu["additionalProperties"] is False
     assert {"header", "gyro_rad_s", "accel_m_s2"} <= set(imu["required"])
