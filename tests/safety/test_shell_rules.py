@@ -188,9 +188,9 @@ def test_the_parameter_queryable_of_the_running_service_answers_on_the_memory_bu
             replies = ground.query(CONTROLLER_PARAMS.key("mem"), b'{"op": "get"}')
             time.sleep(0.01)
         assert ParamReply.model_validate_json(replies[0]).values["safety.pilot_timeout_s"] == 0.5
-        body = b'{"op": "set", "source": "ground", "values": {"window_s": 0.3}}'
+        body = b'{"op": "set", "source": "ground", "values": {"window_s": 0.05}}'
         [answer] = ground.query(CONTROLLER_PARAMS.key("mem"), body)
-        assert not ParamReply.model_validate_json(answer).ok  # phases no longer fill the window
+        assert not ParamReply.model_validate_json(answer).ok  # no room left for stabilising_s
     finally:
         runtime.stop.set()
         thread.join(10)
