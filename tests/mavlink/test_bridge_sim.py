@@ -10,7 +10,7 @@ import pytest
 
 from schemas.common import FailsafeState, Mode
 from services.controller.attitude import euler_from_quaternion
-from tests.mavlink.conftest import Session, Sticks, wait_status
+from tests.mavlink.conftest import Session, Sticks, query_params, wait_status
 from tests.mavlink.gcs import mavlink
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(120)]
@@ -134,6 +134,55 @@ def test_parameters_list_read_set_and_a_refusal(session: Session):
     t = time.monotonic()
     gcs.conn.mav.mission_request_list_send(sysid, 1)
     assert gcs.wait_for("MISSION_COUNT", since=t).count == 0
+
+
+def statustext(session: Session, containing: str, since: float, timeout_s: float = 5.0) -> str:
+    """The whole text of a (possibly chunked) STATUSTEXT whose first chunk has `containing`."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        texts = session.gcs.get("STATUSTEXT", since)
+        for first in texts:
+            if containing in first.text:
+                chunks = [m for m in texts if first.id and m.id == first.id] or [first]
+                return "".join(m.text for m in sorted(chunks, key=lambda m: m.chunk_seq))
+        time.sleep(0.05)
+    raise AssertionError(f"no STATUSTEXT with {containing!r} within {timeout_s} s")
+
+
+def test_a_safety_parameter_is_locked_while_armed_and_set_once_disarmed(session: Session):
+    gcs, sysid = session.gcs, session.sysid
+    disarmed(session)
+    wait_status(session, lambda s: s.mode is Mode.DISARMED, timeout_s=10)  # FAILSAFE is armed
+    with Sticks(gcs, sysid):
+        t = gcs.command(sysid, ARM, 1)
+        assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        wait_status(session, lambda s: s.armed, timeout_s=2)
+        t = gcs.param_set(sysid, "FS_PILOT_T", 0.6)
+        error = gcs.wait_for("PARAM_ERROR", lambda m: m.param_id == "FS_PILOT_T", since=t)
+        assert error.error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+        assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "FS_PILOT_T",
+                            since=t).param_value == pytest.approx(0.5)
+        assert statustext(session, "FS_PILOT_T refused", t) == (
+            "FS_PILOT_T refused: safety.pilot_timeout_s cannot change while armed: disarm first")
+        t = gcs.param_set(sysid, "PIT_KI", 0.31)  # a gain may change while armed
+        assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "PIT_KI",
+                            since=t).param_value == pytest.approx(0.31)
+        t = gcs.command(sysid, ARM, 0)
+        assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+        wait_status(session, lambda s: s.mode is Mode.DISARMED, timeout_s=2)
+    t = gcs.param_set(sysid, "FS_PILOT_T", 0.6)
+    assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "FS_PILOT_T",
+                        since=t).param_value == pytest.approx(0.6)
+    assert query_params(session)["safety.pilot_timeout_s"] == pytest.approx(0.6)
+    # the window alone keeps the balancing phase: the controller's rule, echoed to the station
+    t = gcs.param_set(sysid, "WIN_T", 0.3)
+    assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "WIN_STAB_T",
+                        since=t).param_value == pytest.approx(0.2)
+    for name, value in (("FS_PILOT_T", 0.5), ("PIT_KI", 0.3), ("WIN_T", 0.2)):  # as it was
+        t = gcs.param_set(sysid, name, value)
+        gcs.wait_for("PARAM_VALUE", lambda m, n=name: m.param_id == n, since=t)
+    values = query_params(session)
+    assert (values["safety.pilot_timeout_s"], values["window.stabilising_s"]) == (0.5, 0.1)
 
 
 def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(session: Session):
