@@ -14,7 +14,9 @@ back as `PARAM_INFO`): its unit and whether it may change while the vehicle is a
 ("safety.pilot_timeout_s cannot change while armed: disarm first"); the caller says whether the
 vehicle is armed. Every caller of a set (`blimp param set`, the MAVLink bridge's PARAM_SET, a
 config file) goes through `apply_param_update`, so the window rule (`WINDOW_RULE`) and the lock
-are the same for all of them.
+are the same for all of them. The `safety` timeouts must also keep their order with the other
+services' (`services.common.timeouts`); the caller that knows those (the controller service, the
+CLI at start) checks `controller_timeouts(params, imu_timeout_s)`.
 
 Reset rules when a set takes effect (`HybridController.set_params`, at the next step):
 - window, events: the running window is abandoned and event detection starts from the current
@@ -22,7 +24,8 @@ Reset rules when a set takes effect (`HybridController.set_params`, at the next 
 - balancing, stabiliser, assist_rate, continuous, turn: every law built from a changed section is
   rebuilt: its integrators, bang-bang state and rate reference start from zero.
 - attitude: the filter continues from its estimate with the new time constants.
-- vertical, safety: stateless; take effect at once (the FAILSAFE timer keeps running).
+- vertical: stateless; takes effect at once.
+- safety: set only while disarmed (locked while armed, see above); takes effect at once.
 """
 
 from __future__ import annotations
