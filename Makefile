@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/blimp bench
 
 lint: $(STAMP)
-	$(BIN)/ruff check schemas services dashboards tests
+	$(BIN)/ruff check schemas services dashboards lab tests
 
 plots: $(STAMP)
 	$(BIN)/blimp sim-plots docs/img

@@ -8,7 +8,7 @@ counted, never blocking the logger, and the file keeps every row. The same recor
 for both streams, so a file and a live view are the same recording.
 
 What binds a live viewer is the number of messages, not rows (measured with
-`tests/dashboards/lag_probe.py`; README, "The dashboard"): Rerun's viewer ingests incoming
+`lab/measure/lag_probe.py`; README, "The dashboard"): Rerun's viewer ingests incoming
 messages only inside a frame, for at most ~10 ms per frame, and headless Chromium with software
 WebGL draws the dashboard at ~1-4 frames/s on a loaded 2-core machine, so a browser takes a few
 dozen messages a second. Every `send_columns` call is one message (one chunk of one entity):

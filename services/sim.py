@@ -284,7 +284,7 @@ def prepare_pilot(spec: str, maneuvers_dir: Path) -> tuple[str, list[str]]:
 
         load_maneuver(Path(resolved.split(":", 1)[1]))
     elif kind == "synthetic":
-        from services.pilot.synthetic_source import participant_traits
+        from lab.pilots.synthetic_source import participant_traits
 
         participant_traits(resolved.partition(":")[2])
     elif kind not in ("keyboard", "joystick"):

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import typer
 
-from services.cli import experiment_commands, service_commands, sim_command, tool_commands
+from lab.cli import experiment_commands
+from services.cli import service_commands, sim_command, tool_commands
 from services.cli.common import setup_logging as _setup_logging  # services/mavlink/cli.py's
 
 __all__ = ["app", "main", "_setup_logging"]

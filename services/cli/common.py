@@ -51,7 +51,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError, SessionBusyError,
                                          MissingExtraError]
-    from dashboards.screenshot import RendererUnavailable, ScreenshotError
+    from lab.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
     from services.secure import SecureSetupError

@@ -63,7 +63,7 @@ def dashboard_screenshot(
     """Render the dashboard of a recording to a PNG with the headless native viewer."""
 
     def main() -> int:
-        from dashboards.screenshot import screenshot
+        from lab.screenshot import screenshot
 
         if not rrd.is_file():
             raise CliError(f"{rrd}: no such recording")
@@ -146,8 +146,8 @@ def bench(
     """Measure every speed figure with its target: a table, and JSON with the machine and load."""
 
     def main() -> int:
-        from services.bench import BenchArgumentError
-        from services.bench import main as bench_main
+        from lab.bench import BenchArgumentError
+        from lab.bench import main as bench_main
 
         try:
             return bench_main(group, quick, json_file, minutes, echo=typer.echo)
@@ -161,7 +161,7 @@ def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.
     """Plot a free swing and a forward-thrust step (pitch versus time) of the sim."""
 
     def main() -> int:
-        from services.driver.physics.plots import make_physics_plots
+        from lab.physics.plots import make_physics_plots
 
         for path in make_physics_plots(out_dir):
             typer.echo(str(path))

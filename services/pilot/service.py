@@ -16,6 +16,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from lab.pilots.scene import TargetRing
 from schemas.common import Header, VehicleId
 from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
@@ -38,7 +39,6 @@ from services.pilot.inputs import (
     ShowsStatus,
 )
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
-from services.pilot.scene import TargetRing
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
 
 log = logging.getLogger("pilot")
@@ -90,7 +90,7 @@ def make_source(config: PilotConfig) -> PilotSource:
 
         return JoystickSource(device=arg or None)
     if kind == "synthetic":
-        from services.pilot.synthetic_source import make_synthetic_source
+        from lab.pilots.synthetic_source import make_synthetic_source
 
         if config.exit_when_done and config.synthetic_end_after_pass_s is None:
             # The session ends with the task: a little after the pass, not never.

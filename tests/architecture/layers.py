@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
 
-PACKAGES = ("schemas", "services", "dashboards")
+PACKAGES = ("schemas", "services", "dashboards", "lab")
 
 PURE = (
     "schemas/*.py",
@@ -34,24 +34,26 @@ PURE = (
     "services/controller/*.py",
     "services/controller/laws/*.py",
     "services/driver/physics/*.py",
+    "lab/physics/batch.py",
+    "lab/physics/scenarios.py",
     "services/pilot/mapping.py",
     "services/pilot/script.py",
-    "services/pilot/synthetic.py",
-    "services/pilot/scene.py",
-    "services/pilot/participants.py",
+    "lab/pilots/synthetic.py",
+    "lab/pilots/scene.py",
+    "lab/pilots/participants.py",
     "services/pilot/inputs.py",
-    "services/pilot/neuromuscular.py",
-    "services/pilot/perception.py",
-    "services/pilot/kinds.py",
-    "services/experiment/metrics.py",
-    "services/experiment/flightlog.py",
-    "services/experiment/signals.py",
-    "services/experiment/window_measures.py",
-    "services/experiment/targets.py",
+    "lab/pilots/neuromuscular.py",
+    "lab/pilots/perception.py",
+    "lab/pilots/kinds.py",
+    "lab/experiment/metrics.py",
+    "lab/experiment/flightlog.py",
+    "lab/experiment/signals.py",
+    "lab/experiment/window_measures.py",
+    "lab/experiment/targets.py",
 )
 NOT_PURE = (
     "services/controller/service.py",  # the controller's shell
-    "services/driver/physics/plots.py",  # a script (argv, matplotlib files) for docs/img
+    "lab/physics/plots.py",  # a script (argv, matplotlib files) for docs/img
 )
 PURE_FORBIDDEN = frozenset({
     "zenoh", "rerun", "time", "datetime", "threading", "asyncio", "multiprocessing",
@@ -67,13 +69,15 @@ one of them is fixed and still listed here, so the list only shrinks."""
 ZENOH_ALLOWED = (
     "services/common/bus.py",  # the one transport: ZenohBus implements the Bus protocol
     "services/common/zenoh_config.py",  # builds zenoh.Config from the layered settings
-    "services/bench/raw_echo.py",  # the raw zenoh baseline the bench compares the bus with
+    "lab/bench/raw_echo.py",  # the raw zenoh baseline the bench compares the bus with
+    "lab/measure/big_payload_rss.py",  # a bare zenoh subscriber, the baseline the bus is held to
 )
 RERUN_ALLOWED = (
-    "dashboards/*.py",  # the blueprint, the entity map, recording, export, screenshots
+    "dashboards/*.py",  # the blueprint, the entity map, recording, export
+    "lab/screenshot.py",  # renders a recording headless
     "services/telemetry/service.py",  # the one process that streams to a viewer
-    "services/bench/telemetry.py",  # measures the telemetry's logging cost
-    "services/experiment/report.py",  # writes an experiment's flights as a .rrd
+    "lab/bench/telemetry.py",  # measures the telemetry's logging cost
+    "lab/experiment/report.py",  # writes an experiment's flights as a .rrd
 )
 DASHBOARDS_MAY_USE = ("services.common.vehicle",)  # the motor geometry drawn in 3D
 

@@ -51,10 +51,10 @@ def test_the_rules_cover_the_pure_cores_and_name_only_real_files():
         "services/driver/physics/model.py",
         "services/driver/physics/imu.py",
         "services/pilot/mapping.py",
-        "services/pilot/synthetic.py",
-        "services/pilot/neuromuscular.py",
+        "lab/pilots/synthetic.py",
+        "lab/pilots/neuromuscular.py",
         "services/pilot/script.py",
-        "services/experiment/metrics.py",
+        "lab/experiment/metrics.py",
     } <= pure
     assert not pure & {"services/controller/service.py", "services/controller/bench.py"}
     for rel in ZENOH_ALLOWED:
@@ -79,7 +79,7 @@ CLEAN = {
     "services/controller/service.py":
         '"""The shell."""\nimport time\nfrom services.common.bus import x\n',
     "services/pilot/__init__.py": "",
-    "services/pilot/synthetic.py": '"""A pilot."""\nimport random\nrng = random.Random(3)\n',
+    "lab/pilots/synthetic.py": '"""A pilot."""\nimport random\nrng = random.Random(3)\n',
     "services/telemetry/__init__.py": "",
     "services/telemetry/service.py": '"""Telemetry."""\nimport rerun as rr\n',
     "dashboards/__init__.py": "",
@@ -119,7 +119,7 @@ BROKEN = {
     "a pure module reads the environment": (
         "services/common/vehicle.py", '"""V."""\nfrom os import environ\n', "os"),
     "a pure module uses the global random state": (
-        "services/pilot/synthetic.py", '"""P."""\nimport random\nx = random.uniform(0, 1)\n',
+        "lab/pilots/synthetic.py", '"""P."""\nimport random\nx = random.uniform(0, 1)\n',
         "random.uniform"),
     "a shell imports zenoh itself": (
         "services/telemetry/service.py", '"""T."""\nimport zenoh\n', "imports zenoh"),

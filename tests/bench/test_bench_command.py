@@ -11,7 +11,7 @@ import re
 
 import pytest
 
-from services.bench.schema import GROUPS, BenchReport
+from lab.bench.schema import GROUPS, BenchReport
 from tests.helpers.procs import run_blimp
 
 
@@ -64,7 +64,7 @@ def test_groups_that_need_rerun_name_the_extra_before_anything_runs(monkeypatch,
     naming the extra (the CLI prints it as `error: ...`), before the machine line is printed."""
     import importlib.util
 
-    from services.bench import runner
+    from lab.bench import runner
     from services.common.extras import MissingExtraError
 
     real_find_spec = importlib.util.find_spec

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from services.bench.figures import Figures, format_value
-from services.bench.latency import percentile, summary_ms
-from services.bench.machine import load_average, package_versions, read_proc
-from services.bench.schema import BenchReport, Target, json_schema_text
-from services.bench.session import deviation_stats_ms, soak_script
+from lab.bench.figures import Figures, format_value
+from lab.bench.latency import percentile, summary_ms
+from lab.bench.machine import load_average, package_versions, read_proc
+from lab.bench.schema import BenchReport, Target, json_schema_text
+from lab.bench.session import deviation_stats_ms, soak_script
 from services.pilot.script import parse_maneuver
 
 REPO = Path(__file__).resolve().parents[2]
@@ -82,17 +82,17 @@ def test_soak_maneuver_parses_and_flies_to_the_end(seconds):
 def test_schema_file_matches_the_model():
     path = REPO / "docs" / "bench" / "bench.schema.json"
     assert path.read_text() == json_schema_text(), (
-        "regenerate: python -m services.bench.schema > docs/bench/bench.schema.json")
+        "regenerate: python -m lab.bench.schema > docs/bench/bench.schema.json")
     assert json.loads(path.read_text())["title"] == BenchReport.__name__
 
 
 def test_readme_tables_are_generated_from_the_committed_report():
-    from services.bench.readme import END, START, replace_between_markers, section
+    from lab.bench.readme import END, START, replace_between_markers, section
 
     report = BenchReport.model_validate_json((REPO / "docs" / "bench" / "bench.json").read_text())
     readme = (REPO / "README.md").read_text()
     assert replace_between_markers(readme, section(report)) == readme, (
-        "regenerate: python -m services.bench.readme docs/bench/bench.json README.md")
+        "regenerate: python -m lab.bench.readme docs/bench/bench.json README.md")
     with pytest.raises(ValueError):
         replace_between_markers("no markers here", "x")
     assert START in readme and END in readme

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from services.bench.controller_step import run_controller_bench
+from lab.bench.controller_step import run_controller_bench
 
 
 def test_step_bench_reports_every_mode():

@@ -20,9 +20,9 @@ from dashboards.entities import (
 )
 from dashboards.export import entities, read_component, read_scalars, read_states
 from dashboards.frames import euler_from_quat, quat_from_euler, quat_wxyz_to_xyzw
+from lab.telemetry.synthetic import SyntheticVehicle
 from schemas import MESSAGE_MODELS
 from schemas.topics import CONTROLLER_STATUS, IMU
-from services.telemetry.synthetic import SyntheticVehicle
 
 
 @pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (0.1, -0.2, 0.3), (-0.5, 0.4, -2.9),

@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from dashboards.export import export_rrd
-from services.telemetry.synthetic import attitude_at
+from lab.telemetry.synthetic import attitude_at
 from tests.telemetry.recorded import DURATION_S, RATE_HZ, record_session
 
 N = int(DURATION_S * RATE_HZ) + 1

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from dashboards.screenshot import HeadlessViewer, renderer_problem
-from tests.dashboards.lag_session import draw, summary, watched_sim, write_record
+from lab.measure.lag_session import draw, summary, watched_sim, write_record
+from lab.screenshot import HeadlessViewer, renderer_problem
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow,
               pytest.mark.skipif(renderer_problem() is not None,

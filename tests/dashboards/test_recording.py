@@ -16,9 +16,9 @@ from dashboards.recording import (
     replay_argv,
     web_viewer_url,
 )
-from dashboards.screenshot import HeadlessViewer, renderer_problem
+from lab.screenshot import HeadlessViewer, renderer_problem
+from lab.telemetry.synthetic import SyntheticVehicle
 from schemas.topics import IMU
-from services.telemetry.synthetic import SyntheticVehicle
 
 
 def test_display_detection_reads_x11_and_wayland():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dashboards.screenshot import RendererUnavailable, renderer_problem, screenshot
+from lab.screenshot import RendererUnavailable, renderer_problem, screenshot
 from tests.telemetry.recorded import record_session
 
 PROBLEM = renderer_problem()
@@ -44,7 +44,7 @@ def test_a_missing_recording_is_a_clear_error(tmp_path):
 
 
 def test_no_vulkan_driver_is_reported_as_renderer_unavailable(tmp_path, monkeypatch):
-    import dashboards.screenshot as module
+    import lab.screenshot as module
 
     monkeypatch.setattr(module, "vulkan_drivers", lambda: [])
     rrd = tmp_path / "empty.rrd"

@@ -12,8 +12,8 @@ import rerun as rr
 from dashboards.entities import EntityLogger
 from dashboards.paths import body_path, entity_path, vehicle_path
 from dashboards.sinks import _concat_sends
+from lab.telemetry.synthetic import synthetic_events
 from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND, SIM_TRUTH
-from services.telemetry.synthetic import synthetic_events
 
 
 def _chunks(data: bytes, tmp_path: Path, name: str) -> list:

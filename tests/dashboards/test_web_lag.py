@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.dashboards.lag_session import draw, summary, watched_sim, write_record
+from lab.measure.lag_session import draw, summary, watched_sim, write_record
 from tests.dashboards.test_web_viewer import CHROMIUM, CHROMIUM_ARGS, CRASHED_JS, STARTED_JS
 from tests.helpers.procs import free_port
 from tests.helpers.viewer_state import VIEWER_STATE_JS, viewer_times

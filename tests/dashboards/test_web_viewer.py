@@ -37,7 +37,7 @@ pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM),
 
 def _start_demo(web_port: int, grpc_port: int) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "services.telemetry.demo", "--web", "--web-port", str(web_port),
+        [sys.executable, "-m", "lab.telemetry.demo", "--web", "--web-port", str(web_port),
          "--grpc-port", str(grpc_port), "--duration", "2", "--vehicles", "blimp1", "--hold"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env(),
         start_new_session=True, stdin=subprocess.DEVNULL)

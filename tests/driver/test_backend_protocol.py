@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+from lab.emulation.hardware import EmulatedGondola
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.topics import HEARTBEAT, IMU, SIM_TRUTH
@@ -20,7 +21,6 @@ from services.driver import service
 from services.driver.backend import DriverBackend
 from services.driver.config import DriverConfig
 from services.driver.hardware.backend import HardwareBackend
-from services.driver.hardware.emulation import EmulatedGondola
 from services.driver.physics.imu import ImuReading
 from services.driver.sim_backend import SimBackend
 

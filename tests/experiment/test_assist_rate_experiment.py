@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lab.experiment.crossing import FLIGHT_MODES, CrossingConfig
+from lab.experiment.metrics import window_end_rate_errors, window_end_rates
+from lab.experiment.report import write_tables
+from lab.experiment.runner import run_experiment
 from schemas.common import Mode
-from services.experiment.crossing import FLIGHT_MODES, CrossingConfig
-from services.experiment.metrics import window_end_rate_errors, window_end_rates
-from services.experiment.report import write_tables
-from services.experiment.runner import run_experiment
 
 
 def test_default_variants_are_every_mode_and_the_candidate_is_the_default_mode():
+    from lab.experiment.variants import CANDIDATE, VARIANTS
     from services.controller.modes import DEFAULT_FLIGHT_MODE
-    from services.experiment.variants import CANDIDATE, VARIANTS
 
     assert CrossingConfig().modes == FLIGHT_MODES == (
         "manual", "assist", "assist-literal", "assist_rate", "assist_turn", "continuous")

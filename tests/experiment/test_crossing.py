@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from schemas.common import Mode
-from services.cli import app
-from services.experiment.crossing import (
+from lab.experiment.crossing import (
     CrossingConfig,
     find_pass,
     run_flight_in_process,
 )
-from services.experiment.metrics import run_metrics
-from services.experiment.report import plot_rates, write_rerun, write_tables
-from services.experiment.runner import run_experiment
+from lab.experiment.metrics import run_metrics
+from lab.experiment.report import plot_rates, write_rerun, write_tables
+from lab.experiment.runner import run_experiment
+from schemas.common import Mode
+from services.cli import app
 
 SMALL = CrossingConfig(participants=(1,), seeds=1, max_flight_s=12.0,
                        modes=("manual", "assist", "continuous"))
@@ -165,7 +165,7 @@ def test_report_files(tmp_path, small_runs):
     assert len((tmp_path / "metrics.csv").read_text().strip().splitlines()) == 4
     # the runs written are the runs flown: reusable by the trade-off, and refused when the
     # flights would differ
-    from services.experiment.runner import ReuseError, reusable_runs
+    from lab.experiment.runner import ReuseError, reusable_runs
 
     known = reusable_runs(SMALL, (tmp_path / "metrics.json",))
     assert repr(known[("discrete", 1, 0, "assist")]) == repr(runs[1])

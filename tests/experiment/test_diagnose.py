@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.experiment.diagnose import rate_reference
+from lab.experiment.diagnose import rate_reference
 
 
 def test_rate_reference_ramps_at_the_limit_then_settles_on_the_request():

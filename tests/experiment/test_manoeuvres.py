@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from services.experiment.crossing import CrossingConfig
-from services.experiment.manoeuvres import (
+from lab.experiment.crossing import CrossingConfig
+from lab.experiment.manoeuvres import (
     ScriptedSticks,
     sweep_flight,
     sweep_targets,
@@ -16,8 +16,8 @@ from services.experiment.manoeuvres import (
     turn_summary,
     turn_targets,
 )
-from services.experiment.runner import run_experiment
-from services.experiment.tradeoff import MOONSHOT_OUTSIDE, moonshot, summarise
+from lab.experiment.runner import run_experiment
+from lab.experiment.tradeoff import MOONSHOT_OUTSIDE, moonshot, summarise
 
 CFG = CrossingConfig()
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from lab.experiment import metrics as m
+from lab.experiment import targets
+from lab.experiment.crossing import PHASE_CODE, FlightLog
+from lab.pilots.synthetic import TargetRing
 from schemas.common import Mode
 from services.common.vehicle import VehicleParams
 from services.controller.params import ControllerParams
-from services.experiment import metrics as m
-from services.experiment import targets
-from services.experiment.crossing import PHASE_CODE, FlightLog
-from services.pilot.synthetic import TargetRing
 
 IDLE, BAL, STAB = (PHASE_CODE[p] for p in sorted(PHASE_CODE, key=PHASE_CODE.get))
 

@@ -7,10 +7,10 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
+from lab.experiment.crossing import CrossingConfig, run_flight_in_process
+from lab.experiment.crossing_zenoh import run_flight_zenoh
+from lab.experiment.metrics import run_metrics
 from schemas.common import Mode
-from services.experiment.crossing import CrossingConfig, run_flight_in_process
-from services.experiment.crossing_zenoh import run_flight_zenoh
-from services.experiment.metrics import run_metrics
 
 pytestmark = [pytest.mark.zenoh]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.experiment.crossing import CrossingConfig
-from services.experiment.crossing_zenoh import LockstepDivergence, check_zenoh_recording
+from lab.experiment.crossing import CrossingConfig
+from lab.experiment.crossing_zenoh import LockstepDivergence, check_zenoh_recording
 
 CONFIG = CrossingConfig()
 PERIOD = 1.0 / CONFIG.imu_rate_hz

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 
 import pytest
 
+from lab.emulation.hardware import EmulatedGondola
 from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
@@ -26,7 +27,6 @@ from services.driver.hardware import bno055 as B
 from services.driver.hardware.backend import HardwareBackend
 from services.driver.hardware.config import HardwareConfig
 from services.driver.hardware.dryrun import dry_run_report
-from services.driver.hardware.emulation import EmulatedGondola
 from tests.helpers.procs import run_blimp
 
 CONFIG = DriverConfig(backend="hardware", vehicle_id="hw")

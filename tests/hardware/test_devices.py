@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
+from lab.emulation.hardware import EmulatedBno055, EmulatedI2CBus, EmulatedPca9685
 from services.driver.hardware import bno055 as B
 from services.driver.hardware import pca9685 as P
 from services.driver.hardware.bno055 import Bno055
 from services.driver.hardware.config import HardwareConfig, MotorChannel, load_hardware_config
-from services.driver.hardware.emulation import EmulatedBno055, EmulatedI2CBus, EmulatedPca9685
 from services.driver.hardware.mounting import Mounting
 from services.driver.hardware.pca9685 import Pca9685
 from services.driver.hardware.pwm import counts_for, prescale_for, pulse_us, throttle_from_pulse

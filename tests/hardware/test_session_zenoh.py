@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
+from lab.emulation.hardware import EmulatedGondola
 from services.common.bus import ZenohBus
 from services.common.runtime import ServiceRuntime
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.driver import service
 from services.driver.config import DriverConfig
 from services.driver.hardware.backend import HardwareBackend
-from services.driver.hardware.emulation import EmulatedGondola
 from tests.helpers.procs import BLIMP, free_port, spawn
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]

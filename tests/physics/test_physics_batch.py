@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import DT_S
 
+from lab.physics.batch import BatchBlimpModel, stack_states, unstack_states
 from services.common.vehicle import VehicleParams
-from services.driver.physics.batch import BatchBlimpModel, stack_states, unstack_states
 from services.driver.physics.disturbances import DisturbanceParams
 from services.driver.physics.model import BlimpModel
 from services.driver.physics.state import BlimpState

@@ -9,10 +9,10 @@ import pytest
 from conftest import DT_S
 from pydantic import ValidationError
 
+from lab.physics.scenarios import simulate
 from services.common.vehicle import VehicleParams
 from services.driver.physics.disturbances import DisturbanceParams, DisturbanceProcess
 from services.driver.physics.model import BlimpModel
-from services.driver.physics.scenarios import simulate
 from services.driver.physics.state import BlimpState
 
 

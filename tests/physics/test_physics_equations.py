@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import DT_S
 
+from lab.physics.scenarios import simulate
 from services.common.vehicle import VehicleParams, allocation_matrix
 from services.driver.physics.kinematics import (
     euler_from_quaternion,
@@ -17,7 +18,6 @@ from services.driver.physics.kinematics import (
     skew,
 )
 from services.driver.physics.model import BlimpModel, mass_matrix
-from services.driver.physics.scenarios import simulate
 from services.driver.physics.state import BlimpState
 
 

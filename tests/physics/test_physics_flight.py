@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import DT_S
 
+from lab.physics.scenarios import Trajectory, forward_step, simulate
 from services.common.vehicle import VehicleParams
 from services.driver.physics.imu import ImuModel
 from services.driver.physics.kinematics import rotation_matrix
 from services.driver.physics.model import BlimpModel, rotational_drag_eff_n_m_s
-from services.driver.physics.scenarios import Trajectory, forward_step, simulate
 from services.driver.physics.state import BlimpState
 
 

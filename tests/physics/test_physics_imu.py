@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import DT_S
 
+from lab.physics.scenarios import free_swing
 from services.common.vehicle import VehicleParams
 from services.driver.physics.imu import ImuModel, specific_force_m_s2
 from services.driver.physics.kinematics import quaternion_multiply
 from services.driver.physics.model import BlimpModel
-from services.driver.physics.scenarios import free_swing
 from services.driver.physics.state import BlimpState
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from services.bench.physics import run_physics_bench
-from services.driver.physics.plots import main, make_physics_plots
+from lab.bench.physics import run_physics_bench
+from lab.physics.plots import main, make_physics_plots
 
 
 def test_plots_are_written(tmp_path: Path) -> None:

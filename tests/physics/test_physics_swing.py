@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 from conftest import DT_S
 
-from services.common.vehicle import VehicleParams
-from services.driver.physics.model import BlimpModel
-from services.driver.physics.scenarios import (
+from lab.physics.scenarios import (
     forward_step,
     free_swing,
     oscillation_metrics,
@@ -18,6 +16,8 @@ from services.driver.physics.scenarios import (
     simulate,
     thruster_plane_wrench,
 )
+from services.common.vehicle import VehicleParams
+from services.driver.physics.model import BlimpModel
 from services.driver.physics.state import BlimpState
 
 

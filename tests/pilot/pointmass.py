@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from lab.pilots.scene import PerceivedState, TargetRing
+from lab.pilots.synthetic import SyntheticPilot
 from services.pilot.inputs import RawSticks
-from services.pilot.scene import PerceivedState, TargetRing
-from services.pilot.synthetic import SyntheticPilot
 
 DT_S = 0.02
 RING_AHEAD = TargetRing(centre_ned_m=(5.0, 0.0, 0.0), radius_m=0.4)

@@ -6,11 +6,11 @@ from collections.abc import Iterator
 
 import pytest
 
+from lab.emulation.virtual_joystick import VirtualGamepad, VirtualJoystickUnavailableError
 from schemas.common import Mode
 from services.pilot.inputs import RawSticks
 from services.pilot.joystick import JoystickConfig, JoystickSource
 from services.pilot.mapping import StickMapper
-from services.pilot.virtual_joystick import VirtualGamepad, VirtualJoystickUnavailableError
 
 pytestmark = pytest.mark.timeout(30)
 

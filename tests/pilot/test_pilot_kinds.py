@@ -7,14 +7,14 @@ import math
 
 import pytest
 
+from lab.pilots.kinds import PILOT_KINDS, AnalogPilot, make_pilot
+from lab.pilots.neuromuscular import NeuromuscularParams, NeuromuscularStick
+from lab.pilots.participants import DEFAULT_PARTICIPANTS
+from lab.pilots.perception import PerceptionNoise, perceive
+from lab.pilots.scene import PerceivedState
+from lab.pilots.synthetic import INTENTION_CHANGE_NORM, SyntheticPilot
+from lab.pilots.synthetic_source import parse_synthetic_arg
 from schemas.common import Mode
-from services.pilot.kinds import PILOT_KINDS, AnalogPilot, make_pilot
-from services.pilot.neuromuscular import NeuromuscularParams, NeuromuscularStick
-from services.pilot.participants import DEFAULT_PARTICIPANTS
-from services.pilot.perception import PerceptionNoise, perceive
-from services.pilot.scene import PerceivedState
-from services.pilot.synthetic import INTENTION_CHANGE_NORM, SyntheticPilot
-from services.pilot.synthetic_source import parse_synthetic_arg
 from tests.pilot.pointmass import DT_S, RING_AHEAD, PointMass, fly, still
 
 STILL_HAND = NeuromuscularParams(tremor_rms_norm=0.0, drift_rms_norm=0.0)

@@ -12,7 +12,7 @@ PURE_MODULES = [
     "services.pilot.inputs",
     "services.pilot.mapping",
     "services.pilot.script",
-    "services.pilot.synthetic",
+    "lab.pilots.synthetic",
 ]
 FORBIDDEN = {"zenoh", "rerun", "time", "os", "datetime", "pygame", "termios", "subprocess"}
 PROJECT_ROOTS = ("services", "schemas")

@@ -4,11 +4,11 @@ script does neither; the session's one-line summary follows from it."""
 
 from __future__ import annotations
 
+from lab.pilots.synthetic_source import make_synthetic_source
 from services.pilot.inputs import FliesThroughARing, PilotSource, SeesTheVehicle, ShowsStatus
 from services.pilot.keyboard import KeyboardSource
 from services.pilot.script import ScriptSource, parse_maneuver
 from services.pilot.service import PilotConfig, task_summary
-from services.pilot.synthetic_source import make_synthetic_source
 
 
 def test_synthetic_pilot_sees_the_vehicle_and_reports_its_ring_pass():

@@ -7,12 +7,12 @@ import math
 
 import pytest
 
+from lab.pilots.participants import DEFAULT_PARTICIPANTS, ParticipantTraits
+from lab.pilots.scene import PerceivedState, TargetRing, Vector
+from lab.pilots.synthetic import DelayLine, SyntheticPilot, SyntheticSource
 from schemas.common import Header, Mode
 from schemas.truth import VehicleTruth
 from services.pilot.inputs import PilotSource, RawSticks
-from services.pilot.participants import DEFAULT_PARTICIPANTS, ParticipantTraits
-from services.pilot.scene import PerceivedState, TargetRing, Vector
-from services.pilot.synthetic import DelayLine, SyntheticPilot, SyntheticSource
 from tests.pilot.pointmass import DT_S, RING_AHEAD, PointMass, fly, still
 
 

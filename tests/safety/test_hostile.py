@@ -150,6 +150,6 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
             "no hostile motor command applied"
         # Memory: mailboxes are bounded and oversized payloads are refused before they are
         # copied. What remains is zenoh's own: a burst of 4 MB payloads grows a bare zenoh-python
-        # subscriber too (tests/safety/big_payload_rss.py), ~20 MB here for the 5 per topic.
+        # subscriber too (lab/measure/big_payload_rss.py), ~20 MB here for the 5 per topic.
         for name in rss0:
             assert rss1[name] - rss0[name] < 40.0, (name, rss0, rss1)

@@ -8,9 +8,9 @@ from typing import Any
 
 import rerun as rr
 
+from lab.telemetry.demo import publish_synthetic
 from services.common.bus import MemoryBus
 from services.telemetry.config import TelemetryConfig
-from services.telemetry.demo import publish_synthetic
 from services.telemetry.service import TelemetryPipeline
 
 DURATION_S = 3.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.bench.telemetry import run_telemetry_bench
+from lab.bench.telemetry import run_telemetry_bench
 
 
 def _accounted(result: dict) -> None:

@@ -22,6 +22,12 @@ from dashboards.export import (
     read_transforms,
 )
 from dashboards.frames import euler_from_quat
+from lab.telemetry.synthetic import (
+    SERVICES,
+    attitude_at,
+    position_at,
+    window_phase_at,
+)
 from schemas.common import Header
 from schemas.imu import ImuSample
 from schemas.topics import (
@@ -37,12 +43,6 @@ from services.common.runtime import ServiceRuntime
 from services.telemetry import service
 from services.telemetry.config import TelemetryConfig
 from services.telemetry.service import TelemetryPipeline, vehicle_of
-from services.telemetry.synthetic import (
-    SERVICES,
-    attitude_at,
-    position_at,
-    window_phase_at,
-)
 from tests.telemetry.recorded import DURATION_S, RATE_HZ, record_session
 
 VIDS = ("blimp1", "blimp2")

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-PURE = [REPO / "services" / "telemetry" / "synthetic.py", REPO / "services" / "telemetry" /
+PURE = [REPO / "lab" / "telemetry" / "synthetic.py", REPO / "services" / "telemetry" /
         "config.py", REPO / "dashboards" / "frames.py"]
 
 
@@ -40,7 +40,7 @@ def test_dashboards_do_not_import_zenoh_or_the_bus(path: Path):
 
 
 def test_importing_the_pure_modules_loads_neither_zenoh_nor_rerun():
-    code = ("import sys, services.telemetry.synthetic, services.telemetry.config, "
+    code = ("import sys, lab.telemetry.synthetic, services.telemetry.config, "
             "dashboards.frames; print(sorted({'zenoh', 'rerun'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
                          timeout=60, check=True).stdout.strip()

@@ -1,7 +1,7 @@
 """The I2C bus the device drivers use: the few SMBus calls they need, behind a Protocol.
 
 On the SBC it is smbus2.SMBus (the `vehicle` extra); in the tests an emulated bus
-(services/driver/hardware/emulation.py). Errors are OSError (EIO, EREMOTEIO, ETIMEDOUT...), as
+(lab/emulation/hardware.py). Errors are OSError (EIO, EREMOTEIO, ETIMEDOUT...), as
 the Linux i2c-dev driver reports them.
 """
 

@@ -1,6 +1,5 @@
-"""Pure blimp physics for the simulator: 6-DOF model, batch model, IMU and disturbances."""
+"""Pure blimp physics for the simulator: 6-DOF model, IMU and disturbances."""
 
-from services.driver.physics.batch import BatchBlimpModel, stack_states, unstack_states
 from services.driver.physics.disturbances import DisturbanceParams, DisturbanceProcess
 from services.driver.physics.imu import ImuModel, ImuReading, specific_force_m_s2
 from services.driver.physics.kinematics import (
@@ -20,7 +19,6 @@ from services.driver.physics.state import (
 
 __all__ = [
     "STATE_SIZE",
-    "BatchBlimpModel",
     "BlimpModel",
     "BlimpState",
     "DisturbanceParams",
@@ -32,7 +30,5 @@ __all__ = [
     "quaternion_from_euler",
     "rotation_matrix",
     "specific_force_m_s2",
-    "stack_states",
-    "unstack_states",
     "wrench_at_point",
 ]

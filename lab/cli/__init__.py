@@ -1,0 +1,1 @@
+"""The lab's commands of the `blimp` command line."""

@@ -1,0 +1,1 @@
+"""Emulated devices for tests: the I2C IMU and PWM boards, a virtual joystick."""

@@ -1,0 +1,1 @@
+"""Synthetic telemetry streams and the dashboard demo that logs them with no vehicle."""
