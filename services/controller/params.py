@@ -66,8 +66,8 @@ class WindowParams(_Section):
         ge=0.0,
         le=2.0,
         description="T_s: stabilising phase after the balancing phase, s. balancing_s + "
-        "stabilising_s = window_s: a set of one of the three alone keeps the other two "
-        "consistent (WINDOW_RULE).",
+        "stabilising_s = window_s, always: a set that names only some of the three has the "
+        "sum completed by the one it does not name (WINDOW_RULE).",
         json_schema_extra=meta("s"),
     )
     hand_back: Literal["repeat", "literal"] = Field(

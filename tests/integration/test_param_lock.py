@@ -74,6 +74,13 @@ def test_safety_is_locked_while_armed_and_the_window_rule_holds_over_processes(t
         assert (window["window.window_s"], window["window.balancing_s"],
                 window["window.stabilising_s"]) == (0.2, 0.12, 0.08)
 
+        # the same rule when the queryable is asked directly (any client, not only the CLI)
+        direct = query(f, {"op": "set", "source": "ground",
+                           "values": {"window.stabilising_s": 0.05}})
+        assert direct.ok, direct.error
+        assert (direct.values["window.balancing_s"], direct.values["window.stabilising_s"]) == \
+            (0.15, 0.05)
+
         f.ground.arm_and_fly()
         refused = blimp_param(f, "set", "safety.pilot_timeout_s=0.6")
         assert refused.returncode == 2 and refused.stderr.strip() == REFUSED, refused.stderr
