@@ -24,7 +24,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dashboards.rrd_writer import RrdFileWriter
-from dashboards.screenshot import rerun_executable, viewer_env
+from lab.screenshot import rerun_executable, viewer_env
 
 APPLICATION_ID = "blimp"
 
