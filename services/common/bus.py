@@ -20,11 +20,12 @@ import time
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Generic, Protocol, TypeVar
+from typing import Any, Generic, Literal, Protocol, TypeVar
 
 from pydantic import BaseModel
 
 from schemas.codec import DecodeError, RejectKind, decode, encode
+from schemas.signing import Proof, Refused
 from schemas.topics import Qos, Topic, key_matches, topic_for_key
 from services.common.bus_signing import BusSigning
 from services.common.mailbox import Dispatcher
@@ -172,34 +173,37 @@ class _BusBase:
             self._log_callback_error(topic.name)
 
     def _verified(self, topic: Topic, key: str, payload: bytes,
-                  attachment: bytes | None) -> Any:
+                  attachment: bytes | None) -> Proof | Literal[False] | None:
         """The signature's Proof, None when nothing is to be checked, False when refused
         (counted under the refusal's kind)."""
         if self.signing is None:
             return None
         verdict = self.signing.verify(topic, key, payload, attachment)
-        if verdict is None or not hasattr(verdict, "kind"):
+        if not isinstance(verdict, Refused):
             return verdict
         self.stats.reject(topic.name, DecodeError(
             f"{topic.model.__name__}: {verdict.reason}", verdict.kind))
         return False
 
-    def _signed_by_sender(self, topic: Topic, proof: Any, message: Any) -> bool:
+    def _signed_by_sender(self, topic: Topic, proof: Proof, message: Any) -> bool:
         refused = BusSigning.check_message(proof, message)
         if refused is not None:
             self.stats.reject(topic.name, DecodeError(
                 f"{topic.model.__name__}: {refused.reason}", refused.kind))
         return refused is None
 
-    def _refused_query(self, key: str, payload: bytes | None,
-                       attachment: bytes | None) -> bytes | None:
+    def _refused_query(self, key: str, payload: bytes | None, attachment: bytes | None,
+                       max_payload_bytes: int) -> bytes | None:
         """A signed queryable (the controller's parameters) answers only signed queries of
-        an allowed role: the refusal's reply, or None to go on."""
+        an allowed role: the refusal's reply, or None to go on (an oversized request goes on to
+        be refused by its size, unhashed)."""
         topic = topic_for_key(key)
         if self.signing is None or topic is None:
             return None
+        if payload is not None and len(payload) > max_payload_bytes:
+            return None
         verdict = self.signing.verify(topic, key, payload or b"", attachment)
-        if verdict is None or not hasattr(verdict, "kind"):
+        if not isinstance(verdict, Refused):
             return None  # checked: signed by a role the topic allows (the ground station)
         self.stats.reject(topic.name, DecodeError(f"query: {verdict.reason}", verdict.kind))
         return json.dumps({"ok": False,
@@ -377,7 +381,8 @@ class ZenohBus(_BusBase):
         def handle(query: Any) -> None:
             payload = query.payload.to_bytes() if query.payload is not None else None
             attachment = query.attachment.to_bytes() if query.attachment is not None else None
-            refused = self._refused_query(str(query.key_expr), payload, attachment)
+            refused = self._refused_query(str(query.key_expr), payload, attachment,
+                                          max_payload_bytes)
             answer = refused if refused is not None else _checked_query(
                 handler, payload, max_payload_bytes)
             with contextlib.suppress(Exception):  # the querier may be gone

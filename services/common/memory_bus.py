@@ -108,7 +108,7 @@ class MemoryBus(_BusBase):
         answers = []
         for bus, qkey, handler, limit in list(self._list(_QUERYABLES)):
             if _intersects(qkey, key):
-                refused = bus._refused_query(key, payload, signature)
+                refused = bus._refused_query(key, payload, signature, limit)
                 answers.append(refused if refused is not None
                                else _checked_query(handler, payload, limit))
         return answers
