@@ -12,9 +12,9 @@ from schemas.common import Frozen, ServiceName
 class ParamRequest(Frozen):
     """A get (values empty) or a set (values given) of named parameters.
 
-    A set names its `source`, which must be one of `CONTROLLER_PARAMS.allowed_sources`. The name
-    is declared, not proven: on a link that leaves the machine the router's access control is
-    what admits only the ground station's identity to query this key (deploy/zenoh/).
+    A set names its `source`, which must be one of `CONTROLLER_PARAMS.allowed_sources`. With role
+    keys installed the query itself is proven: the controller answers only queries signed with
+    the ground key (schemas.signing); unsigned, the name is only declared.
     """
 
     op: str = Field(pattern=r"^(get|set)$")

@@ -279,3 +279,14 @@ def test_every_service_start_warns_about_unsigned_commands_and_an_insecure_link(
     runtime.stop.set()
     runtime.shutdown()
     assert [r.getMessage() for r in caplog.records if r.name == "controller"] == warnings
+
+
+def test_the_sim_banner_says_what_unsigned_operation_allows(tmp_path):
+    from services.sim import SimConfig, signing_banner
+
+    unsigned = signing_banner(SimConfig())
+    assert unsigned.startswith("commands are NOT signed")
+    for allowed in ("pilot commands (arm, fly, takeover)", "motor commands", "IMU samples",
+                    "parameter sets", "--secure"):
+        assert allowed in unsigned, allowed
+    assert signing_banner(SimConfig(keys_dir=tmp_path)).startswith("commands signed")
