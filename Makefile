@@ -10,10 +10,10 @@ ARGS ?=
 
 .PHONY: sim test bench lint system-deps plots screenshot web-lag native-lag pilot-screenshot experiment schemas clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml lab/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	$(BIN)/python -m pip install -q -e ".[dev]" -e ./lab
 	$(BIN)/rerun analytics disable >/dev/null 2>&1 || true
 	touch $(STAMP)
 
@@ -41,7 +41,7 @@ screenshot: $(STAMP) system-deps
 
 # The keyboard pilot's terminal UI, as the README shows it (rich renders SVG; Chromium the PNG).
 pilot-screenshot: $(STAMP) system-deps
-	$(BIN)/python -m services.pilot.tui --svg docs/img/keyboard.svg --png docs/img/keyboard.png
+	$(BIN)/python -m lab.keyboard_picture --svg docs/img/keyboard.svg --png docs/img/keyboard.png
 
 # The browser lag measurement (Playwright + Chromium on `blimp sim --web`) and its README figure.
 web-lag: $(STAMP) system-deps

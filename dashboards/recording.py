@@ -23,7 +23,7 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
-from lab.screenshot import rerun_executable, viewer_env
+from dashboards.viewer import rerun_executable, viewer_env
 
 APPLICATION_ID = "blimp"
 

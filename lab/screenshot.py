@@ -10,44 +10,23 @@ from __future__ import annotations
 
 import contextlib
 import glob
-import importlib.util
 import os
-import shutil
 import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 from typing import IO
 
+from dashboards.viewer import RendererUnavailable, rerun_executable, viewer_env
+
 VULKAN_ICD_GLOBS = ("/usr/share/vulkan/icd.d/*.json", "/etc/vulkan/icd.d/*.json")
-
-
-class RendererUnavailable(RuntimeError):
-    """No graphics stack the headless viewer can render with; the message says what to install."""
 
 
 class ScreenshotError(RuntimeError):
     """The viewer started but the screenshot failed (timeout, bad file)."""
-
-
-def rerun_executable() -> Path:
-    """The Rerun viewer binary of this environment (not the Python wrapper, so it can be killed)."""
-    spec = importlib.util.find_spec("rerun_cli")
-    if spec is not None and spec.origin is not None:
-        binary = Path(spec.origin).parent / "rerun"
-        if binary.exists():
-            return binary
-    beside = Path(sys.executable).parent / "rerun"
-    if beside.exists():
-        return beside
-    found = shutil.which("rerun")
-    if found:
-        return Path(found)
-    raise RendererUnavailable("the rerun executable was not found (pip install rerun-sdk)")
 
 
 def vulkan_drivers() -> list[str]:
@@ -75,18 +54,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def viewer_env() -> dict[str, str]:
-    """Environment of a viewer child: no log toasts in the picture, a runtime dir for winit.
-
-    Analytics are a per-user setting in Rerun 0.41 (`rerun analytics disable`); it reads no
-    environment variable to turn them off.
-    """
-    env = dict(os.environ)
-    env.setdefault("RUST_LOG", "error")
-    env.setdefault("XDG_RUNTIME_DIR", tempfile.gettempdir())
-    return env
 
 
 class HeadlessViewer:

@@ -156,13 +156,21 @@ def child_argv(name: str, config: SimConfig) -> list[str]:
                 "--set", "exit_when_done=true", *config.pilot_args]
     elif name == "telemetry":
         cli += ["--vehicle", config.vehicle_id, *vehicle_file, *config.telemetry_args]
-        if config.pilot.startswith("synthetic"):
-            cli += ["--set", f"rings={json.dumps([_synthetic_ring()])}"]
+        if _flies_to_ring(config.pilot):
+            cli += ["--set", f"rings={json.dumps([_pilot_ring()])}"]
     return cli
 
 
-def _synthetic_ring() -> dict[str, object]:
-    """The synthetic pilot's target ring, drawn by telemetry in the 3D scene."""
+def _flies_to_ring(pilot: str) -> bool:
+    """The pilot's input kind (a plugin's) flies to the target ring."""
+    from services.plugins import pilot_inputs
+
+    kind = pilot_inputs().get(pilot.partition(":")[0])
+    return kind is not None and kind.flies_to_ring
+
+
+def _pilot_ring() -> dict[str, object]:
+    """The pilot's target ring, drawn by telemetry in the 3D scene."""
     from services.pilot.service import PilotConfig
 
     ring = PilotConfig().ring
@@ -283,13 +291,13 @@ def prepare_pilot(spec: str, maneuvers_dir: Path) -> tuple[str, list[str]]:
         from services.pilot.script import load_maneuver
 
         load_maneuver(Path(resolved.split(":", 1)[1]))
-    elif kind == "synthetic":
-        from lab.pilots.synthetic_source import participant_traits
-
-        participant_traits(resolved.partition(":")[2])
     elif kind not in ("keyboard", "joystick"):
-        raise ConfigError(f"--pilot {spec!r}: use script:FILE, keyboard, joystick[:DEVICE] or "
-                          "synthetic[:N]")
+        from services.plugins import input_usage, pilot_inputs
+
+        plugin = pilot_inputs().get(kind)
+        if plugin is None:
+            raise ConfigError(f"--pilot {spec!r}: use {input_usage()}")
+        plugin.check(resolved.partition(":")[2])
     return resolved, []
 
 

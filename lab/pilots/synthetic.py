@@ -306,12 +306,15 @@ class SyntheticSource:
 
     Explicit `observe` times must be on the poll clock. With `end_after_pass_s`
     the source ends that long after the pilot saw itself pass the ring; otherwise it holds
-    neutral sticks for ever.
+    neutral sticks for ever. With `give_up_s` it ends at that time whatever happened (the pilot
+    has had its chance).
     """
 
-    def __init__(self, pilot: SyntheticPilot, end_after_pass_s: float | None = None) -> None:
+    def __init__(self, pilot: SyntheticPilot, end_after_pass_s: float | None = None,
+                 give_up_s: float | None = None) -> None:
         self.pilot = pilot
         self.end_after_pass_s = end_after_pass_s
+        self.give_up_s = give_up_s
         self._closed = False
         self._pending: PerceivedState | None = None
 
@@ -347,6 +350,8 @@ class SyntheticSource:
             and passed_t_s is not None
             and t_s >= passed_t_s + self.end_after_pass_s
         ):
+            return None
+        if self.give_up_s is not None and t_s >= self.give_up_s:
             return None
         return self.pilot.decide(t_s)
 

@@ -45,8 +45,35 @@ def _participant(arg: str) -> ParticipantTraits:
     return DEFAULT_PARTICIPANTS[index - 1]
 
 
-def make_synthetic_source(arg: str, config: Any) -> SyntheticSource:
-    """The synthetic pilot for `--input synthetic[:N]` with the config's ring and seed."""
+def make_synthetic_source(arg: str, config: Any, *, end_after_pass_s: float | None = None,
+                          give_up_s: float | None = None) -> SyntheticSource:
+    """The synthetic pilot for `--input synthetic[:N]` with the config's ring and seed; it ends
+    `end_after_pass_s` after the pass (default: the config's), and at `give_up_s` if given."""
     traits, kind = parse_synthetic_arg(arg)
     pilot = make_pilot(kind, traits, config.ring, seed=config.synthetic_seed, mode=None, arm=True)
-    return SyntheticSource(pilot, end_after_pass_s=config.synthetic_end_after_pass_s)
+    if end_after_pass_s is None:
+        end_after_pass_s = config.synthetic_end_after_pass_s
+    return SyntheticSource(pilot, end_after_pass_s=end_after_pass_s, give_up_s=give_up_s)
+
+
+class SyntheticInput:
+    """`--input synthetic[:N[:KIND]]`, the pilot input kind the lab adds to the product
+    (entry point `blimp.pilot_inputs`, `services.plugins.PilotInputKind`)."""
+
+    usage = "synthetic[:N]"
+    flies_to_ring = True
+
+    def check(self, arg: str) -> None:
+        parse_synthetic_arg(arg)
+
+    def make_source(self, arg: str, config: Any) -> SyntheticSource:
+        """The pilot service's source: it gives up at `synthetic_give_up_s`; with
+        `exit_when_done` it ends a little after the pass (the session ends with the task)."""
+        end_after_pass_s = config.synthetic_end_after_pass_s
+        if config.exit_when_done and end_after_pass_s is None:
+            end_after_pass_s = 2.0
+        return make_synthetic_source(arg, config, end_after_pass_s=end_after_pass_s,
+                                     give_up_s=config.synthetic_give_up_s)
+
+
+SYNTHETIC = SyntheticInput()

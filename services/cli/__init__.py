@@ -8,30 +8,27 @@ Flags: `--flight-mode` is always the flight mode, `--zenoh-mode` always the Zeno
 the old `--mode` is refused with a hint.
 
 This module is the table of commands; they live by concern in `service_commands` (one service
-each), `sim_command`, `experiment_commands` and `tool_commands`, on the shared pieces of
-`common` (options, the `error:` guard, the checks, the service runner).
+each), `sim_command` and `tool_commands`, on the shared pieces of `common` (options, the `error:`
+guard, the checks, the service runner). Installed plugins add theirs after the table
+(`services.plugins`, entry-point group `blimp.commands`): the lab's `experiment`, `bench`,
+`sim-plots` and `dashboard screenshot`.
 """
 
 from __future__ import annotations
 
 import typer
 
-from lab.cli import experiment_commands
 from services.cli import service_commands, sim_command, tool_commands
-from services.cli.common import setup_logging as _setup_logging  # services/mavlink/cli.py's
+from services.plugins import register_commands
 
-__all__ = ["app", "main", "_setup_logging"]
+__all__ = ["app", "main"]
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Human-assistive piloting of an indoor blimp: services, sim and tools.")
 schemas_app = typer.Typer(no_args_is_help=True, help="Message schemas.")
 param_app = typer.Typer(no_args_is_help=True, help="Read and change controller parameters live.")
-dashboard_app = typer.Typer(no_args_is_help=True, help="Dashboard tools.")
-experiment_app = typer.Typer(no_args_is_help=True, help="Experiments of the paper.")
 app.add_typer(schemas_app, name="schemas")
 app.add_typer(param_app, name="param")
-app.add_typer(dashboard_app, name="dashboard")
-app.add_typer(experiment_app, name="experiment")
 
 # The commands in the order `blimp --help` lists them.
 app.command()(service_commands.driver)
@@ -40,18 +37,15 @@ app.command()(service_commands.pilot)
 app.command()(service_commands.telemetry)
 app.command()(tool_commands.replay)
 app.command()(tool_commands.export)
-dashboard_app.command("screenshot")(tool_commands.dashboard_screenshot)
 app.command()(service_commands.router)
 app.command()(sim_command.sim)
 app.command("mavlink")(service_commands.mavlink_bridge)
-experiment_app.command("crossing")(experiment_commands.experiment_crossing)
-experiment_app.command("tradeoff")(experiment_commands.experiment_tradeoff)
 schemas_app.command("export")(tool_commands.schemas_export)
 app.command()(tool_commands.topics)
 param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
-app.command()(tool_commands.bench)
-app.command("sim-plots")(tool_commands.sim_plots)
+
+register_commands(app)  # after the table: a plugin cannot take a product command's name
 
 
 def main() -> None:

@@ -51,13 +51,12 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError, SessionBusyError,
                                          MissingExtraError]
-    from lab.screenshot import RendererUnavailable, ScreenshotError
+    from dashboards.viewer import RendererUnavailable
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
     from services.secure import SecureSetupError
 
-    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
-               SecureSetupError]
+    errors += [ManeuverFileError, RendererUnavailable, KeyboardUnavailableError, SecureSetupError]
     return tuple(errors)
 
 

@@ -1,5 +1,4 @@
-"""The ground tools: `replay`, `export`, `dashboard screenshot`, `schemas export`, `topics`,
-`param get|set`, `bench` and `sim-plots`."""
+"""The ground tools: `replay`, `export`, `schemas export`, `topics`, `param get|set`."""
 
 from __future__ import annotations
 
@@ -50,25 +49,6 @@ def export(
             raise CliError(f"{rrd}: no such recording")
         for path in export_rrd(rrd, out or rrd.with_suffix(""), fmt):
             typer.echo(str(path))
-        return 0
-
-    guarded(main)
-
-
-def dashboard_screenshot(
-    rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
-    out_png: Annotated[Path, typer.Argument(help="PNG to write.")],
-    width: int = 1280, height: int = 720,
-) -> None:
-    """Render the dashboard of a recording to a PNG with the headless native viewer."""
-
-    def main() -> int:
-        from lab.screenshot import screenshot
-
-        if not rrd.is_file():
-            raise CliError(f"{rrd}: no such recording")
-        screenshot(rrd, out_png, size=(width, height))
-        typer.echo(str(out_png))
         return 0
 
     guarded(main)
@@ -130,41 +110,5 @@ def param_set(
         check_vehicle_id(vehicle_id)
         return _param_query(vehicle_id, connect, {"op": "set", "source": "ground",
                                                  "values": parse_set(assignments)})
-
-    guarded(main)
-
-
-def bench(
-    group: Annotated[str, typer.Argument(
-        help="latency, loop, sim, telemetry, soak or all.")] = "all",
-    quick: Annotated[bool, typer.Option(help="Short runs (keeps the command working).")] = False,
-    json_file: Annotated[Path | None, typer.Option(
-        "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
-    minutes: Annotated[float | None, typer.Option(
-        help="Soak length, min (default 10; 0.1 with --quick).")] = None,
-) -> None:
-    """Measure every speed figure with its target: a table, and JSON with the machine and load."""
-
-    def main() -> int:
-        from lab.bench import BenchArgumentError
-        from lab.bench import main as bench_main
-
-        try:
-            return bench_main(group, quick, json_file, minutes, echo=typer.echo)
-        except BenchArgumentError as exc:
-            raise CliError(str(exc)) from exc
-
-    guarded(main)
-
-
-def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.")] = Path("docs/img")) -> None:
-    """Plot a free swing and a forward-thrust step (pitch versus time) of the sim."""
-
-    def main() -> int:
-        from lab.physics.plots import make_physics_plots
-
-        for path in make_physics_plots(out_dir):
-            typer.echo(str(path))
-        return 0
 
     guarded(main)

@@ -79,7 +79,7 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     is attached to when no endpoint was given)."""
     import contextlib
 
-    from services.cli import _setup_logging
+    from services.cli.common import setup_logging
     from services.common.bus import ZenohBus
     from services.common.runtime import ServiceRuntime
     from services.common.zenoh_config import build_config as zenoh_config
@@ -93,7 +93,7 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     except ValidationError as exc:
         raise BridgeArgumentError(str(exc).splitlines()[0]) from None
     settings = settings_for(cfg.vehicles)
-    _setup_logging()
+    setup_logging()
     if settings.connect:
         logging.getLogger("mavlink").info("zenoh: connecting to %s", " ".join(settings.connect))
     with contextlib.ExitStack() as stack:

@@ -16,7 +16,6 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from lab.pilots.scene import TargetRing
 from schemas.common import Header, VehicleId
 from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
@@ -39,7 +38,9 @@ from services.pilot.inputs import (
     ShowsStatus,
 )
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.ring import TargetRing
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
+from services.plugins import input_usage, pilot_inputs
 
 log = logging.getLogger("pilot")
 
@@ -49,7 +50,8 @@ class PilotConfig(BaseModel):
 
     vehicle_id: VehicleId = "blimp1"
     input: str = Field(f"script:{SHIPPED_MANEUVERS_DIR / 'default.txt'}",
-                       description="script:FILE, keyboard, joystick[:DEVICE], synthetic[:N].")
+                       description="script:FILE, keyboard, joystick[:DEVICE], or a plugin's "
+                                   "kind (the lab's synthetic[:N]).")
     rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
     poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")
     lockstep: bool = False
@@ -60,7 +62,8 @@ class PilotConfig(BaseModel):
     ring: TargetRing = Field(
         TargetRing(centre_ned_m=(4.5, 2.5, -1.5), radius_m=0.5,
                    normal_ned=(4.5, 2.5, 0.0)),
-        description="Synthetic pilot's target ring (centre NED, radius, passage direction).")
+        description="The pilot's target ring (centre NED, radius, passage direction): the lab's "
+                    "synthetic pilot flies to it.")
     synthetic_seed: int | None = Field(
         None, description="Synthetic pilot's random seed; None = the participant's own.")
     synthetic_end_after_pass_s: float | None = Field(
@@ -89,15 +92,10 @@ def make_source(config: PilotConfig) -> PilotSource:
         from services.pilot.joystick import JoystickSource
 
         return JoystickSource(device=arg or None)
-    if kind == "synthetic":
-        from lab.pilots.synthetic_source import make_synthetic_source
-
-        if config.exit_when_done and config.synthetic_end_after_pass_s is None:
-            # The session ends with the task: a little after the pass, not never.
-            config = config.model_copy(update={"synthetic_end_after_pass_s": 2.0})
-        return make_synthetic_source(arg, config)
-    raise ConfigError(
-        f"--input {config.input!r}: use script:FILE, keyboard, joystick[:DEVICE] or synthetic[:N]")
+    plugin = pilot_inputs().get(kind)
+    if plugin is not None:  # a kind an installed plugin adds (the lab's synthetic pilots)
+        return plugin.make_source(arg, config)
+    raise ConfigError(f"--input {config.input!r}: use {input_usage()}")
 
 
 TASK_DONE = "task done: "
@@ -139,13 +137,10 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
         runtime.counters["published"] += 1
         return command
 
-    give_up_s = config.synthetic_give_up_s if config.input.startswith("synthetic") else None
     done: dict[str, float | str] = {}
 
     def sample(t_s: float) -> MappedSticks:
         raw = None if ended.is_set() else source.poll(t_s)
-        if raw is not None and give_up_s is not None and t_s >= give_up_s:
-            raw = None  # the synthetic pilot has had its chance: the task is over
         if raw is None:
             if not ended.is_set():
                 ended.set()

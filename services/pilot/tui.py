@@ -2,18 +2,17 @@
 
 Built with `rich` (already installed with typer; its `Live` display redraws a panel in place and
 its recording console renders the same panel to text or SVG, which the tests and the README
-picture use). `render` is pure: it takes what to show and returns a renderable. The vehicle's
-mode, arming, failsafe and window phase come from its latest `ControllerStatus`; the link state
-is how long ago that status arrived (`link_age_s`, on the pilot's own clock).
+picture, lab/keyboard_picture.py, use). `render` is pure: it takes what to show and returns a
+renderable. The vehicle's mode, arming, failsafe and window phase come from its latest
+`ControllerStatus`; the link state is how long ago that status arrived (`link_age_s`, on the
+pilot's own clock).
 """
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 from typing import Any
 
-from rich.console import Console, Group
+from rich.console import Group
 from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
@@ -69,44 +68,3 @@ def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_
     state.add_row("link", link, "sent", Text(f"{buttons}  mode request {request}"))
     return Panel(Group(bars, Text(""), state, Text(""), Text(key_help, style="dim")),
                  title=title, border_style="blue")
-
-
-def demo_panel() -> Panel:
-    """A representative panel (for the README picture)."""
-    from types import SimpleNamespace
-
-    from services.pilot.keyboard import KEY_HELP
-
-    status = SimpleNamespace(mode=SimpleNamespace(value="assist"), armed=True,
-                             failsafe=SimpleNamespace(value="ok"),
-                             window_phase=SimpleNamespace(value="balancing"))
-    return render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description="Render the keyboard pilot's UI to SVG/PNG.")
-    parser.add_argument("--svg", type=Path, required=True)
-    parser.add_argument("--png", type=Path, help="Also a PNG (via headless Chromium).")
-    args = parser.parse_args()
-    with open("/dev/null", "w") as sink:
-        console = Console(record=True, width=100, file=sink)
-        console.print(demo_panel())
-    args.svg.parent.mkdir(parents=True, exist_ok=True)
-    console.save_svg(str(args.svg), title="blimp pilot --input keyboard")
-    if args.png:
-        from playwright.sync_api import sync_playwright
-
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=[
-                "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update",
-                "--disable-sync"])
-            page = browser.new_page(viewport={"width": 1000, "height": 420})
-            page.goto(args.svg.resolve().as_uri())
-            page.screenshot(path=str(args.png))
-            browser.close()
-    print(args.svg)
-
-
-if __name__ == "__main__":
-    main()
