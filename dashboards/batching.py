@@ -15,6 +15,7 @@ from typing import Any
 
 import rerun as rr
 
+from dashboards.blueprint import live_layout
 from dashboards.colours import rgba
 from dashboards.columns import EventStream, ScalarStream, Times, columns_of, thin, time_columns
 from dashboards.paths import body_path
@@ -57,7 +58,8 @@ class BatchingLogger:
         if rec is not None:
             self.sinks.append(DirectSink(rec))
         if live_rec is not None:
-            self.sinks.append(QueuedSink(live_rec, thin_period_s=self.options.live_period_s))
+            self.sinks.append(QueuedSink(live_rec, layout=live_layout(),
+                                         thin_period_s=self.options.live_period_s))
         self._scalars: dict[tuple[tuple[str, ...], tuple[str, ...]], ScalarStream] = {}
         self._states: dict[tuple[str, tuple[str, ...]], EventStream] = {}
         self._texts: dict[tuple[str, tuple[str, ...]], EventStream] = {}

@@ -197,19 +197,17 @@ class QueuedSink:
     """The live viewers' sink: a bounded queue, a sender thread, and a `LiveLayout`.
 
     The sender takes everything queued right after a flush of the logger, at most every
-    `send_period_s`, and sends it shaped by the layout (see the module doc; by default
+    `send_period_s`, and sends it shaped by the layout (see the module doc; the telemetry's is
     `dashboards.blueprint.live_layout()`); when the queue is full, sends are dropped and counted,
     never blocking the logger. `thin_period_s`: scalar streams give this sink at most one row per
     this much vehicle time. Static data and blueprints are never dropped (they wait for room, up
     to a second).
     """
 
-    def __init__(self, rec: rr.RecordingStream, *, thin_period_s: float | None = 0.1,
-                 send_period_s: float = 0.4, layout: LiveLayout | None = None,
+    def __init__(self, rec: rr.RecordingStream, *, layout: LiveLayout,
+                 thin_period_s: float | None = 0.1, send_period_s: float = 0.4,
                  max_pending: int = 5000) -> None:
-        if layout is None:
-            from dashboards.blueprint import live_layout
-            layout = live_layout()
+        # The layout is given, not looked up: the blueprint builds it from this module's types.
         self.rec = rec
         self.thin_period_s = thin_period_s
         self.send_period_s = send_period_s

@@ -30,6 +30,11 @@ BLIMP = [sys.executable, "-m", "services.cli"]
 REPO = Path(__file__).resolve().parents[2]
 
 
+def child_env() -> dict[str, str]:
+    """The environment of a child process: unbuffered output, no Rerun analytics."""
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"}
+
+
 @dataclass
 class Endpoints:
     """Who listens where, and what each participant connects to."""
@@ -85,7 +90,7 @@ class Children:
         proc = subprocess.Popen(
             argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,  # type: ignore[arg-type]
             start_new_session=True, cwd=REPO,
-            env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"})
+            env=child_env())
         self.procs[name] = proc
         return proc
 

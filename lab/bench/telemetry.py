@@ -28,7 +28,8 @@ import rerun as rr
 
 from lab.bench.telemetry_sender import traffic as make_traffic
 from schemas.topics import CONTROLLER_STATUS, IMU, MOTOR_COMMAND, SIM_TRUTH
-from services.common.bus import MemoryBus, ZenohBus
+from services.common.bus import ZenohBus
+from services.common.memory_bus import MemoryBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from services.sim import free_tcp_port
 from services.telemetry.config import TelemetryConfig

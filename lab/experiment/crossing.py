@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from lab.closed_loop import closed_loop
 from lab.experiment.flightlog import (  # noqa: F401  (re-exported: the flying code's type)
     PHASE_CODE,
     PHASE_NAMES,
@@ -53,7 +54,7 @@ from lab.experiment.variants import DEFAULT_VARIANTS, VARIANTS
 from lab.pilots.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from lab.pilots.synthetic import DEFAULT_PARTICIPANTS, TargetRing
 from lab.pilots.synthetic_source import make_synthetic_source
-from schemas.common import Header, Mode, Vec3, WindowPhase
+from schemas.common import Mode, Vec3, WindowPhase
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from schemas.truth import VehicleTruth
@@ -288,41 +289,33 @@ class RawFlight:
 def fly_in_process(vehicle: VehicleParams, plant_config: PlantConfig, params: ControllerParams,
                    mode: Mode, sticks: SticksFn, mapper: StickMapper,
                    stop: Callable[[float, list[VehicleTruth]], bool]) -> RawFlight:
-    """The plant, a pilot and the controller called in the Zenoh lockstep session's order, per
-    sample k at t = plant.time_s, until `stop(t, truths)`."""
-    plant = SimPlant(vehicle, plant_config)
+    """The plant, a pilot and the controller in the one closed loop (`lab.closed_loop`, the
+    Zenoh lockstep session's order), per sample k at t = plant.time_s, until `stop(t, truths)`."""
     controller = HybridController(vehicle, params, initial_mode=mode)
     mixer = Mixer(vehicle)
     flight = RawFlight([], [], [], [])
     ended = False
-    k = 0
-    while True:
-        t = plant.time_s
-        truth = VehicleTruth.model_construct(header=Header(source="driver", seq=k, stamp_s=t),
-                                             **plant.truth())
+
+    def pilot(k: int, t: float, truth: VehicleTruth) -> PilotCommand:
+        nonlocal ended
         raw = None if ended else sticks(t, truth)
         if raw is None:
             ended = True
             raw = RawSticks.neutral()
-        pilot_cmd = to_command(mapper.apply(t, raw), k, t)
-        reading = plant.imu_reading()
-        imu = ImuSample(header=Header(source="driver", seq=k, stamp_s=t),
-                        gyro_rad_s=reading.gyro_rad_s, accel_m_s2=reading.accel_m_s2,
-                        attitude=reading.attitude)
-        step = controller.step(t, imu, pilot_cmd, 0.0)
-        flight.truths.append(truth)
-        flight.imus.append(imu)
-        flight.pilots.append(pilot_cmd)
+        return to_command(mapper.apply(t, raw), k, t)
+
+    for sample in closed_loop(SimPlant(vehicle, plant_config), controller, pilot):
+        step = sample.step
+        flight.truths.append(sample.truth)
+        flight.imus.append(sample.imu)
+        flight.pilots.append(sample.pilot)
         flight.statuses.append(_Status(
             step.armed, step.window_phase, step.window_count, step.command_yaw_norm,
             step.stabiliser_torque_n_m, tuple(step.throttle_norm),
             abs(step.automatic_fx_n) / mixer.fx_max_n + abs(step.automatic_fy_n) / mixer.fy_max_n
             + abs(step.automatic_mz_n_m) / mixer.mz_max_n_m if step.armed else 0.0))
-        if stop(t, flight.truths):
+        if stop(sample.t_s, flight.truths):
             break
-        plant.apply(step.throttle_norm if step.armed else (0.0,) * 6)
-        plant.advance()
-        k += 1
     return flight
 
 
@@ -354,14 +347,3 @@ def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode |
     return _assemble(config, participant, label, seed, "inprocess", flight.truths, flight.imus,
                      flight.pilots, flight.statuses, vehicle, pilot_kind,
                      list(pilot.intention_events_t_s), pilot.passed_t_s)
-
-
-def run_flight(config: CrossingConfig, participant: int, mode: Mode | str, seed: int,
-               transport: str = "inprocess", pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
-    if transport == "inprocess":
-        return run_flight_in_process(config, participant, mode, seed, pilot_kind)
-    if transport == "zenoh":
-        from lab.experiment.crossing_zenoh import run_flight_zenoh  # processes, Zenoh
-
-        return run_flight_zenoh(config, participant, mode, seed, pilot_kind=pilot_kind)
-    raise ValueError(f"transport {transport!r}: use inprocess or zenoh")

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lab.experiment.crossing import CrossingConfig, run_flight
+from lab.experiment.crossing import CrossingConfig, run_flight_in_process
 from lab.experiment.flightlog import FlightLog
 from lab.experiment.metrics import FAST_TURN_RAD_S, oscillating_part, rms
 from lab.experiment.window_measures import automatic_action_amount, windows_after
@@ -138,7 +138,7 @@ def misses(results: dict, label: str) -> None:
     missed = [r for r in results["runs"] if r["mode"] == label and not r["passed"]]
     print(f"{label}: {len(missed)} missed rings; where they crossed the ring's plane:")
     for r in missed:
-        log = run_flight(config, r["participant"], label, r["seed"], "inprocess", r["pilot_kind"])
+        log = run_flight_in_process(config, r["participant"], label, r["seed"], r["pilot_kind"])
         c, n = np.array(log.ring.centre_ned_m), np.array(log.ring.normal_ned)
         d = (log.position - c) @ n
         cross = np.where(np.sign(d[1:]) != np.sign(d[:-1]))[0]

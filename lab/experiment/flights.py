@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lab.experiment.crossing import CrossingConfig, FlightLog, run_flight
+from lab.experiment.crossing import CrossingConfig, FlightLog, run_flight_in_process
 from lab.experiment.manoeuvres import (
     TURN_LEVELS,
     SweepResult,
@@ -29,8 +29,24 @@ from lab.experiment.manoeuvres import (
     turn_summary,
 )
 from lab.experiment.metrics import RunMetrics, run_metrics
+from lab.pilots.kinds import DEFAULT_PILOT_KIND
+from schemas.common import Mode
 
 Progress = Callable[[str], None]
+
+
+def run_flight(config: CrossingConfig, participant: int, mode: Mode | str, seed: int,
+               transport: str = "inprocess", pilot_kind: str = DEFAULT_PILOT_KIND) -> FlightLog:
+    """One flight in process (the controller and plant stepped in this interpreter) or over
+    Zenoh (the services as processes); the dispatcher lives here, apart from both, so that
+    neither flying module imports the other."""
+    if transport == "inprocess":
+        return run_flight_in_process(config, participant, mode, seed, pilot_kind)
+    if transport == "zenoh":
+        from lab.experiment.crossing_zenoh import run_flight_zenoh  # processes, Zenoh
+
+        return run_flight_zenoh(config, participant, mode, seed, pilot_kind=pilot_kind)
+    raise ValueError(f"transport {transport!r}: use inprocess or zenoh")
 
 
 @dataclass(frozen=True)

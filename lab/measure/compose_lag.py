@@ -19,10 +19,16 @@ import sys
 import time
 from pathlib import Path
 
+from lab.bench.processes import REPO
 from lab.measure.lag_session import summary, write_record
-from tests.dashboards.test_web_viewer import CHROMIUM, CHROMIUM_ARGS, STARTED_JS
-from tests.helpers.procs import REPO, free_port
-from tests.helpers.viewer_state import VIEWER_STATE_JS, viewer_times
+from lab.measure.viewer_state import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    STARTED_JS,
+    VIEWER_STATE_JS,
+    viewer_times,
+)
+from services.sim import free_tcp_port as free_port
 
 IMAGE = "localhost/blimp-assist:live-lag"
 BASES = ("docker.io/library/python:3.11-slim", "localhost/blimp-base:bookworm")

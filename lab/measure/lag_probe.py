@@ -2,7 +2,7 @@
 
 A profiling tool (not a test): `python -m lab.measure.lag_probe --label NAME [options]`
 starts `blimp sim --web`, opens the web viewer in Chromium through Playwright, and every second
-reads the viewer's cursor and data range (`tests.helpers.viewer_state`) beside the newest IMU
+reads the viewer's cursor and data range (`lab.measure.viewer_state`) beside the newest IMU
 sample on the bus. It prints one JSON line: lag median / p95 / max, how long the page took to
 answer, the data range's lag (what the viewer has ingested, apart from where its cursor is), the
 page's frames per second (a requestAnimationFrame counter), the CPU seconds per wall second of
@@ -29,9 +29,10 @@ from pathlib import Path
 
 import psutil
 
+from lab.bench.processes import BLIMP, child_env
 from lab.measure.lag_session import Output
-from tests.helpers.procs import BLIMP, env, free_port
-from tests.helpers.viewer_state import VIEWER_STATE_JS, viewer_times
+from lab.measure.viewer_state import VIEWER_STATE_JS, viewer_times
+from services.sim import free_tcp_port as free_port
 
 CHROMIUM = "/usr/bin/chromium"
 STARTED_JS = """() => {
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="lagprobe-"))
     runtime = tmp / "rt"
     web_port, grpc_port = free_port(), free_port()
-    run_env = {**env(), "BLIMP_RUNTIME_DIR": str(runtime), **dict(kv.split("=", 1)
+    run_env = {**child_env(), "BLIMP_RUNTIME_DIR": str(runtime), **dict(kv.split("=", 1)
                                                                   for kv in args.env)}
     sets = []
     for kv in [f"web_port={web_port}", f"grpc_port={grpc_port}", *args.telemetry_set]:

@@ -21,8 +21,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.bench.processes import BLIMP, child_env
 from schemas.topics import IMU
-from tests.helpers.procs import BLIMP, env
 
 
 class Output:
@@ -77,7 +77,7 @@ def watched_sim(tmp_path: Path, vehicle_id: str, session_s: float,
     from services.session import find_session
 
     runtime = tmp_path / "rt"
-    run_env = {**env(), "BLIMP_RUNTIME_DIR": str(runtime)}
+    run_env = {**child_env(), "BLIMP_RUNTIME_DIR": str(runtime)}
     proc = subprocess.Popen(
         [*BLIMP, "sim", "--vehicle-id", vehicle_id, "--duration", f"{session_s:g}",
          "--pilot", "synthetic:1", "--pilot-set", "exit_when_done=false", *sim_args],

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lab.closed_loop import SWING_PERIOD_S, run_closed_loop, swing_amplitude_rad
 from schemas.common import Mode
 from services.controller.params import ControllerParams, apply_param_update
-from tests.controller.harness import SWING_PERIOD_S, run_closed_loop, swing_amplitude_rad
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from dashboards.blueprint import dashboard_blueprint
 from dashboards.entities import log_ring
 from dashboards.recording import LiveRecording, ViewerOptions, open_recording
 from lab.telemetry.synthetic import synthetic_events
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.telemetry.config import TelemetryConfig
 from services.telemetry.service import TelemetryPipeline
 

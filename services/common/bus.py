@@ -335,13 +335,3 @@ class ZenohBus(_BusBase):
             if reply.ok is not None:
                 out.append(reply.ok.payload.to_bytes())
         return out
-
-
-def __getattr__(name: str) -> Any:
-    # MemoryBus lives in its own module (it imports this one); `from services.common.bus import
-    # MemoryBus` keeps working.
-    if name == "MemoryBus":
-        from services.common.memory_bus import MemoryBus
-
-        return MemoryBus
-    raise AttributeError(name)

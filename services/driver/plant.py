@@ -32,6 +32,9 @@ class PlantConfig:
     initial_yaw_rad: float = 0.0
     initial_pitch_rad: float = 0.0
     initial_yaw_rate_rad_s: float = 0.0
+    ideal_imu: bool = False
+    """An IMU without noise or bias (tests that isolate a law from the sensor); the driver's is
+    never ideal."""
 
 
 class SimPlant:
@@ -42,16 +45,19 @@ class SimPlant:
         vehicle: VehicleParams,
         config: PlantConfig,
         disturbances: DisturbanceParams | None = None,
+        initial_state: BlimpState | None = None,
     ) -> None:
+        """`initial_state` replaces the config's initial position, pitch, yaw and yaw rate (a
+        test that starts the vehicle swinging or turning)."""
         self.vehicle = vehicle
         self.config = config
         self.model = BlimpModel(vehicle, disturbances, seed=config.seed)
-        self.imu = ImuModel(vehicle, seed=config.seed + 1)
+        self.imu = ImuModel(vehicle, seed=config.seed + 1, ideal=config.ideal_imu)
         self.imu_period_s = 1.0 / config.imu_rate_hz
         self.substeps = max(1, math.ceil(config.physics_rate_hz / config.imu_rate_hz))
         self.dt_s = self.imu_period_s / self.substeps
         q = quaternion_from_euler(0.0, config.initial_pitch_rad, config.initial_yaw_rad)
-        self.state = BlimpState.make(
+        self.state = initial_state if initial_state is not None else BlimpState.make(
             p_m=config.initial_position_m, q=q, w_rad_s=(0.0, 0.0, config.initial_yaw_rate_rad_s)
         )
         self.step_index = 0

@@ -1,8 +1,8 @@
 """The layering of the repository holds, and the checker that says so fails on a violation.
 
-The rules live in tests/architecture/layers.py (and docs/architecture.md says why). This test
-subsumes tests/physics/test_physics_purity.py (removed) and is a superset of the import part of
-tests/controller/test_purity.py (the controller's own, kept by its owner).
+The rules live in tests/architecture/layers.py, the one place they are written (the purity
+rule, the product/lab split, the transport and viewer rooms, no cycles); docs/architecture.md
+shows them as its rendering (tests/architecture/test_docs.py).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from tests.architecture.layers import (
     KNOWN,
     RERUN_ALLOWED,
     ZENOH_ALLOWED,
+    cycles,
     pure_modules,
     scan,
     violations,
@@ -54,7 +55,13 @@ def test_the_rules_cover_the_pure_cores_and_name_only_real_files():
         "lab/pilots/synthetic.py",
         "lab/pilots/neuromuscular.py",
         "services/pilot/script.py",
+        "services/pilot/inputs.py",
+        "services/mavlink/link.py",
+        "services/mavlink/sticks.py",
+        "services/telemetry/config.py",
+        "dashboards/frames.py",
         "lab/experiment/metrics.py",
+        "lab/telemetry/synthetic.py",
     } <= pure
     assert not pure & {"services/controller/service.py", "services/controller/bench.py"}
     for rel in ZENOH_ALLOWED:
@@ -85,6 +92,8 @@ CLEAN = {
     "dashboards/__init__.py": "",
     "dashboards/entities.py":
         '"""Entities."""\nimport rerun\nfrom services.common.vehicle import V\n',
+    "lab/__init__.py": "",
+    "lab/bench.py": '"""A bench."""\nimport time\nfrom services.controller.core import law\n',
 }
 
 
@@ -133,6 +142,17 @@ BROKEN = {
         "the dashboards import services.controller.service"),
     "a module without a docstring": (
         "services/controller/mixer.py", "import numpy\n", "no module docstring"),
+    "the product imports the lab": (
+        "services/controller/service.py", '"""S."""\nfrom lab.bench import x\n',
+        "the product imports the lab (lab.bench)"),
+    "the product imports the lab lazily": (
+        "dashboards/entities.py", '"""E."""\ndef f():\n    import lab\n',
+        "the product imports the lab (lab)"),
+    "a module imports the tests": (
+        "lab/bench.py", '"""B."""\nfrom tests.helpers.procs import BLIMP\n',
+        "imports the tests (tests.helpers"),
+    "a schema imports the lab": (
+        "schemas/pilot.py", '"""P."""\nfrom lab.bench import x\n', "a schema imports lab.bench"),
 }
 
 
@@ -141,3 +161,27 @@ def test_the_checker_reports_a_violation(tmp_path, case):
     rel, text, says = BROKEN[case]
     found = violations(tree(tmp_path, {rel: text}))  # the clean tree has none
     assert any(v.startswith(rel + ":") and says in v for v in found), found
+
+
+def test_an_import_cycle_is_reported_even_through_a_lazy_import(tmp_path):
+    found = violations(tree(tmp_path, {
+        "services/controller/mixer.py":
+            '"""M."""\ndef f():\n    from services.controller import core\n',
+    }))
+    assert found == ["services/controller/core.py: import cycle: services.controller.core -> "
+                     "services.controller.mixer -> services.controller.core"]
+
+
+def test_a_longer_cycle_is_named_in_order_and_a_module_importing_its_package_is_none(tmp_path):
+    modules = scan(tree(tmp_path, {
+        "services/pilot/__init__.py": '"""Pilot."""\nfrom services.pilot import synthetic\n',
+        "services/pilot/synthetic.py": '"""P."""\nfrom services.pilot import mapping\n',
+        "services/pilot/mapping.py": '"""M."""\nfrom services.pilot.scene import R\n',
+        "services/pilot/scene.py": '"""S."""\nimport services.pilot.synthetic\n',
+    }))
+    assert cycles(modules) == [["services.pilot.mapping", "services.pilot.scene",
+                                "services.pilot.synthetic"]]
+
+
+def test_this_tree_has_no_import_cycle():
+    assert cycles(scan(REPO)) == []

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from lab.closed_loop import LoopResult, Sticks, constant, run_closed_loop
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_command_rad_s
@@ -19,7 +20,6 @@ from services.controller.params import ControllerParams, apply_param_update
 from services.driver.physics.state import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver
-from tests.controller.harness import LoopResult, Sticks, constant, run_closed_loop
 
 P = ControllerParams()
 R_MAX = P.assist_rate.max_yaw_rate_rad_s

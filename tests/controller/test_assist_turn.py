@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pytest
 
+from lab.closed_loop import Sticks, run_closed_loop, swing_amplitude_rad
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.physics.state import BlimpState
-from tests.controller.harness import Sticks, run_closed_loop, swing_amplitude_rad
 
 P = ControllerParams()
 MIXER = Mixer(VehicleParams())

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
+from lab.closed_loop import LoopResult, constant, run_closed_loop, swing_amplitude_rad
 from schemas.common import Mode, WindowPhase
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.physics.state import BlimpState
-from tests.controller.harness import LoopResult, constant, run_closed_loop, swing_amplitude_rad
 
 SURGE = 0.5
 

@@ -1,7 +1,7 @@
 """The live web view keeps up: real headless Chromium on `blimp sim --web`, lag measured.
 
 Lag = vehicle time of the newest IMU sample on the bus minus the time the viewer's cursor
-shows (read from the page, `tests.helpers.viewer_state`; the viewer follows, so its cursor is
+shows (read from the page, `lab.measure.viewer_state`; the viewer follows, so its cursor is
 the newest data it has taken in), sampled every second for the whole session. This measures
 what the viewer has ingested and put its cursor on, not the pixels; the paint follows the
 cursor within a frame. The statistics start once the viewer is live (the first reading within
@@ -22,9 +22,15 @@ from pathlib import Path
 import pytest
 
 from lab.measure.lag_session import draw, summary, watched_sim, write_record
-from tests.dashboards.test_web_viewer import CHROMIUM, CHROMIUM_ARGS, CRASHED_JS, STARTED_JS
+from lab.measure.viewer_state import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    CRASHED_JS,
+    STARTED_JS,
+    VIEWER_STATE_JS,
+    viewer_times,
+)
 from tests.helpers.procs import free_port
-from tests.helpers.viewer_state import VIEWER_STATE_JS, viewer_times
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow,
               pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="no chromium"),

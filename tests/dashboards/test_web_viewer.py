@@ -12,23 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from lab.measure.viewer_state import CHROMIUM, CHROMIUM_ARGS, CRASHED_JS, STARTED_JS
 from tests.dashboards.test_screenshot import picture_stats
 from tests.helpers.procs import REPO, env, free_port
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
-]
-# The page's own loader: the canvas turns "visible" and `window._handle` is set once the Wasm
-# app has started; until then the page is the dark loading screen.
-STARTED_JS = """() => {
-  const canvas = document.getElementById('the_canvas_id');
-  return window._handle !== undefined && canvas !== null && canvas.classList.contains('visible');
-}"""
-CRASHED_JS = """() => document.body.innerText.includes('Rerun has crashed')
-  || document.body.innerText.includes('An error occurred during loading')"""
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM),
                                 reason=f"chromium is not installed at {CHROMIUM} "

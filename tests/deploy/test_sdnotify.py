@@ -8,7 +8,7 @@ from contextlib import suppress
 
 import pytest
 
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.common.sdnotify import sd_notify
 

@@ -19,7 +19,7 @@ from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.driver import service
 from services.driver.config import DriverConfig

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from schemas.common import Mode
 from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.controller.service import ControllerConfig, ControllerNode
 from services.mavlink.service import Bridge, MavlinkConfig

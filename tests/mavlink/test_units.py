@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import ast
 import math
-from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
@@ -34,19 +32,6 @@ from services.mavlink.params import (
     set_request,
 )
 from services.mavlink.sticks import INT16_MAX, ManualControl, ManualControlError, to_raw_sticks
-
-PURE = ("modes.py", "params.py", "sticks.py", "messages.py", "link.py")
-
-
-def test_pure_modules_import_no_zenoh_rerun_or_clock():
-    root = Path(__file__).resolve().parents[2] / "services" / "mavlink"
-    for name in PURE:
-        tree = ast.parse((root / name).read_text())
-        imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
-                    for a in n.names}
-        imported |= {n.module.split(".")[0] for n in ast.walk(tree)
-                     if isinstance(n, ast.ImportFrom) and n.module}
-        assert not imported & {"zenoh", "rerun", "time", "datetime", "socket"}, (name, imported)
 
 
 # --- parameters -------------------------------------------------------------------------------

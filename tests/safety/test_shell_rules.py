@@ -18,7 +18,7 @@ from schemas.motors import MotorCommand
 from schemas.params import ParamReply
 from schemas.pilot import PilotCommand
 from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, MOTOR_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.controller import service as controller_service
 from services.controller.service import ControllerConfig, ControllerNode

@@ -12,7 +12,8 @@ from schemas.common import Header
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from schemas.topics import HEARTBEAT, IMU, PILOT_COMMAND
-from services.common.bus import MemoryBus, ZenohBus
+from services.common.bus import ZenohBus
+from services.common.memory_bus import MemoryBus
 from services.common.zenoh_config import ZenohConfigError, ZenohSettings, build_config
 from tests.helpers.procs import free_port, spawn
 from tests.helpers.zenoh_publisher import BAD_PAYLOADS

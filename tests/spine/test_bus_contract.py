@@ -19,8 +19,9 @@ from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
 from schemas.topics import HEARTBEAT, IMU, PILOT_COMMAND, PRESENCE
-from services.common.bus import Bus, MemoryBus, ZenohBus
+from services.common.bus import Bus, ZenohBus
 from services.common.mailbox import Mailbox
+from services.common.memory_bus import MemoryBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from tests.helpers.procs import free_port
 

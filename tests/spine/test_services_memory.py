@@ -7,7 +7,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import DeadlineLoop, ServiceRuntime
 from services.controller.service import ControllerConfig, ControllerNode
 

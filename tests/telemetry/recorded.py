@@ -9,7 +9,7 @@ from typing import Any
 import rerun as rr
 
 from lab.telemetry.demo import publish_synthetic
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.telemetry.config import TelemetryConfig
 from services.telemetry.service import TelemetryPipeline
 

@@ -38,7 +38,7 @@ from schemas.topics import (
     PILOT_COMMAND,
     SIM_TRUTH,
 )
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.telemetry import service
 from services.telemetry.config import TelemetryConfig

@@ -1,4 +1,6 @@
-"""What a Rerun web viewer shows, read from the page: its time cursor and data range per timeline.
+"""What a Rerun web viewer shows, read from the page: its time cursor and data range per timeline;
+and the headless Chromium the viewer measurements and tests drive (`CHROMIUM`, its flags, the
+page's started and crashed probes).
 
 `window._handle.viewer_state()` (rerun 0.41's WebHandle) returns the Viewer Control API's
 `GetStateResponse`, protobuf-encoded. No Python classes for it ship with rerun-sdk, so this reads
@@ -12,6 +14,21 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 VIEWER_STATE_JS = "() => Array.from(window._handle.viewer_state())"
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+]
+# The page's own loader: the canvas turns "visible" and `window._handle` is set once the Wasm
+# app has started; until then the page is the dark loading screen.
+STARTED_JS = """() => {
+  const canvas = document.getElementById('the_canvas_id');
+  return window._handle !== undefined && canvas !== null && canvas.classList.contains('visible');
+}"""
+CRASHED_JS = """() => document.body.innerText.includes('Rerun has crashed')
+  || document.body.innerText.includes('An error occurred during loading')"""
 
 
 def _varint(b: bytes, i: int) -> tuple[int, int]:
