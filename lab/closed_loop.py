@@ -25,7 +25,7 @@ from schemas.pilot import PilotCommand
 from schemas.truth import VehicleTruth
 from services.common.vehicle import VehicleParams
 from services.controller.core import HybridController
-from services.controller.events import NEUTRAL_STICKS, Sticks
+from services.controller.events import NEUTRAL_STICKS, StickAxes
 from services.controller.params import ControllerParams
 from services.controller.step import ControllerStep
 from services.driver.physics.state import BlimpState
@@ -101,7 +101,7 @@ class LoopResult:
 
 
 def run_closed_loop(
-    sticks_at: Callable[[float], Sticks],
+    sticks_at: Callable[[float], StickAxes],
     duration_s: float,
     mode: Mode = Mode.ASSIST,
     params: ControllerParams | None = None,
@@ -156,10 +156,10 @@ def swing_amplitude_rad(result: LoopResult, t0_s: float, t1_s: float) -> float:
     return float(0.5 * (x.max() - x.min()))
 
 
-def constant(sticks: Sticks, start_s: float = 0.0) -> Callable[[float], Sticks]:
-    """Sticks held from `start_s` on, neutral before."""
+def constant(sticks: StickAxes, start_s: float = 0.0) -> Callable[[float], StickAxes]:
+    """The sticks held from `start_s` on, neutral before."""
 
-    def f(t: float) -> Sticks:
+    def f(t: float) -> StickAxes:
         return sticks if t >= start_s - 1e-9 else NEUTRAL_STICKS
 
     return f

@@ -29,15 +29,16 @@ from dataclasses import dataclass
 
 from services.controller.windows import TIME_EPS_S
 
-Sticks = tuple[float, float, float, float]
-"""(surge, sway, heave, yaw), normalised [-1, 1], FRD conventions of PilotCommand."""
+StickAxes = tuple[float, float, float, float]
+"""(surge, sway, heave, yaw), normalised [-1, 1], FRD conventions of PilotCommand: the axes of
+the pilot's one stick type (`services.pilot.inputs.Sticks.axes`), as the law computes on them."""
 
-NEUTRAL_STICKS: Sticks = (0.0, 0.0, 0.0, 0.0)
+NEUTRAL_STICKS: StickAxes = (0.0, 0.0, 0.0, 0.0)
 NO_AXES: tuple[bool, bool, bool, bool] = (False, False, False, False)
 _ACTIVE_EPS_NORM = 1e-6
 
 
-def sticks_active(sticks: Sticks) -> bool:
+def sticks_active(sticks: StickAxes) -> bool:
     """Any axis away from neutral (the sticks are already deadbanded, so this is exact)."""
     return any(abs(v) > _ACTIVE_EPS_NORM for v in sticks)
 
@@ -86,7 +87,7 @@ class CommandEventDetector:
         self._fired_axes = NO_AXES
 
     @property
-    def reference(self) -> Sticks:
+    def reference(self) -> StickAxes:
         """The command being executed: each axis's rest position or its movement's extreme."""
         a = self._axes
         return (a[0].reference, a[1].reference, a[2].reference, a[3].reference)
@@ -96,18 +97,18 @@ class CommandEventDetector:
         """Which axes started or reversed a movement at the last update (all False if none)."""
         return self._fired_axes
 
-    def reset(self, reference: Sticks = NEUTRAL_STICKS) -> None:
+    def reset(self, reference: StickAxes = NEUTRAL_STICKS) -> None:
         """Forget every movement (mode change, failsafe): each axis rests at `reference`."""
         self._axes = [_Axis(reference=r, filtered=r) for r in reference]
         self._last_event_t_s = None
         self._last_t_s = None
         self._fired_axes = NO_AXES
 
-    def would_fire(self, sticks: Sticks) -> bool:
+    def would_fire(self, sticks: StickAxes) -> bool:
         """Whether `sticks` now (no time elapsed) would be a stick event; changes nothing."""
         return any(self._candidates(sticks, 0.0)[0])
 
-    def update(self, t_s: float, sticks: Sticks, forced: bool = False) -> bool:
+    def update(self, t_s: float, sticks: StickAxes, forced: bool = False) -> bool:
         """True when this sample is a command event (forced, or a stick onset / reversal)."""
         last = self._last_t_s
         dt = t_s - last if last is not None and t_s > last else 0.0
@@ -143,7 +144,7 @@ class CommandEventDetector:
         return event
 
     def _candidates(
-        self, sticks: Sticks, dt: float
+        self, sticks: StickAxes, dt: float
     ) -> tuple[tuple[bool, bool, bool, bool], tuple[float, float, float, float]]:
         thr = self.threshold_norm
         tau = self.tremor_filter_s

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from schemas.common import WindowPhase
-from services.controller.events import NO_AXES, CommandEventDetector, Sticks, sticks_active
+from services.controller.events import NO_AXES, CommandEventDetector, StickAxes, sticks_active
 from services.controller.params import EventParams, WindowParams
 from services.controller.windows import TIME_EPS_S, WindowScheduler
 
@@ -37,7 +37,7 @@ class WindowState:
     """This sample is a command event (a new intention, a button or a mode change)."""
     event_axes: tuple[bool, bool, bool, bool]
     """Which stick axes (surge, sway, heave, yaw) started or reversed a movement."""
-    reference: Sticks
+    reference: StickAxes
     """The command being executed (each axis's rest position or its movement's extreme)."""
     balancing_active: bool
     stabilising_active: bool
@@ -85,7 +85,7 @@ class InteractionWindow:
         return self._scheduler.window_count
 
     @property
-    def reference(self) -> Sticks:
+    def reference(self) -> StickAxes:
         return self._events.reference
 
     def configure(self, window: WindowParams, events: EventParams) -> None:
@@ -115,18 +115,18 @@ class InteractionWindow:
         w = self._window
         self._scheduler.protect_s = w.window_s if protect_window else w.protected_s
 
-    def would_fire(self, sticks: Sticks) -> bool:
+    def would_fire(self, sticks: StickAxes) -> bool:
         """Whether `sticks` now would be a stick event (no state change)."""
         return self._events.would_fire(sticks)
 
-    def reset(self, reference: Sticks = (0.0, 0.0, 0.0, 0.0)) -> None:
+    def reset(self, reference: StickAxes = (0.0, 0.0, 0.0, 0.0)) -> None:
         """Abandon any window and movement (mode change, failsafe, new parameters)."""
         self._events.reset(reference)
         self._scheduler.reset()
         self._centred_at_s = None
         self._was_active = False
 
-    def update(self, t_s: float, sticks: Sticks, forced: bool = False) -> WindowState:
+    def update(self, t_s: float, sticks: StickAxes, forced: bool = False) -> WindowState:
         """Advance to sample time `t_s` with the raw sticks; `forced`: a button or mode event."""
         event = self._events.update(t_s, sticks, forced)
         active = sticks_active(sticks)

@@ -32,8 +32,8 @@ from services.controller.modes import DEFAULT_FLIGHT_MODE, sticks_neutral
 from services.mavlink import messages
 from services.mavlink.modes import FLIGHT_MODES, Identity
 from services.mavlink.sticks import ManualControl, ManualControlError, to_raw_sticks
-from services.pilot.inputs import RawSticks
-from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.inputs import RawSticks, Sticks
+from services.pilot.mapping import StickMapper, StickMapping
 
 PILOT_SOURCE = "mavlink"
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -250,7 +250,7 @@ class VehicleLink:
 
     def _mapped_now_neutral(self) -> bool:
         shaped = self.mapper.mapping
-        probe = MappedSticks(
+        probe = Sticks(
             surge_norm=shaped.surge.shape(self.sticks.surge_norm),
             sway_norm=shaped.sway.shape(self.sticks.sway_norm),
             heave_norm=shaped.heave.shape(self.sticks.heave_norm),
@@ -336,7 +336,7 @@ class VehicleLink:
         self.counters["pilot_published"] += 1
         return self.command(mapped, now_s)
 
-    def command(self, mapped: MappedSticks, now_s: float) -> PilotCommand:
+    def command(self, mapped: Sticks, now_s: float) -> PilotCommand:
         seq, self.seq = self.seq, self.seq + 1
         return PilotCommand(
             header=Header(source=PILOT_SOURCE, seq=seq, stamp_s=max(now_s, 0.0)),
@@ -348,4 +348,4 @@ class VehicleLink:
         """A neutral command on exit, if this bridge was the one publishing lately."""
         if now_s - self.last_publish_s > 1.0:
             return None
-        return self.command(MappedSticks(), now_s)
+        return self.command(Sticks(), now_s)

@@ -1,4 +1,5 @@
-"""Raw pilot input (sticks and buttons before mapping) and the protocol every source follows."""
+"""The pilot's sticks and buttons (one type, before and after mapping) and the protocol every
+source follows."""
 
 from __future__ import annotations
 
@@ -16,12 +17,14 @@ PILOT_MODES: tuple[Mode, ...] = (
 
 
 @dataclass(frozen=True, slots=True)
-class RawSticks:
-    """One sample of a pilot input, before deadband, expo, scale and rate limit.
+class Sticks:
+    """One sample of the pilot's sticks and buttons: what a source returns (raw, before
+    deadband, expo, scale and rate limit) and what `StickMapper` makes of it (mapped). The fields
+    are `schemas.pilot.PilotCommand`'s, the wire message, without its header and takeover.
 
     Axes are normalised to [-1, 1] in body FRD terms as the pilot means them: surge forward (+),
     sway right (+), heave up (+), yaw nose-right (+). Buttons are levels (held = True), not edges.
-    Out-of-range or non-finite axis values are tolerated here and clamped/zeroed by the mapper.
+    A raw sample may be out of range or non-finite: the mapper clamps or zeroes it.
     """
 
     surge_norm: float = 0.0
@@ -33,13 +36,22 @@ class RawSticks:
     mode_request: Mode | None = None
 
     @classmethod
-    def neutral(cls) -> RawSticks:
+    def neutral(cls) -> Sticks:
         """Sticks centred, no button held: what a lost or idle input must send."""
         return cls()
 
     def is_neutral(self) -> bool:
         """True when every axis is exactly zero and no button is held."""
-        return self == RawSticks()
+        return self == Sticks()
+
+    @property
+    def axes(self) -> tuple[float, float, float, float]:
+        """(surge, sway, heave, yaw): the controller's `StickAxes`."""
+        return (self.surge_norm, self.sway_norm, self.heave_norm, self.yaw_norm)
+
+
+RawSticks = Sticks
+"""The name sources and their callers use for a sample before mapping: the same type."""
 
 
 @runtime_checkable

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 
 class AxisMapping(BaseModel):
@@ -68,19 +66,6 @@ class StickMapping(BaseModel):
     yaw: AxisMapping = AxisMapping()
 
 
-@dataclass(frozen=True, slots=True)
-class MappedSticks:
-    """Mapped sticks and buttons; field names match `schemas.pilot.PilotCommand` one to one."""
-
-    surge_norm: float = 0.0
-    sway_norm: float = 0.0
-    heave_norm: float = 0.0
-    yaw_norm: float = 0.0
-    arm: bool = False
-    disarm: bool = False
-    mode_request: Mode | None = None
-
-
 def _rate_limited(previous: float, target: float, max_step: float) -> float:
     """Move from `previous` toward `target`, limiting only motion away from neutral."""
     if previous * target < 0.0:
@@ -100,14 +85,14 @@ class StickMapper:
     def __init__(self, mapping: StickMapping | None = None) -> None:
         self.mapping = mapping if mapping is not None else StickMapping()
         self._last_t_s: float | None = None
-        self._last = MappedSticks()
+        self._last = Sticks()
 
     def reset(self) -> None:
         """Forget the limiter state (output restarts from neutral)."""
         self._last_t_s = None
-        self._last = MappedSticks()
+        self._last = Sticks()
 
-    def apply(self, t_s: float, raw: RawSticks) -> MappedSticks:
+    def apply(self, t_s: float, raw: Sticks) -> Sticks:
         """Map `raw`, sampled at `t_s` (s); times must not decrease between calls."""
         if not math.isfinite(t_s):
             raise ValueError(f"t_s must be finite (got {t_s})")
@@ -123,7 +108,7 @@ class StickMapper:
             return _rate_limited(previous, target, cfg.rate_limit_norm_s * dt_s)
 
         last = self._last
-        out = MappedSticks(
+        out = Sticks(
             surge_norm=axis(m.surge, raw.surge_norm, last.surge_norm),
             sway_norm=axis(m.sway, raw.sway_norm, last.sway_norm),
             heave_norm=axis(m.heave, raw.heave_norm, last.heave_norm),

@@ -36,8 +36,9 @@ from services.pilot.inputs import (
     RawSticks,
     SeesTheVehicle,
     ShowsStatus,
+    Sticks,
 )
-from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.mapping import StickMapper, StickMapping
 from services.pilot.ring import TargetRing
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
 from services.plugins import input_usage, pilot_inputs
@@ -113,7 +114,7 @@ def task_summary(source: PilotSource, t_s: float) -> str:
     return f"{kind} ended at t={t_s:.1f} s"
 
 
-def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
+def to_command(mapped: Sticks, seq: int, stamp_s: float) -> PilotCommand:
     return PilotCommand(
         header=Header(source="pilot", seq=seq, stamp_s=stamp_s),
         surge_norm=mapped.surge_norm, sway_norm=mapped.sway_norm, heave_norm=mapped.heave_norm,
@@ -131,7 +132,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
     lock = threading.Lock()
     last: dict[str, Any] = {"stamp": -1.0, "command": None}
 
-    def publish(mapped: MappedSticks, stamp_s: float) -> PilotCommand:
+    def publish(mapped: Sticks, stamp_s: float) -> PilotCommand:
         command = to_command(mapped, seq(), stamp_s)
         publisher.put(command)
         runtime.counters["published"] += 1
@@ -139,7 +140,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
 
     done: dict[str, float | str] = {}
 
-    def sample(t_s: float) -> MappedSticks:
+    def sample(t_s: float) -> Sticks:
         raw = None if ended.is_set() else source.poll(t_s)
         if raw is None:
             if not ended.is_set():
@@ -202,7 +203,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
             return 0
         poll = DeadlineLoop(1.0 / config.poll_rate_hz)
         publish_period = 1.0 / config.rate_hz
-        previous: MappedSticks | None = None
+        previous: Sticks | None = None
         last_publish = -1.0
         while poll.wait(runtime.stop):
             now = time.monotonic() - start
@@ -221,7 +222,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
                 # Lockstep stamps are sim time: a wall-clock stamp would lie in the sim's future.
                 final_stamp = (max(last["stamp"], 0.0) if config.lockstep
                                else time.monotonic() - start)
-                publish(MappedSticks(), final_stamp)
+                publish(Sticks(), final_stamp)
         finally:
             source.close()
             runtime.shutdown()

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from lab.closed_loop import LoopResult, Sticks, constant, run_closed_loop
+from lab.closed_loop import LoopResult, StickAxes, constant, run_closed_loop
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_command_rad_s
@@ -26,7 +26,7 @@ R_MAX = P.assist_rate.max_yaw_rate_rad_s
 MIXER = Mixer(VehicleParams())
 
 
-def pilot_schedule(t: float) -> Sticks:
+def pilot_schedule(t: float) -> StickAxes:
     """A busy pilot: surge steps, held and reversed yaw, neutral spells (events and repeats)."""
     if t < 0.5:
         return (0.0, 0.0, 0.0, 0.0)
@@ -127,7 +127,7 @@ def test_held_full_yaw_stick_gives_a_bounded_turn_rate(yaw, surge, noisy):
 
 
 def test_releasing_the_yaw_stick_stops_the_turn():
-    def f(t: float) -> Sticks:
+    def f(t: float) -> StickAxes:
         return (0.0, 0.0, 0.0, 1.0 if 0.5 <= t < 5.0 else 0.0)
 
     r = run_closed_loop(f, 6.0, mode=Mode.ASSIST_RATE)
@@ -137,7 +137,7 @@ def test_releasing_the_yaw_stick_stops_the_turn():
 
 
 def test_sticks_with_yaw_centred_behave_exactly_like_assist():
-    def f(t: float) -> Sticks:
+    def f(t: float) -> StickAxes:
         return (0.6 if 1.0 <= t < 4.0 else 0.0, 0.0, 0.0, 0.0)
 
     state0 = BlimpState.make(w_rad_s=(0.0, 0.0, 0.1))

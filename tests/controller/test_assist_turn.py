@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from lab.closed_loop import Sticks, run_closed_loop, swing_amplitude_rad
+from lab.closed_loop import StickAxes, run_closed_loop, swing_amplitude_rad
 from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.mixer import Mixer
@@ -24,7 +24,7 @@ TURN = Mode.ASSIST_TURN
 
 
 def held_then_released(surge: float, yaw: float, until_s: float = 4.5) -> callable:
-    def f(t: float) -> Sticks:
+    def f(t: float) -> StickAxes:
         return (surge, 0.0, 0.0, yaw) if 0.5 <= t < until_s else (0.0, 0.0, 0.0, 0.0)
 
     return f
@@ -55,7 +55,7 @@ def test_idle_demand_depends_on_the_sticks_alone():
     """Outside windows nothing measured enters the demand: two blimps in different states,
     flown by the same sticks, get identical demands in every IDLE step."""
 
-    def sticks(t: float) -> Sticks:
+    def sticks(t: float) -> StickAxes:
         return (0.5, 0.0, 0.0, 0.6) if 0.5 <= t < 2.0 else (0.0, 0.0, 0.0, 0.0)
 
     params = apply_param_update(
@@ -81,7 +81,7 @@ def test_idle_demand_depends_on_the_sticks_alone():
 
 
 def test_commanded_thrust_follows_the_stick_at_once_in_every_phase():
-    def sticks(t: float) -> Sticks:
+    def sticks(t: float) -> StickAxes:
         return (0.3 + 0.5 * math.sin(3.0 * t), 0.0, 0.0, 0.4 * math.sin(1.7 * t))
 
     r = run_closed_loop(sticks, 6.0, mode=TURN, noisy_imu=True, seed=4)

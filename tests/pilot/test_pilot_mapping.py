@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from schemas.common import Header, Mode
 from schemas.pilot import PilotCommand
-from services.pilot.inputs import RawSticks
-from services.pilot.mapping import AxisMapping, MappedSticks, StickMapper, StickMapping
+from services.pilot.inputs import RawSticks, Sticks
+from services.pilot.mapping import AxisMapping, StickMapper, StickMapping
 
 axis_configs = st.builds(
     AxisMapping,
@@ -165,6 +165,6 @@ class TestButtonsAndSchema:
         assert cmd.surge_norm == mapped.surge_norm
 
     def test_field_names_match_pilot_command(self) -> None:
-        names = {f.name for f in dataclasses.fields(MappedSticks)}
+        names = {f.name for f in dataclasses.fields(Sticks)}
         # `takeover` (safety) is not mapped from any input yet: it stays False.
         assert names == set(PilotCommand.model_fields) - {"header", "takeover"}

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
-from services.controller.events import Sticks
+from services.controller.events import StickAxes
 from services.controller.interaction import WindowState
 
 if TYPE_CHECKING:
@@ -34,7 +34,7 @@ class LawContext:
     t_s: float
     dt_s: float
     """Interval to integrate over, s (0 for a repeated stamp or after a gap)."""
-    sticks: Sticks
+    sticks: StickAxes
     """The raw sticks (surge, sway, heave, yaw): the thrust follows them at once."""
     roll_rad: float
     pitch_rad: float
