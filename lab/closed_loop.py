@@ -139,7 +139,7 @@ def run_closed_loop(
 
 
 SWING_PERIOD_S = 1.43
-"""The GT-MAB's free swing period (0.70 Hz, physics.md)."""
+"""The GT-MAB's free swing period (0.70 Hz), s: what the physics model swings at."""
 
 
 def swing_amplitude_rad(result: LoopResult, t0_s: float, t1_s: float) -> float:
