@@ -52,14 +52,14 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError, SessionBusyError,
                                          MissingExtraError]
-    from lab.screenshot import RendererUnavailable, ScreenshotError
+    from dashboards.viewer import RendererUnavailable
     from services.common.keys import KeyFileError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
     from services.secure import SecureSetupError
 
-    errors += [ManeuverFileError, RendererUnavailable, ScreenshotError, KeyboardUnavailableError,
-               SecureSetupError, KeyFileError]
+    errors += [ManeuverFileError, RendererUnavailable, KeyboardUnavailableError, SecureSetupError,
+               KeyFileError]
     return tuple(errors)
 
 
