@@ -108,7 +108,52 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
         runtimes[0].install_signal_handlers()
         for rt in runtimes[1:]:
             rt.stop = runtimes[0].stop
+        reattach = None
+        if attached_to_sessions(settings, cfg.vehicles):
+            reattach = session_reattacher(stack, settings, cfg.vehicles, zenoh_config,
+                                          ZenohBus)
         try:
-            return service.run(cfg, buses, runtimes)
+            return service.run(cfg, buses, runtimes, reattach=reattach)
         except service.MavlinkEndpointError as exc:
             raise BridgeArgumentError(str(exc)) from None
+
+
+def attached_to_sessions(settings: Any, vehicle_ids: tuple[str, ...]) -> bool:
+    """Whether the Zenoh settings are the session files' (the user gave no endpoints): then a
+    new `blimp sim` of the same vehicle id is followed when the old one ends."""
+    from services.session import attach_endpoints
+
+    found: list[str] = []
+    for vid in vehicle_ids:
+        found += [e for e in attach_endpoints(vid) if e not in found]
+    return not settings.listen and settings.config_file is None and \
+        tuple(settings.connect) == tuple(found)
+
+
+def session_reattacher(stack: Any, settings: Any, vehicle_ids: tuple[str, ...],
+                       zenoh_config: Callable[[Any], Any],
+                       bus_type: Any) -> Callable[[str], tuple[Any, str] | None]:
+    """`reattach(vehicle_id)` for service.run: a new bus when that vehicle's session file names
+    another `blimp sim` than the one attached to (the old bus stays open until exit: the
+    service's own health heartbeat keeps publishing on it)."""
+    from services.session import find_session
+
+    def key(info: Any) -> tuple[int, float] | None:
+        return None if info is None else (info.pid, info.started_unix_s)
+
+    # the sessions the first buses connected to (none when no sim ran at start)
+    attached = {vid: key(find_session(vid)) if settings.connect else None
+                for vid in vehicle_ids}
+
+    def reattach(vehicle_id: str) -> tuple[Any, str] | None:
+        info = find_session(vehicle_id)
+        if info is None or key(info) == attached[vehicle_id]:
+            return None
+        attached[vehicle_id] = key(info)
+        new = dataclasses.replace(settings, connect=tuple(info.endpoints), listen=())
+        bus = stack.enter_context(bus_type(zenoh_config(new), vehicle_id))
+        logging.getLogger("mavlink").info("zenoh: %s: connecting to %s", vehicle_id,
+                                          " ".join(info.endpoints))
+        return bus, f"pid {info.pid}"
+
+    return reattach

@@ -7,9 +7,11 @@ Uses pymavlink's generated ardupilotmega dialect (it includes common.xml) for th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20 import development as mavlink_dev
 
 from schemas.common import FailsafeState, Mode, WindowPhase
 from services.mavlink.modes import Identity
@@ -26,7 +28,14 @@ SENSOR_IMU = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SEN
               | mavlink.MAV_SYS_STATUS_AHRS)
 SENSOR_PILOT = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
 SENSOR_MOTORS = mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+SENSOR_TRUTH = mavlink.MAV_SYS_STATUS_SENSOR_EXTERNAL_GROUND_TRUTH
+"""The sim's truth is this vehicle's only position source: present only while it arrives, so
+a ground station with no position (the hardware backend has no estimate) sees why."""
 SENSORS_PRESENT = SENSOR_IMU | SENSOR_PILOT | SENSOR_MOTORS
+GEOFENCE_OK = mavlink.MAV_SYS_STATUS_GEOFENCE
+"""No geofence: not present, not enabled, and healthy (not breached), as ArduPilot reports it;
+a clear health bit is how MAVProxy detects a breach ("fence breach" on connect otherwise)."""
+EARTH_RADIUS_M = 6378137.0
 
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
@@ -49,6 +58,9 @@ class VehicleState:
     """The flight mode the vehicle will arm into (reported while disarmed)."""
     imu_fresh: bool
     status_fresh: bool
+    position_fresh: bool = False
+    lost: bool = False
+    """No status and no IMU for the vehicle timeout: the session ended or the link is down."""
 
 
 def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartbeat_message:
@@ -57,7 +69,12 @@ def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartb
         base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if state.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    if state.failsafe is not FailsafeState.OK or not state.status_fresh:
+    if state.lost:
+        # The bridge runs, the vehicle does not answer: "state is unknown" is the truth (not
+        # FLIGHT_TERMINATION: nothing terminated it; ground stations show the STATUSTEXT why).
+        base &= ~mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        system_status = mavlink.MAV_STATE_UNINIT
+    elif state.failsafe is not FailsafeState.OK or not state.status_fresh:
         system_status = mavlink.MAV_STATE_CRITICAL
     elif state.armed:
         system_status = mavlink.MAV_STATE_ACTIVE
@@ -76,9 +93,13 @@ def sys_status(state: VehicleState) -> mavlink.MAVLink_sys_status_message:
         healthy |= SENSOR_PILOT
     if state.status_fresh:
         healthy |= SENSOR_MOTORS
+    present = SENSORS_PRESENT
+    if state.position_fresh:
+        present |= SENSOR_TRUTH
+        healthy |= SENSOR_TRUTH
     # No battery telemetry: voltage UINT16_MAX, current -1, remaining -1 mean "unknown".
     return mavlink.MAVLink_sys_status_message(
-        SENSORS_PRESENT, SENSORS_PRESENT, healthy, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
+        present, present, healthy | GEOFENCE_OK, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
 
 
 def attitude(stamp_s: float, roll_rad: float, pitch_rad: float, yaw_rad: float,
@@ -151,3 +172,117 @@ def mode_text(mode: Mode, armed: bool, failsafe: FailsafeState, gcs_name: str) -
         return mavlink.MAV_SEVERITY_NOTICE, "disarmed"
     state = "armed" if armed else "disarmed"
     return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), {state}"
+
+
+# --- position, HUD, battery, extended state (for maps and HUDs) --------------------------------
+@dataclass(frozen=True)
+class Origin:
+    """Where the local NED frame's origin is on the Earth (the sim's world origin), and home."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    """Above mean sea level, m."""
+
+    def to_global(self, north_m: float, east_m: float, down_m: float) -> tuple[int, int, int]:
+        """(lat 1e-7 deg, lon 1e-7 deg, alt mm): a flat Earth around the origin (an indoor
+        flight spans metres; the error is far below the 1e-7 deg (1 cm) resolution)."""
+        lat = self.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+        lon = self.lon_deg + math.degrees(
+            east_m / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
+        return round(lat * 1e7), round(lon * 1e7), round((self.alt_m - down_m) * 1000)
+
+
+def heading_cdeg(yaw_rad: float) -> int:
+    return round(math.degrees(yaw_rad) * 100) % 36000
+
+
+def local_position_ned(stamp_s: float, position_m: tuple[float, float, float],
+                       velocity_m_s: tuple[float, float, float]
+                       ) -> mavlink.MAVLink_local_position_ned_message:
+    return mavlink.MAVLink_local_position_ned_message(time_boot_ms(stamp_s), *position_m,
+                                                      *velocity_m_s)
+
+
+def global_position_int(stamp_s: float, origin: Origin, position_m: tuple[float, float, float],
+                        velocity_m_s: tuple[float, float, float], yaw_rad: float
+                        ) -> mavlink.MAVLink_global_position_int_message:
+    lat, lon, alt = origin.to_global(*position_m)
+    vx, vy, vz = (max(-32767, min(32767, round(v * 100))) for v in velocity_m_s)
+    return mavlink.MAVLink_global_position_int_message(
+        time_boot_ms(stamp_s), lat, lon, alt, round(-position_m[2] * 1000), vx, vy, vz,
+        heading_cdeg(yaw_rad))
+
+
+def home_position(origin: Origin, stamp_s: float) -> mavlink.MAVLink_home_position_message:
+    lat, lon, alt = origin.to_global(0.0, 0.0, 0.0)
+    return mavlink.MAVLink_home_position_message(lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0, 0, 0],
+                                                 0.0, 0.0, 0.0, round(max(stamp_s, 0.0) * 1e6))
+
+
+def vfr_hud(yaw_rad: float, throttle_pct: int, velocity_m_s: tuple[float, float, float] | None,
+            alt_m: float | None) -> mavlink.MAVLink_vfr_hud_message:
+    """Speeds and altitude NaN when there is no position source (ground stations show "--");
+    airspeed is the ground speed: indoors, with no air-data sensor, still air is assumed."""
+    nan = float("nan")
+    if velocity_m_s is None:
+        speed = climb = nan
+    else:
+        speed, climb = math.hypot(velocity_m_s[0], velocity_m_s[1]), -velocity_m_s[2]
+    return mavlink.MAVLink_vfr_hud_message(speed, speed, heading_cdeg(yaw_rad) // 100,
+                                           throttle_pct, nan if alt_m is None else alt_m, climb)
+
+
+def battery_status_unknown() -> mavlink.MAVLink_battery_status_message:
+    """No battery telemetry on this vehicle: every field says "unknown" (common.xml's values)."""
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_UNKNOWN, mavlink.MAV_BATTERY_TYPE_UNKNOWN, 32767,
+        [0xFFFF] * 10, -1, -1, -1, -1, 0, mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED,
+        [0] * 4, 0, 0)
+
+
+def extended_sys_state() -> mavlink.MAVLink_extended_sys_state_message:
+    """Landed state undefined: a neutrally buoyant blimp has no landed/in-air sensor."""
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                                      mavlink.MAV_LANDED_STATE_UNDEFINED)
+
+
+def message_interval(message_id: int, interval_s: float | None
+                     ) -> mavlink.MAVLink_message_interval_message:
+    return mavlink.MAVLink_message_interval_message(
+        message_id, -1 if interval_s is None else round(interval_s * 1e6))
+
+
+def mission_ack_unsupported(target_system: int, target_component: int,
+                            mission_type: int) -> mavlink.MAVLink_mission_ack_message:
+    return mavlink.MAVLink_mission_ack_message(target_system, target_component,
+                                               mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+
+
+# --- modes (AVAILABLE_MODES and CURRENT_MODE are in development.xml, not yet in the
+# ardupilotmega dialect pymavlink 2.4.50 generates: MAVLink 2 encodes them all the same) --------
+def available_modes(identity: Identity, index: int) -> mavlink_dev.MAVLink_available_modes_message:
+    """Mode `index` (1-based) of the modes that exist; FAILSAFE is listed as not selectable."""
+    modes = available_mode_list(identity)
+    mode, number = modes[index - 1]
+    properties = (mavlink_dev.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE if mode is Mode.FAILSAFE
+                  else 0)
+    return mavlink_dev.MAVLink_available_modes_message(
+        len(modes), index, mavlink_dev.MAV_STANDARD_MODE_NON_STANDARD, number, properties,
+        mode.value.upper().encode())
+
+
+def available_mode_list(identity: Identity) -> list[tuple[Mode, int]]:
+    return sorted(identity.mode_numbers.items(), key=lambda item: item[1])
+
+
+def current_mode(identity: Identity,
+                 state: VehicleState) -> mavlink_dev.MAVLink_current_mode_message:
+    number = identity.custom_mode(state.mode, state.selected)
+    intended = identity.custom_mode(state.selected, state.selected)
+    return mavlink_dev.MAVLink_current_mode_message(mavlink_dev.MAV_STANDARD_MODE_NON_STANDARD,
+                                                    number, intended)
+
+
+def available_modes_monitor(seq: int) -> mavlink_dev.MAVLink_available_modes_monitor_message:
+    return mavlink_dev.MAVLink_available_modes_monitor_message(seq & 0xFF)

@@ -174,11 +174,13 @@ def run_link(link: VehicleLink, t0: float, t1: float, dt: float = 0.01) -> list:
 def test_manual_control_is_mapped_published_at_50_hz_then_falls_silent():
     link = VehicleLink("v", 3, BLIMP)
     link.on_status(status(0.0), 0.0)
-    assert link.on_manual_control(ManualControl(3, 30, 600, 0, -1000), (255, 190), 0.0) is None
+    taken = link.on_manual_control(ManualControl(3, 30, 600, 0, -1000), (255, 190), 0.0)
+    assert taken.refused is None and len(taken.pilot) == 1  # out at once, on arrival
     ticks = run_link(link, 0.0, 1.0)
     published = [(t, c) for t, o in ticks for c in o.pilot]
-    # 50 Hz while fresh (hold 0.3 s), then nothing: the controller's failsafe decides.
-    assert 14 <= len(published) <= 17 and all(t <= 0.3 + 1e-9 for t, _ in published)
+    # 50 Hz keep-alive while fresh (hold 0.3 s), then nothing: no station heartbeat was
+    # heard, so the controller's failsafe decides.
+    assert 13 <= len(published) <= 16 and all(t <= 0.3 + 1e-9 for t, _ in published)
     last = published[-1][1]
     assert last.surge_norm == 0.0  # 3 % of stick: inside the pilot service's 5 % deadband
     assert last.sway_norm == pytest.approx((0.6 - 0.05) / 0.95)
@@ -187,11 +189,23 @@ def test_manual_control_is_mapped_published_at_50_hz_then_falls_silent():
 
 def test_a_second_ground_station_does_not_fly_while_the_first_does():
     link = VehicleLink("v", 3, BLIMP)
-    assert link.on_manual_control(ManualControl(3, 500, 0, 0, 0), (255, 190), 0.0) is None
-    assert "is flying" in link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 0.1)
+    assert link.on_manual_control(ManualControl(3, 500, 0, 0, 0), (255, 190), 0.0).refused \
+        is None
+    assert "is flying" in link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1),
+                                                 0.1).refused
     assert link.sticks.surge_norm == 0.5
-    assert link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 1.0) is None
-    assert "not 3" in link.on_manual_control(ManualControl(4, 0, 0, 0, 0), (254, 1), 1.0)
+    # the first went quiet: a deflected stick cannot take over, a centred one can (announced)
+    out = link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 1.0)
+    assert "centre sticks to take over from 255" in out.refused
+    assert [m.text for m in out.mavlink] == [out.refused] and not out.pilot
+    out = link.on_manual_control(ManualControl(3, 0, 0, 0, 0), (254, 1), 1.1)
+    assert out.refused is None and out.pilot
+    assert [m.text for m in out.mavlink] == ["station 254 took over from station 255"]
+    assert out.log == ["station 254 took over from station 255"]
+    assert link.on_manual_control(ManualControl(3, -500, 0, 0, 0), (254, 1), 1.2).refused \
+        is None
+    assert "not 3" in link.on_manual_control(ManualControl(4, 0, 0, 0, 0), (254, 1),
+                                             1.2).refused
 
 
 def acks(out) -> list[tuple[int, int]]:
@@ -239,11 +253,21 @@ def test_heartbeat_system_status_and_sensor_health_follow_the_failsafe():
     link = VehicleLink("v", 3, BLIMP)
     link.on_status(status(1.0, Mode.FAILSAFE, False, FailsafeState.PILOT_LOST), 1.0)
     out = link.periodic(1.0).mavlink
-    beat, sys = out[0], out[1]
+    beat, sys = (next(m for m in out if m.get_type() == k) for k in ("HEARTBEAT", "SYS_STATUS"))
     assert beat.custom_mode == 0 and beat.system_status == messages.mavlink.MAV_STATE_CRITICAL
     assert not sys.onboard_control_sensors_health & messages.SENSOR_PILOT
     assert not sys.onboard_control_sensors_health & messages.SENSOR_IMU  # no IMU seen
-    assert link.periodic(4.5).mavlink == []  # vehicle unseen for 3.5 s: silence
+    assert sys.onboard_control_sensors_health & messages.GEOFENCE_OK  # no "fence breach"
+    assert not sys.onboard_control_sensors_present & messages.GEOFENCE_OK
+    lost = link.periodic(4.5).mavlink  # vehicle unseen for 3.5 s: said so, once
+    assert [m.text for m in lost if m.get_type() == "STATUSTEXT"] == [
+        "vehicle v lost: no status or IMU for 3 s"]
+    beat = next(m for m in lost if m.get_type() == "HEARTBEAT")
+    assert beat.system_status == messages.mavlink.MAV_STATE_UNINIT and not beat.base_mode & 128
+    assert not [m for m in link.periodic(5.6).mavlink if m.get_type() == "STATUSTEXT"]
+    link.on_status(status(6.0), 6.0)
+    back = link.periodic(6.0).mavlink
+    assert "vehicle v back" in [m.text for m in back if m.get_type() == "STATUSTEXT"]
 
 
 def test_window_phase_changes_are_named_values():
