@@ -35,7 +35,8 @@ from services.mavlink.params import (
 )
 from services.mavlink.sticks import INT16_MAX, ManualControl, ManualControlError, to_raw_sticks
 
-PURE = ("modes.py", "params.py", "sticks.py", "messages.py", "link.py")
+PURE = ("modes.py", "params.py", "sticks.py", "messages.py", "link.py", "rates.py",
+        "bridge_params.py", "peers.py")
 
 
 def test_pure_modules_import_no_zenoh_rerun_or_clock():
