@@ -196,6 +196,7 @@ def mavlink_bridge(
     url: Annotated[str | None, typer.Option("--mavlink", help="MAVLink endpoint: udpout:HOST:PORT (default udpout:127.0.0.1:14550), udpin:, tcp:HOST:PORT or tcpin:HOST:PORT.")] = None,
     identity: Annotated[str | None, typer.Option(help="blimp (ArduPilot airship, Blimp mode numbers) or copter (for QGroundControl's joystick).")] = None,
     attitude_source: Annotated[str | None, typer.Option(help="imu or truth (the sim's ground truth).")] = None,
+    signing_key: Annotated[Path | None, typer.Option(help="MAVLink 2 signing: a file with the passphrase given to MAVProxy's `signing setup` (or 64 hex digits); unsigned messages are then refused.")] = None,
     zenoh_mode: ZenohModeOpt = None, mode: OldModeOpt = None, connect: ConnectOpt = None,
     listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None, config: ConfigOpt = None,
     set_: SetOpt = None,
@@ -209,7 +210,8 @@ def mavlink_bridge(
         try:
             return run_bridge(vehicles, url, identity, attitude_source,
                               lambda ids: zenoh_settings(zenoh_mode, connect, listen,
-                                                         zenoh_config, attach=ids), config, set_)
+                                                         zenoh_config, attach=ids), config, set_,
+                              signing_key)
         except BridgeArgumentError as exc:
             raise CliError(str(exc)) from None
 

@@ -47,7 +47,7 @@ def check_url(url: str) -> None:
 
 def build_config(vehicles: list[str] | None, url: str | None, identity: str | None,
                  attitude_source: str | None, config_file: Path | None,
-                 sets: list[str] | None) -> Any:
+                 sets: list[str] | None, signing_key: Path | None = None) -> Any:
     from services.common.config import load_layered, parse_set
     from services.mavlink.service import MavlinkConfig
 
@@ -63,7 +63,8 @@ def build_config(vehicles: list[str] | None, url: str | None, identity: str | No
         overrides.setdefault("link", {})["attitude_source"] = attitude_source
     cfg = load_layered(MavlinkConfig, config_file, {
         "vehicles": ids if vehicles else None, "system_ids": sysids or None, "url": url,
-        "identity": identity}, overrides)
+        "identity": identity,
+        "signing_key_file": None if signing_key is None else str(signing_key)}, overrides)
     try:
         cfg.ids()
     except ValueError as exc:
@@ -74,7 +75,8 @@ def build_config(vehicles: list[str] | None, url: str | None, identity: str | No
 
 def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None,
                attitude_source: str | None, settings_for: Callable[[tuple[str, ...]], Any],
-               config_file: Path | None, sets: list[str] | None) -> int:
+               config_file: Path | None, sets: list[str] | None,
+               signing_key: Path | None = None) -> int:
     """`settings_for(vehicle ids)`: the Zenoh settings (a running `blimp sim` of those vehicles
     is attached to when no endpoint was given)."""
     import contextlib
@@ -89,7 +91,8 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
     from services.mavlink import service
 
     try:
-        cfg = build_config(vehicles, url, identity, attitude_source, config_file, sets)
+        cfg = build_config(vehicles, url, identity, attitude_source, config_file, sets,
+                           signing_key)
     except ValidationError as exc:
         raise BridgeArgumentError(str(exc).splitlines()[0]) from None
     settings = settings_for(cfg.vehicles)
