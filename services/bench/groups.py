@@ -262,6 +262,31 @@ def group_telemetry(quick: bool, figs: Figures, details: dict[str, Any],
                  "measured).")
 
 
+def group_mavlink(quick: bool, figs: Figures, details: dict[str, Any], notes: list[str],
+                  context: dict[str, Any]) -> None:
+    from services.bench.mavlink_latency import measure
+
+    figs.mark_load()
+    r = measure(16 if quick else 200)
+    details.update(r)
+    figs.add("to_pilot_p50_ms", "MANUAL_CONTROL -> PilotCommand on the bus, p50 (the bridge's "
+             "share)", r["to_pilot"]["p50_ms"], "ms", le(3.0, "issue 23"))
+    figs.add("to_pilot_p99_ms", "MANUAL_CONTROL -> PilotCommand, p99", r["to_pilot"]["p99_ms"],
+             "ms")
+    figs.add("to_motor_p50_ms", "MANUAL_CONTROL -> motor command, p50", r["to_motor"]["p50_ms"],
+             "ms")
+    figs.add("to_motor_p99_ms", "MANUAL_CONTROL -> motor command, p99", r["to_motor"]["p99_ms"],
+             "ms")
+    figs.add("events_lost", "stick steps with no PilotCommand or motor change in 200 ms",
+             int(r["lost"]), "", zero())
+    figs.add("samples", "stick steps timed", int(r["to_pilot"]["n"]), "")
+    notes.append(
+        "pymavlink in the bench process is the ground station (HEARTBEAT 1 Hz, MANUAL_CONTROL "
+        "x -500 <-> 500 every 0.25 s, repeated at ~50 Hz in between); driver (sim), controller "
+        "(MANUAL) and `blimp mavlink` are separate processes in the peers topology. The bridge's "
+        "share includes the UDP hop in and one Zenoh hop out to the bench.")
+
+
 def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[str],
                minutes: float) -> None:
     from services.bench.session import run_session

@@ -31,6 +31,7 @@ from services.bench.figures import Figures, format_group
 from services.bench.groups import (
     group_latency,
     group_loop,
+    group_mavlink,
     group_sim,
     group_soak,
     group_telemetry,
@@ -44,7 +45,8 @@ class BenchArgumentError(ValueError):
     """A bad group, duration or path: one line for the CLI, raised before anything runs."""
 
 
-NEEDS_MODULE: dict[Group, str] = {"loop": "rerun", "telemetry": "rerun", "soak": "rerun"}
+NEEDS_MODULE: dict[Group, str] = {"loop": "rerun", "telemetry": "rerun", "soak": "rerun",
+                                  "mavlink": "pymavlink"}
 """What a group needs beyond the core install: `telemetry` logs to Rerun in this process, `loop`
 and `soak` watch a `blimp sim` whose telemetry child does (the 'ground' extra)."""
 
@@ -75,7 +77,8 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
                 group_soak(quick, figs, details, notes, soak_minutes)
             else:
                 {"latency": group_latency, "loop": group_loop, "sim": group_sim,
-                 "telemetry": group_telemetry}[group](quick, figs, details, notes, context)
+                 "telemetry": group_telemetry, "mavlink": group_mavlink}[group](
+                    quick, figs, details, notes, context)
         except Exception as exc:  # noqa: BLE001 - one failed group is reported, the rest run
             error = f"{type(exc).__name__}: {exc}"
         result = GroupResult(group=group, wall_s=time.monotonic() - t0, load_start=l0,

@@ -136,7 +136,7 @@ def param_set(
 
 def bench(
     group: Annotated[str, typer.Argument(
-        help="latency, loop, sim, telemetry, soak or all.")] = "all",
+        help="latency, loop, sim, telemetry, mavlink, soak or all.")] = "all",
     quick: Annotated[bool, typer.Option(help="Short runs (keeps the command working).")] = False,
     json_file: Annotated[Path | None, typer.Option(
         "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
