@@ -212,8 +212,8 @@ class VehicleLink:
         mode, armed, failsafe = vehicle_state(status)
         if mode in FLIGHT_MODES:
             self.selected = mode
-        if not armed:
-            self.heave_caught = False
+        if not armed and vehicle_state(previous)[1]:
+            self.heave_caught = False  # disarmed: the catch ends with the flight it protected
         key = (mode, armed, failsafe)
         if key != self._reported:
             self._reported = key

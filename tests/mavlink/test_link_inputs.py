@@ -125,6 +125,7 @@ def test_copter_arms_with_the_throttle_down_and_catches_heave_at_centre():
     link.on_manual_control(ManualControl(3, 0, 0, 0, 0), GCS, 0.0)  # z=0: throttle down
     out = link.on_arm(True, GCS, 0.01)
     assert acks(out) == [] and "throttle down" in out.mavlink[0].text
+    link.on_status(status(0.02), 0.02)  # still disarmed while the press goes out
     pressed = [c for _, o in run_link(link, 0.01, 0.3) for c in o.pilot]
     assert pressed[0].arm and all(c.heave_norm == 0.0 for c in pressed)
     link.on_status(status(0.3, Mode.ASSIST_TURN, True), 0.3)

@@ -143,3 +143,40 @@ def test_signing_set_up_with_mavproxy_and_unsigned_commands_refused(session: Ses
         finally:
             console.close()
     (tmp_path / "mavproxy.out").write_text("\n".join(console.lines))
+
+
+@pytest.mark.parametrize("identity", ["copter", "blimp"])
+def test_arming_with_the_throttle_down_is_the_copter_identitys_habit_only(
+        session: Session, tmp_path: Path, identity: str):
+    port = free_port()
+    with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}"), "--identity", identity):
+        console = mavproxy(port, tmp_path)
+        try:
+            console.wait_for(f"Detected vehicle {SYSID}:1", timeout_s=40)
+            console.wait_for("Received", timeout_s=30)
+            t = time.monotonic()
+            console.send("rc 3 1100")  # throttle stick down
+            wait_pilot(session, t, lambda p: p.heave_norm < -0.9)
+            mark = console.send("arm throttle")
+            if identity == "blimp":
+                console.wait_for("throttle down (centre is neutral)", mark)
+                console.wait_for("DENIED", mark)
+                return
+            console.wait_for("ACCEPTED", mark)
+            console.wait_for("heave neutral until it is centred", mark)
+            armed = wait_status(session, lambda s: s.armed)
+            t = time.monotonic()
+            wait_status(session, lambda s: s.header.stamp_s >= armed.header.stamp_s + 0.5)
+            assert all(p.heave_norm == 0.0 for p in pilots_since(session, t))  # caught
+            mark = console.send("rc 3 1500")
+            console.wait_for("heave follows the stick", mark)
+            t = time.monotonic()
+            console.send("rc 3 1700")
+            wait_pilot(session, t, lambda p: p.heave_norm > 0.3)
+            console.send("rc 3 1500")
+            mark = console.send("disarm")
+            console.wait_for("ACCEPTED", mark)
+            wait_status(session, lambda s: not s.armed)
+        finally:
+            console.close()
+            (tmp_path / "mavproxy.out").write_text("\n".join(console.lines))
