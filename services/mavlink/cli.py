@@ -70,6 +70,12 @@ def build_config(vehicles: list[str] | None, url: str | None, identity: str | No
     except ValueError as exc:
         raise BridgeArgumentError(f"--vehicle: {exc}") from None
     check_url(cfg.url)
+    from services.mavlink.service import MavlinkEndpointError, read_signing_key
+
+    try:
+        read_signing_key(cfg.signing_key_file)  # a bad key file fails here, before any session
+    except MavlinkEndpointError as exc:
+        raise BridgeArgumentError(f"--signing-key: {exc}") from None
     return cfg
 
 

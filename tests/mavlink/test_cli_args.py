@@ -26,6 +26,9 @@ pytestmark = pytest.mark.timeout(60)
     (("--attitude-source", "gps"), "--attitude-source"),
     (("--set", "link.rate_hz=5"), "rate_hz"),
     (("--mode", "peer"), "--zenoh-mode"),
+    (("--signing-key", "/nonexistent/blimp.key"), "--signing-key: signing key file"),
+    (("--set", "link.rcmap_yaw=9"), "rcmap_yaw"),
+    (("--set", "link.gcs_timeout_s=0.1"), "gcs_timeout_s"),
 ])
 def test_bad_arguments_are_one_line_and_exit_2(args, says):
     result = CliRunner().invoke(app, ["mavlink", *args])
@@ -42,3 +45,12 @@ def test_an_endpoint_that_cannot_open_is_one_line_as_a_user_runs_it():
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and says in errors[0], result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_an_empty_signing_key_file_is_one_line(tmp_path):
+    key = tmp_path / "empty.key"
+    key.write_text("\n")
+    result = CliRunner().invoke(app, ["mavlink", "--signing-key", str(key)])
+    assert result.exit_code == 2, (result.output, result.exception)
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "empty" in errors[0], result.stderr
