@@ -264,7 +264,7 @@ def group_telemetry(quick: bool, figs: Figures, details: dict[str, Any],
 
 def group_mavlink(quick: bool, figs: Figures, details: dict[str, Any], notes: list[str],
                   context: dict[str, Any]) -> None:
-    from services.bench.mavlink_latency import measure
+    from lab.bench.mavlink_latency import measure
 
     figs.mark_load()
     r = measure(16 if quick else 200)

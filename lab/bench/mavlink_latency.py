@@ -18,12 +18,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from lab.bench.latency import summary_ms
+from lab.bench.processes import Children, Endpoints
 from schemas.codec import decode
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
 from schemas.topics import MOTOR_COMMAND, PILOT_COMMAND
-from lab.bench.latency import summary_ms
-from lab.bench.processes import Children, Endpoints
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import build_config
 from services.sim import free_tcp_port
