@@ -282,7 +282,3 @@ def current_mode(identity: Identity,
     intended = identity.custom_mode(state.selected, state.selected)
     return mavlink_dev.MAVLink_current_mode_message(mavlink_dev.MAV_STANDARD_MODE_NON_STANDARD,
                                                     number, intended)
-
-
-def available_modes_monitor(seq: int) -> mavlink_dev.MAVLink_available_modes_monitor_message:
-    return mavlink_dev.MAVLink_available_modes_monitor_message(seq & 0xFF)

@@ -1,9 +1,10 @@
 """The MAVLink bridge service: Zenoh topics of one or more vehicles <-> one MAVLink link.
 
 Shell only: the logic is in link.py (state and pilot rules), params.py (short names), modes.py
-(identity, mode numbers), sticks.py and messages.py. Threads: a MAVLink receive loop, one
-parameter worker per vehicle (controller queries block up to a timeout), and the main loop that
-sends the periodic messages and the pilot commands. Safety: on exit, a neutral PilotCommand to
+(identity, mode numbers), sticks.py, rates.py, bridge_params.py, peers.py and messages.py.
+Threads: a MAVLink receive loop (stick input is published from it, at once), one parameter
+worker per vehicle (controller queries block up to a timeout), and the main loop that sends
+the periodic messages, the keep-alive pilot commands and re-attaches lost vehicles. Safety: on exit, a neutral PilotCommand to
 every vehicle this bridge was flying.
 """
 
@@ -188,7 +189,6 @@ class Bridge:
                          "setup_signing_ignored": 0, "param_sets": 0, "param_refused": 0,
                          "param_timeouts": 0, "requests_refused": 0}
         self.signing = signing
-        self.modes_seq = 0
         for vehicle_id, sysid in zip(config.vehicles, config.ids(), strict=True):
             link = VehicleLink(vehicle_id, sysid, ident, config.link, signing_required=signing)
             self.links[sysid] = link
