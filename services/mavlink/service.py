@@ -4,8 +4,8 @@ Shell only: the logic is in link.py (state and pilot rules), params.py (short na
 (identity, mode numbers), sticks.py, rates.py, bridge_params.py, peers.py and messages.py.
 Threads: a MAVLink receive loop (stick input is published from it, at once), one parameter
 worker per vehicle (controller queries block up to a timeout), and the main loop that sends
-the periodic messages, the keep-alive pilot commands and re-attaches lost vehicles. Safety: on exit, a neutral PilotCommand to
-every vehicle this bridge was flying.
+the periodic messages, the keep-alive pilot commands and re-attaches lost vehicles. Safety: on
+exit, a neutral PilotCommand to every vehicle this bridge was flying.
 """
 
 from __future__ import annotations

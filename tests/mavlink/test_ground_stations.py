@@ -149,3 +149,47 @@ def test_the_copter_identity_for_qgc_joystick_names_modes_as_copter_and_centres_
             wait_status(session, lambda s: not s.armed)
     finally:
         gcs.close()
+
+
+def test_a_second_station_takes_over_only_with_centred_sticks_and_it_is_announced(
+        session: Session):
+    """Two stations behind one address (as a MAVProxy router forwards them): 255 flies, goes
+    quiet; 254's deflected stick is refused with the reason, its centred one takes over."""
+    port = free_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    try:
+        with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}")):
+            gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=40)
+            t = time.monotonic()
+            with Sticks(gcs, SYSID, axes=(300, 0, 0, 0)):  # station 255 flies
+                wait_for_pilot(session, t, lambda p: p.surge_norm > 0.2)
+            gcs.conn.mav.srcSystem = 254  # station 254, from the same router
+            t = time.monotonic()
+            gcs.manual(SYSID, 600, 0, 0, 0)  # (sent while 255's input may still be fresh)
+            deadline = time.monotonic() + 10
+            while not gcs.get("STATUSTEXT", t) or "centre sticks to take over" not in \
+                    gcs.get("STATUSTEXT", t)[-1].text:
+                assert time.monotonic() < deadline, gcs.get("STATUSTEXT", t)
+                gcs.manual(SYSID, 600, 0, 0, 0)
+                time.sleep(0.05)
+            assert "station 254: centre sticks to take over from 255" in \
+                gcs.get("STATUSTEXT", t)[-1].text
+            t = time.monotonic()
+            with Sticks(gcs, SYSID, axes=(0, 0, 0, 0)):
+                gcs.wait_for("STATUSTEXT", lambda m: m.text == "station 254 took over from "
+                             "station 255", since=t, timeout_s=10)
+                sticks_from = time.monotonic()
+            gcs.manual(SYSID, -400, 0, 0, 0)
+            wait_for_pilot(session, sticks_from, lambda p: p.surge_norm < -0.2)
+    finally:
+        gcs.close()
+
+
+def wait_for_pilot(session: Session, since: float, predicate, timeout_s: float = 10.0):  # noqa: ANN001, ANN201
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for a, p in session.arrivals.get("pilot"):
+            if a >= since and p.header.source == "mavlink" and predicate(p):
+                return p
+        time.sleep(0.02)
+    raise AssertionError("no matching PilotCommand")
