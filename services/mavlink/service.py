@@ -204,6 +204,15 @@ class Bridge:
         bus.subscribe(IMU, self._on(sysid, "imu"), vehicle_id=vehicle_id)
         bus.subscribe(SIM_TRUTH, self._on(sysid, "truth"), vehicle_id=vehicle_id)
 
+    def all_counters(self) -> dict[str, int]:
+        """The bridge's counters and its vehicles' (summed over vehicles), for the health
+        heartbeat."""
+        out = dict(self.counters)
+        for link in list(self.links.values()):
+            for name, value in link.counters.items():
+                out[name] = out.get(name, 0) + value
+        return out
+
     def allow_unsigned(self, _mav: Any, message_id: int) -> bool:
         if message_id in UNSIGNED_ALLOWED:
             return True
@@ -596,7 +605,7 @@ def run(config: MavlinkConfig, buses: dict[str, Any], runtimes: list[Any],
         announce(f"mavlink: WARNING listening on {host} without signing: anyone who can reach "
                  "it can fly the vehicle (give link signing_key_file)")
     for rt in runtimes:
-        rt.counter_sources.append(lambda: dict(bridge.counters))
+        rt.counter_sources.append(bridge.all_counters)
         rt.start()
         rt.set_state(ServiceState.RUNNING)
     stop = runtime.stop

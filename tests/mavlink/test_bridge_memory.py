@@ -188,3 +188,5 @@ def test_a_stick_change_is_published_on_arrival_not_on_the_tick():
                            **{f"chan{i}_raw": 1900 if i == 1 else 0 for i in range(1, 19)}),
                   "RC_CHANNELS_OVERRIDE")
     assert len(seen["beta"]) == 2 and seen["beta"][-1].sway_norm > 0
+    counted = bridge.all_counters()
+    assert (counted["manual_control"], counted["rc_override"]) == (1, 1)
