@@ -154,7 +154,9 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         time.sleep(2.5)
         turning = session.rec.get("sim_truth")[-1]
         recent = session.rec.get("controller_status")[-150:]
-        assert all(s.failsafe is FailsafeState.OK for s in recent)
+        assert all(s.failsafe is FailsafeState.OK for s in recent), \
+            [(s.header.stamp_s, s.failsafe.value, s.pilot_age_s) for s in recent
+             if s.failsafe is not FailsafeState.OK][:3]
         sticks.axes = (0, 0, 0, 0)
         time.sleep(0.3)
     # the stream stopped when the with-block ended: the bridge falls silent, the controller
