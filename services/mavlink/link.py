@@ -46,8 +46,8 @@ from services.mavlink.sticks import (
     override_sticks,
     to_raw_sticks,
 )
-from services.pilot.inputs import RawSticks
-from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
+from services.pilot.inputs import RawSticks, Sticks
+from services.pilot.mapping import StickMapper, StickMapping
 
 PILOT_SOURCE = "mavlink"
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -458,7 +458,7 @@ class VehicleLink:
 
     def _neutral(self, sticks: RawSticks) -> bool:
         shaped = self.mapper.mapping
-        probe = MappedSticks(
+        probe = Sticks(
             surge_norm=shaped.surge.shape(sticks.surge_norm),
             sway_norm=shaped.sway.shape(sticks.sway_norm),
             heave_norm=shaped.heave.shape(sticks.heave_norm),
@@ -577,7 +577,7 @@ class VehicleLink:
         self.counters["pilot_published"] += 1
         return self.command(mapped, now_s)
 
-    def command(self, mapped: MappedSticks, now_s: float) -> PilotCommand:
+    def command(self, mapped: Sticks, now_s: float) -> PilotCommand:
         seq, self.seq = self.seq, self.seq + 1
         return PilotCommand(
             header=Header(source=PILOT_SOURCE, seq=seq, stamp_s=max(now_s, 0.0)),
@@ -589,4 +589,4 @@ class VehicleLink:
         """A neutral command on exit, if this bridge was the one publishing lately."""
         if now_s - self.last_publish_s > 1.0:
             return None
-        return self.command(MappedSticks(), now_s)
+        return self.command(Sticks(), now_s)
