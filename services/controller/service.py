@@ -89,7 +89,8 @@ _COUNTERS = (
     "lockstep_pilot_waits", "imu_lost_events", "imu_foreign", "imu_implausible",
     "imu_new_sessions", "imu_stale", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
     "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
-    "pilot_takeover_refused",
+    "pilot_takeover_refused", "imu_stamp_ahead", "imu_seq_jump", "pilot_seq_jump",
+    "pilot_stamp_ahead", "pilot_resyncs",
 )
 
 
@@ -121,7 +122,7 @@ class ControllerNode:
             PILOT_COMMAND.allowed_sources or frozenset(), params.safety.pilot_timeout_s,
             check_delay=not config.lockstep)
         self.guard = ImuGuard(IMU.allowed_sources or frozenset(), config.imu_timeout_s,
-                              config.imu_timeout_s)
+                              config.imu_timeout_s, clock_bounds=not config.lockstep)
         self._reported: tuple[Any, ...] = ()
         runtime.counters.update(dict.fromkeys(_COUNTERS, 0))
         runtime.stamp_source = lambda: max(self.last_stamp_s, 0.0)
@@ -151,8 +152,8 @@ class ControllerNode:
             if verdict is ImuVerdict.IMPLAUSIBLE:
                 self._count("imu_implausible")
                 return
-            if verdict is ImuVerdict.STALE:
-                self._count("imu_stale")
+            if verdict in (ImuVerdict.STALE, ImuVerdict.STAMP_AHEAD, ImuVerdict.SEQ_JUMP):
+                self._count(f"imu_{verdict.value}")
                 return
             if verdict is ImuVerdict.REPEAT:
                 # A repeated sample (lockstep retry): answer again with the same command.
@@ -231,6 +232,11 @@ class ControllerNode:
                 self._count("pilot_takeovers")
                 log.warning("pilot takeover: now following %s session %s",
                             message.header.source, message.header.session)
+            elif verdict is PilotVerdict.RESYNC:
+                self._count("pilot_resyncs")
+                log.warning("pilot session %s followed again from seq %d (its commands broke "
+                            "the stream bounds for %.2fs)", message.header.session,
+                            message.header.seq, arrival - self.pilot_arrival_s)
             previous = self.pilot
             gap = arrival - self.pilot_arrival_s
             if (not self.config.lockstep and previous is not None and not self.imu_lost

@@ -26,11 +26,15 @@ from services.common.runtime import (
     WaitTimeout,
     wait_until_seen,
 )
+from services.common.stream_follow import Advance, StreamBounds, StreamFollower
 from services.driver.backend import DriverBackend
 from services.driver.config import ClockMode, DriverConfig
 
 log = logging.getLogger("driver")
 NEUTRAL = np.zeros(6)
+MOTOR_MAX_RATE_HZ = 2100.0
+"""The fastest a controller publishes: a step per IMU sample (<= 1000 Hz) and per pilot command
+event (<= 1000 Hz), and a neutral command per 20 ms watchdog tick while the IMU is lost."""
 
 
 class LockstepGiveUp(RuntimeError):
@@ -56,8 +60,14 @@ class MotorInbox:
     that long (a controller restart; the motors went neutral on the timeout meanwhile) another
     session is bound, but only from a disarmed command: a starting controller always begins
     disarmed, so a session that joins with thrust (a second controller, or one that waited for a
-    stall of the real one) is never bound. Within the session a sequence number going backwards
-    is refused (an equal one is the lockstep re-send of the same answer).
+    stall of the real one) is never bound. Within the session the commands are followed by a
+    `StreamFollower` (`services.common.stream_follow`): sequence numbers increase (an equal one is
+    the lockstep re-send of the same answer, taken again) and may not jump further than the
+    arrival time elapsed allows (`motor_seq_jump`), and a stamp is the IMU stamp the command
+    answers, so it may not run ahead of the newest sample this driver published itself
+    (`own_stamp_s`, by more than `rebind_after_s`: `motor_stamp_ahead`). A refused command is
+    never the new reference, so a forged one in the controller's session cannot lock the real
+    controller out: its next command is obeyed.
     """
 
     def __init__(self, rebind_after_s: float = 0.25,
@@ -67,9 +77,16 @@ class MotorInbox:
         self.arrival_s = 0.0
         self.rebind_after_s = rebind_after_s
         self.bound: tuple[str, str] | None = None
+        self.own_stamp_s: float | None = None
+        """The newest IMU stamp this driver published (None: not checked, as in unit tests)."""
+        self._bounds = StreamBounds(max_rate_hz=MOTOR_MAX_RATE_HZ, clock_bounds=False,
+                                    own_clock_tolerance_s=rebind_after_s,
+                                    resync_after_s=rebind_after_s)
+        self._follower: StreamFollower | None = None
         self.counters = counters if counters is not None else {}
         for name in ("motor_not_allowed", "motor_foreign", "motor_seq_backwards",
-                     "motor_rebinds"):
+                     "motor_rebinds", "motor_seq_jump", "motor_stamp_ahead", "motor_resyncs",
+                     "motor_stamp_backwards", "motor_duplicate"):
             self.counters.setdefault(name, 0)
 
     def on_message(self, message: MotorCommand, _key: str) -> None:
@@ -80,7 +97,7 @@ class MotorInbox:
                 self.counters["motor_not_allowed"] += 1
                 return
             ident = (h.source, h.session)
-            if ident != self.bound:
+            if ident != self.bound or self._follower is None:
                 if self.bound is not None and (now - self.arrival_s <= self.rebind_after_s
                                                or message.armed):
                     self.counters["motor_foreign"] += 1
@@ -89,9 +106,23 @@ class MotorInbox:
                     self.counters["motor_rebinds"] += 1
                     log.warning("motor commands now from %s session %s", h.source, h.session)
                 self.bound = ident
-            elif self.command is not None and h.seq < self.command.header.seq:
-                self.counters["motor_seq_backwards"] += 1
-                return
+                self._follower = StreamFollower(self._bounds, h.seq, h.stamp_s, now)
+            else:
+                advance = self._follower.check(h.seq, h.stamp_s, now, self.own_stamp_s)
+                if advance is Advance.RESYNC:
+                    self.counters["motor_resyncs"] += 1
+                    log.warning("motor commands of session %s followed again from seq %d",
+                                h.session, h.seq)
+                elif advance is Advance.SEQ_JUMP or advance is Advance.STAMP_AHEAD:
+                    self.counters[f"motor_{advance.value}"] += 1
+                    return
+                elif advance is Advance.DUPLICATE and message != self.command:
+                    self.counters["motor_duplicate"] += 1  # the same seq with other content
+                    return
+                elif not advance.accepted and advance is not Advance.DUPLICATE:
+                    self.counters[f"motor_{advance.value}"] += 1  # seq or stamp backwards
+                    return
+                # DUPLICATE of the same command: the lockstep re-send of that answer, taken again
             self.command = message
             self.arrival_s = now
             self._cond.notify_all()
@@ -132,6 +163,7 @@ def run(config: DriverConfig, bus: Bus, runtime: ServiceRuntime,
 
     def publish_sample() -> float:
         stamp = backend.time_s
+        inbox.own_stamp_s = stamp  # no answer to a sample may be stamped after it
         if not backend.sample_ok:
             fault = backend.fault
             if (runtime.state is ServiceState.DEGRADED) != (fault is not None):

@@ -31,6 +31,7 @@ PACKAGES = ("schemas", "services", "dashboards")
 PURE = (
     "schemas/*.py",
     "services/common/vehicle.py",
+    "services/common/stream_follow.py",  # the stream bounds the controller and driver follow by
     "services/controller/*.py",
     "services/controller/laws/*.py",
     "services/driver/physics/*.py",

@@ -291,7 +291,7 @@ def test_one_sample_stamped_1e6_s_neither_freezes_nor_stops_the_flight():
     rig.t += 0.005
     rig.imu(stamp=1e6)
     rig.imu(stamp=rig.stamp - 0.5)  # a late (or replayed) one
-    assert rig.counters["imu_stale"] == 2
+    assert (rig.counters["imu_stamp_ahead"], rig.counters["imu_stale"]) == (1, 1)
     rig.tick(surge=0.6)
     assert rig.flying and rig.statuses[-1].header.stamp_s == pytest.approx(rig.stamp)
 
