@@ -144,6 +144,25 @@ def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: li
                          config_file=zenoh_config)
 
 
+INGRESS_LIMIT_HZ = 2000.0
+"""Per link and key, the most puts a vehicle service takes of its inputs: twice the fastest real
+publisher (a pilot polled at 1000 Hz, an IMU at 1000 Hz, a controller stepping on both)."""
+
+
+def with_ingress_limits(name: str, settings: ZenohSettings) -> ZenohSettings:
+    """The controller's and the driver's inputs limited per connected peer (one flooding peer
+    cannot take the interpreter from the control loop); other services unchanged."""
+    import dataclasses
+
+    from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
+
+    inputs = {"controller": (PILOT_COMMAND, IMU), "driver": (MOTOR_COMMAND,)}.get(name, ())
+    if not inputs:
+        return settings
+    return dataclasses.replace(settings, ingress_limits=tuple(
+        (topic.wildcard(), INGRESS_LIMIT_HZ) for topic in inputs))
+
+
 def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
                 body: Callable[[Bus, ServiceRuntime], int]) -> int:
     """Open the bus, build the runtime, install signal handlers, run `body(bus, runtime)`."""
@@ -152,7 +171,7 @@ def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
     from services.common.zenoh_config import build_config
 
     setup_logging()
-    config = build_config(settings)
+    config = build_config(with_ingress_limits(name, settings))
     if settings.connect:
         logging.getLogger(name).info("zenoh: connecting to %s", " ".join(settings.connect))
     with ZenohBus(config, vehicle_id) as bus:

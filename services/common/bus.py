@@ -31,6 +31,9 @@ log = logging.getLogger("bus")
 M = TypeVar("M", bound=BaseModel)
 Callback = Callable[[Any, str], None]
 """Called with (message, key) for every valid message, on the subscription's consumer thread."""
+Followed = Callable[[], str | None]
+"""The session id the subscriber follows now (None: none yet); its payloads get their own
+mailbox lane, which no other peer's payloads can overwrite."""
 QueryHandler = Callable[[bytes | None], bytes]
 """Answers one query's payload (None: no payload) with the reply's bytes."""
 LivelinessCallback = Callable[[str, bool], None]
@@ -51,6 +54,8 @@ class TopicCounters:
     published: int = 0
     overwritten: int = 0
     """Payloads dropped unread because the subscription's mailbox was full (newest kept)."""
+    followed_overwritten: int = 0
+    """The same, in the followed session's own lane (only that session's payloads fill it)."""
     rejected_by_kind: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     last_reject_reason: str | None = None
 
@@ -79,6 +84,8 @@ class BusStats:
                 out[f"{name}.published"] = c.published
                 if c.overwritten:
                     out[f"{name}.overwritten"] = c.overwritten
+                if c.followed_overwritten:
+                    out[f"{name}.followed_overwritten"] = c.followed_overwritten
                 for kind, n in sorted(c.rejected_by_kind.items()):
                     out[f"{name}.rejected.{kind}"] = n
         return out
@@ -115,7 +122,8 @@ class Bus(Protocol):
     def publisher(self, topic: Topic, **fill: str) -> Publisher: ...
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  depth: int | None = None, **fill: str) -> None: ...
+                  depth: int | None = None, follow: Followed | None = None,
+                  **fill: str) -> None: ...
 
     def latest(self, topic: Topic, **fill: str) -> Latest[Any]: ...
 
@@ -186,6 +194,31 @@ class _BusBase:
         holder: Latest[Any] = Latest()
         self.subscribe(topic, lambda m, _k: holder.set(m, time.monotonic()), **fill)  # type: ignore[attr-defined]
         return holder
+
+
+def _session_lane(follow: Followed | None) -> Callable[[bytes], bool]:
+    """Whether a raw payload belongs in the followed session's mailbox lane.
+
+    Sorted before parsing, on zenoh's thread, so it must be cheap: the followed session id (16
+    hex digits) occurring in the payload. A payload that only pretends (a copied session id, which
+    unsigned operation cannot tell from the real one) lands in that lane and is then judged by
+    the codec and the service like any other; junk with no session id, or any other session's,
+    never does."""
+    if follow is None:
+        return lambda _data: False
+    cache: dict[str, bytes] = {}
+
+    def lane(data: bytes) -> bool:
+        session = follow()
+        if session is None:
+            return False
+        needle = cache.get(session)
+        if needle is None:
+            cache.clear()  # one entry: the session followed now
+            needle = cache[session] = f'"{session}"'.encode()
+        return needle in data
+
+    return lane
 
 
 def _checked_query(handler: QueryHandler, payload: bytes | None, max_bytes: int) -> bytes:
@@ -265,7 +298,8 @@ class ZenohBus(_BusBase):
         return pub
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  depth: int | None = None, **fill: str) -> None:
+                  depth: int | None = None, follow: Followed | None = None,
+                  **fill: str) -> None:
         pattern = self._key(topic, vehicle_id, fill)
         limit = topic.max_payload_bytes
 
@@ -276,19 +310,25 @@ class ZenohBus(_BusBase):
             with self.stats.lock:
                 self.stats.topics[topic.name].overwritten += 1
 
+        def followed_overwritten() -> None:
+            with self.stats.lock:
+                self.stats.topics[topic.name].followed_overwritten += 1
+
         dispatcher = Dispatcher(f"rx-{topic.name}", depth or topic.mailbox_depth, handle,
-                                overwritten)
+                                overwritten, followed_overwritten)
         self._dispatchers.append(dispatcher)
         offer = dispatcher.mailbox.offer
+        lane = _session_lane(follow)
 
         def on_sample(sample: Any) -> None:
-            # zenoh's thread: measure, copy, hand off. Nothing is parsed here.
+            # zenoh's thread: measure, copy, sort by session, hand off. Nothing is parsed here.
             payload = sample.payload
             size = len(payload)
             if size > limit:
                 self._oversized(topic, size)
                 return
-            offer((payload.to_bytes(), str(sample.key_expr)))
+            data = payload.to_bytes()
+            offer((data, str(sample.key_expr)), lane(data))
 
         self._declared.append(self.session.declare_subscriber(pattern, on_sample))
 

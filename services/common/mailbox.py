@@ -8,6 +8,13 @@ the topic's payload limit and the consumer always works on the newest inputs. Th
 woken at once through a condition variable (no polling), so the hand-off adds only a thread
 wake-up to the latency.
 
+Two lanes per box: the followed session's payloads (the one source session the consumer acts
+on: the bound pilot, the live driver, the bound controller) and everything else. Each keeps its
+own newest `depth`, so junk or a flood from any other peer, however fast, can only overwrite its
+own lane, never the followed session's commands; the followed lane is drained first. Memory stays
+bounded (2 x depth payloads) whatever the number of source sessions: there is no per-session
+table to grow.
+
 Pure threading: no zenoh, no clock reads.
 """
 
@@ -20,42 +27,56 @@ from typing import Any
 
 
 class Mailbox:
-    """A bounded FIFO that keeps the newest `depth` items; `offer` never blocks."""
+    """Two bounded FIFOs (the followed session's, the others') that keep the newest `depth` items
+    each; `offer` never blocks."""
 
-    def __init__(self, depth: int, on_overwrite: Callable[[], None] | None = None) -> None:
+    def __init__(self, depth: int, on_overwrite: Callable[[], None] | None = None,
+                 on_followed_overwrite: Callable[[], None] | None = None) -> None:
         if depth < 1:
             raise ValueError("mailbox depth must be at least 1")
         self.depth = depth
         self._on_overwrite = on_overwrite
+        self._on_followed_overwrite = on_followed_overwrite
         self._items: collections.deque[Any] = collections.deque()
+        self._followed: collections.deque[Any] = collections.deque()
         self._cond = threading.Condition(threading.Lock())
         self._closed = False
         self.offered = 0
         self.overwritten = 0
+        self.followed_overwritten = 0
 
-    def offer(self, item: Any) -> bool:
-        """Append `item`; drops (and counts) the oldest if full. False once closed."""
+    def offer(self, item: Any, followed: bool = False) -> bool:
+        """Append `item` to its lane; drops (and counts) that lane's oldest if full. False once
+        closed."""
         with self._cond:
             if self._closed:
                 return False
             self.offered += 1
-            if len(self._items) >= self.depth:
-                self._items.popleft()
-                self.overwritten += 1
-                if self._on_overwrite is not None:
-                    self._on_overwrite()
-            self._items.append(item)
+            lane = self._followed if followed else self._items
+            if len(lane) >= self.depth:
+                lane.popleft()
+                if followed:
+                    self.followed_overwritten += 1
+                    if self._on_followed_overwrite is not None:
+                        self._on_followed_overwrite()
+                else:
+                    self.overwritten += 1
+                    if self._on_overwrite is not None:
+                        self._on_overwrite()
+            lane.append(item)
             self._cond.notify()
         return True
 
     def take_all(self) -> list[Any] | None:
-        """Block until items are waiting; return them all (oldest first), or None when closed."""
+        """Block until items are waiting; return them all, the followed lane's first (each lane
+        oldest first), or None when closed."""
         with self._cond:
-            while not self._items and not self._closed:
+            while not self._items and not self._followed and not self._closed:
                 self._cond.wait()
-            if not self._items:
+            if not self._items and not self._followed:
                 return None
-            items = list(self._items)
+            items = [*self._followed, *self._items]
+            self._followed.clear()
             self._items.clear()
             return items
 
@@ -64,6 +85,7 @@ class Mailbox:
         with self._cond:
             self._closed = True
             self._items.clear()
+            self._followed.clear()
             self._cond.notify_all()
 
 
@@ -74,8 +96,9 @@ class Dispatcher:
     """
 
     def __init__(self, name: str, depth: int, handle: Callable[[Any], None],
-                 on_overwrite: Callable[[], None] | None = None) -> None:
-        self.mailbox = Mailbox(depth, on_overwrite)
+                 on_overwrite: Callable[[], None] | None = None,
+                 on_followed_overwrite: Callable[[], None] | None = None) -> None:
+        self.mailbox = Mailbox(depth, on_overwrite, on_followed_overwrite)
         self._handle = handle
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()

@@ -16,6 +16,7 @@ from schemas.codec import encode
 from schemas.topics import Topic
 from services.common.bus import (
     Callback,
+    Followed,
     LivelinessCallback,
     Publisher,
     QueryHandler,
@@ -78,7 +79,9 @@ class MemoryBus(_BusBase):
         return _MemoryPublisher(self, topic, topic.key(self.vehicle_id, **fill))
 
     def subscribe(self, topic: Topic, callback: Callback, *, vehicle_id: str | None = None,
-                  depth: int | None = None, **fill: str) -> None:
+                  depth: int | None = None, follow: Followed | None = None,
+                  **fill: str) -> None:
+        # Delivery is synchronous here: no mailbox, so no lanes (`follow` is the ZenohBus's).
         pattern = self._key(topic, vehicle_id, fill)
         self._list(pattern).append((self, topic, callback))
 

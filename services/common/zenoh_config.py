@@ -23,6 +23,9 @@ class ZenohSettings:
     config_file: Path | None = None
     multicast_scouting: bool | None = None  # None: the config file's, else off
     extra_json5: dict[str, str] = field(default_factory=dict)  # raw key -> JSON5 value, last
+    ingress_limits: tuple[tuple[str, float], ...] = ()
+    """(key expression, Hz): per link, zenoh forwards at most one put of the key per 1/Hz to
+    this session and drops the rest in its own threads (see `ingress_downsampling`)."""
 
 
 _MODES = ("peer", "client", "router")
@@ -83,9 +86,27 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
                     {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
                 ),
             )
+        if settings.ingress_limits and json.loads(config.get_json("downsampling")) == []:
+            config.insert_json5("downsampling", json.dumps(
+                ingress_downsampling(settings.ingress_limits)))
         for key, value in settings.extra_json5.items():
             config.insert_json5(key, value)
     except Exception as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ZenohConfigError(f"zenoh config: {reason}") from exc
     return config
+
+
+def ingress_downsampling(limits: tuple[tuple[str, float], ...]) -> list[dict[str, object]]:
+    """Zenoh's downsampling interceptor, on the ingress of every link, one rule per key.
+
+    Why: a peer that floods a key (the 2-byte `{}` at 300k puts/s) would otherwise have every put
+    handed to Python, where it competes with the control loop for the interpreter. Zenoh makes
+    one such interceptor per transport, so the limit applies to each connected peer on its own:
+    the flooder's link is thinned to `Hz` puts per second in zenoh's threads, the real pilot's or
+    driver's link (a separate peer) is untouched. Behind a router every publisher shares the
+    router's link, so there the router's own per-client limit is the defence. A legitimate burst
+    (a stall, then many messages at once) loses all but the first of each 1/Hz.
+    """
+    return [{"id": "ingress_limits", "flows": ["ingress"], "messages": ["put"],
+             "rules": [{"key_expr": key, "freq": hz} for key, hz in limits]}]

@@ -370,10 +370,18 @@ def _strict_check(values: dict[str, Any], prefix: str = "") -> None:
                              f"{json.dumps(value)}")
 
 
+def _session_of(followed: tuple[str, str] | None) -> str | None:
+    return None if followed is None else followed[1]
+
+
 def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
     node = ControllerNode(config, bus, runtime)
-    bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH)
-    bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH)
+    # Each input's followed session gets its own mailbox lane: no other peer's payloads, junk or
+    # a flood, can overwrite the bound pilot's commands or the live driver's samples.
+    bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH,
+                  follow=lambda: _session_of(node.binding.followed))
+    bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH,
+                  follow=lambda: _session_of(node.guard.followed))
     bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query,
                           CONTROLLER_PARAMS.max_payload_bytes)
     runtime.start()

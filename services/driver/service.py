@@ -148,7 +148,8 @@ def run(config: DriverConfig, bus: Bus, runtime: ServiceRuntime,
     has_truth = backend.has_truth
     runtime.counter_sources.append(backend.counters)
     inbox = MotorInbox(config.motor_timeout_s, runtime.counters)
-    bus.subscribe(MOTOR_COMMAND, inbox.on_message, depth=CONTROL_DEPTH)
+    bus.subscribe(MOTOR_COMMAND, inbox.on_message, depth=CONTROL_DEPTH,  # the bound session's
+                  follow=lambda: None if inbox.bound is None else inbox.bound[1])  # own lane
     imu_pub = bus.publisher(IMU)
     truth_pub = bus.publisher(SIM_TRUTH) if config.publish_truth and has_truth else None
     imu_seq, truth_seq = SequenceCounter(), SequenceCounter()

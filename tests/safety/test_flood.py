@@ -1,0 +1,75 @@
+"""One peer cannot starve another: a raw-zenoh process (`tests/safety/flooder.py`) puts the 2-byte
+payload `{}` as fast as it can for 5 s on pilot/command, imu or motors/command while this
+process flies the vehicle (`blimp driver` and `blimp controller` as child processes).
+
+Asserted in events: no FAILSAFE status during the flood and the second after, the driver's motor
+watchdog never fired (no motor command gap above its 0.25 s timeout), the real pilot, driver and
+controller were never refused, the flight goes on. The rates (the flood's puts/s, the motor
+command stream the ground saw, its largest gap) and the machine's load are printed for the
+README: `pytest -s tests/safety/test_flood.py | grep FLOOD`; they are not asserted (the machine
+is shared).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from schemas.common import Mode
+from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
+from tests.helpers.procs import REPO, env
+from tests.safety.rig import flight, thrusting
+from tests.safety.test_stream_attacks import changed, counters_once
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
+FLOOD_S = 5.0
+
+
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("topic", [PILOT_COMMAND, IMU, MOTOR_COMMAND], ids=lambda t: t.name)
+def test_a_flood_of_junk_from_one_peer_forces_no_failsafe(tmp_path, topic):
+    with flight(tmp_path, "flood") as f:
+        g = f.ground
+        g.arm_and_fly()
+        before = {s: counters_once(f, s, time.monotonic(), lambda c: True)
+                  for s in ("controller", "driver")}
+        out = tmp_path / "flood.json"
+        target = "driver" if topic is MOTOR_COMMAND else "controller"
+        load0 = os.getloadavg()[0]
+        flooder = subprocess.run(
+            [sys.executable, "-m", "tests.safety.flooder", topic.key(f.vehicle_id),
+             str(FLOOD_S), str(out), f"tcp/127.0.0.1:{f.ports[target]}"],
+            cwd=REPO, env=env(), capture_output=True, text=True, timeout=90)
+        assert flooder.returncode == 0, flooder.stderr[-2000:]
+        sent = json.loads(out.read_text())
+        end = sent["last_s"] + 1.0
+        g.wait_for("controller_status", lambda _m: True, end)
+        statuses = [r.message for r in g.since("controller_status", sent["first_s"])
+                    if r.arrival_s <= end]
+        motors = [r.arrival_s for r in g.since("motor_command", sent["first_s"])
+                  if r.arrival_s <= sent["last_s"]]
+        gaps = [b - a for a, b in zip(motors, motors[1:], strict=False)]
+        during = sent["last_s"] - sent["first_s"]
+        after = {s: counters_once(f, s, end, lambda c: True) for s in ("controller", "driver")}
+        overwritten = {s: {k: after[s][k] - before[s].get(k, 0) for k in after[s]
+                           if k.endswith((".overwritten", ".rejected"))
+                           and after[s][k] != before[s].get(k, 0)} for s in after}
+        print(f"FLOOD {topic.name}: {sent['puts']} puts of '{{}}' in {during:.1f} s = "
+              f"{sent['rate_per_s'] / 1000:.0f}k puts/s; motor commands seen by the ground "
+              f"{len(motors) / during:.0f} Hz, largest gap {max(gaps) * 1000:.0f} ms; "
+              f"failsafe statuses {sum(s.mode is Mode.FAILSAFE for s in statuses)}; "
+              f"load {load0:.1f} -> {os.getloadavg()[0]:.1f}; bus counters {overwritten}")
+        assert statuses and all(s.mode is not Mode.FAILSAFE for s in statuses), sorted(
+            {(s.mode.value, s.failsafe.value) for s in statuses})
+        refused = {**changed(before["controller"], after["controller"], "pilot_"),
+                   **changed(before["controller"], after["controller"], "imu_"),
+                   **changed(before["driver"], after["driver"], "motor_")}
+        assert refused == {}, "no real message refused, no motor timeout"
+        assert after["driver"]["motor_timeout_samples"] == \
+            before["driver"]["motor_timeout_samples"], "the motor watchdog never fired"
+        g.wait_for("motor_command", thrusting, time.monotonic())
