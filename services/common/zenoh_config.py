@@ -86,7 +86,10 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
                     {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
                 ),
             )
-        if settings.ingress_limits and json.loads(config.get_json("downsampling")) == []:
+        if (settings.ingress_limits and json.loads(config.get_json("downsampling")) == []
+                and json.loads(config.get_json("mode")) in (None, "peer", "router")):
+            # Not behind a router (client mode): there every publisher shares the router's one
+            # link, and a limit on it would drop the real messages among a flood's.
             config.insert_json5("downsampling", json.dumps(
                 ingress_downsampling(settings.ingress_limits)))
         for key, value in settings.extra_json5.items():
@@ -105,8 +108,9 @@ def ingress_downsampling(limits: tuple[tuple[str, float], ...]) -> list[dict[str
     one such interceptor per transport, so the limit applies to each connected peer on its own:
     the flooder's link is thinned to `Hz` puts per second in zenoh's threads, the real pilot's or
     driver's link (a separate peer) is untouched. Behind a router every publisher shares the
-    router's link, so there the router's own per-client limit is the defence. A legitimate burst
-    (a stall, then many messages at once) loses all but the first of each 1/Hz.
+    router's link, so a client session gets no limit and the router's own per-client limit is
+    the defence. A legitimate burst (a stall, then many messages at once) loses all but the
+    first of each 1/Hz.
     """
     return [{"id": "ingress_limits", "flows": ["ingress"], "messages": ["put"],
              "rules": [{"key_expr": key, "freq": hz} for key, hz in limits]}]
