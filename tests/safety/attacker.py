@@ -176,8 +176,8 @@ def main() -> None:
 
         def publisher(key: str) -> Any:
             if key not in pubs:
-                pubs[key] = session.declare_publisher(
-                    key, congestion_control=zenoh.CongestionControl.BLOCK)
+                pubs[key] = session.declare_publisher(  # express: one put, one frame
+                    key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
             return pubs[key]
 
         for i in range(n):
@@ -185,8 +185,7 @@ def main() -> None:
                 kind, key, payload = stream[i]
                 publisher(key).put(payload)
                 sent[topic][kind] += 1
-            if i % 4 == 3:
-                time.sleep(0.002)  # paced: ~1500 payloads/s per topic
+            time.sleep(0.001)  # paced: < 1000 payloads/s per topic, under the ingress limit
         big_key = {"pilot": PILOT_COMMAND.key(vid), "imu": IMU.key(vid),
                    "motor": MOTOR_COMMAND.key(vid)}
         for topic, key in big_key.items():
