@@ -11,9 +11,11 @@ controller. A message is judged against the last one accepted:
 - STAMP_BACKWARDS: its stamp is older than the last accepted one.
 - DELAYED: (when `max_delay_s` is set) arrival minus stamp exceeds the smallest such offset seen
   by more than `max_delay_s`: the transport held it back.
-- SEQ_JUMP: the sequence number advanced by more than the arrival time elapsed since the last
-  accepted message allows at `max_rate_hz`, plus `seq_slack`. A real publisher cannot have sent
-  more messages than that meanwhile; a forged "higher sequence number" can.
+- SEQ_JUMP: the sequence number advanced by more than the time elapsed since the last accepted
+  message allows at `max_rate_hz`, plus `seq_slack`: the arrival time elapsed, or the stamps'
+  progress when the stamp is within its bounds (a late burst was sent over that time). A real
+  publisher cannot have sent more messages than that meanwhile; a forged "higher sequence
+  number" can.
 - STAMP_AHEAD: the stamp runs ahead of the receiver's own clock. With `clock_bounds`, the
   session's clock offset (arrival minus stamp) may fall below the smallest seen by at most
   `ahead_tolerance_s` per message and by at most `ahead_budget_s` in all below the session's
@@ -146,21 +148,31 @@ class StreamFollower:
                 and offset - self._min_offset_s > b.max_delay_s:
             return Advance.DELAYED
         elapsed = max(arrival_s - last.arrival_s, 0.0)
+        stamp_ahead = self._stamp_ahead(last, stamp_s, offset, elapsed, max_stamp_s, reference)
+        if not stamp_ahead:
+            # The stamp is within the bounds, so its progress is the publisher's own elapsed
+            # time: a burst that arrived late (its first message was the last one accepted, the
+            # rest thinned by the ingress limit) was sent over that much time, not over the few
+            # milliseconds of arrival since. It can add at most the stamp tolerance.
+            elapsed = max(elapsed, stamp_s - last.stamp_s)
         if seq - last.seq > b.seq_slack + b.max_rate_hz * elapsed:
             return Advance.SEQ_JUMP
-        if max_stamp_s is not None and stamp_s > max_stamp_s + b.own_clock_tolerance_s:
-            return Advance.STAMP_AHEAD
-        if not b.clock_bounds:
-            if b.max_stamp_step_s is not None and stamp_s - last.stamp_s > b.max_stamp_step_s:
-                return Advance.STAMP_AHEAD
-        elif reference:
-            floor = max(self._min_offset_s - b.ahead_tolerance_s,
-                        self._first_offset_s - b.ahead_budget_s)
-            if offset < floor:
-                return Advance.STAMP_AHEAD
-        elif stamp_s - last.stamp_s > elapsed + b.ahead_tolerance_s:
+        if stamp_ahead:
             return Advance.STAMP_AHEAD
         return Advance.OK
+
+    def _stamp_ahead(self, last: _Point, stamp_s: float, offset: float, elapsed: float,
+                     max_stamp_s: float | None, reference: bool) -> bool:
+        b = self.bounds
+        if max_stamp_s is not None and stamp_s > max_stamp_s + b.own_clock_tolerance_s:
+            return True
+        if not b.clock_bounds:
+            return b.max_stamp_step_s is not None and stamp_s - last.stamp_s > b.max_stamp_step_s
+        if reference:
+            floor = max(self._min_offset_s - b.ahead_tolerance_s,
+                        self._first_offset_s - b.ahead_budget_s)
+            return offset < floor
+        return stamp_s - last.stamp_s > elapsed + b.ahead_tolerance_s
 
     def _adopt(self, seq: int, stamp_s: float, arrival_s: float) -> None:
         self._last = _Point(seq, stamp_s, arrival_s)

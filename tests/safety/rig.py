@@ -216,14 +216,16 @@ class Flight:
 
 @contextmanager
 def flight(tmp_path: Path, vehicle_id: str, *, router: bool = False,
-           controller_args: tuple[str, ...] = ()) -> Iterator[Flight]:
+           controller_args: tuple[str, ...] = (),
+           ground_ingress_limits: tuple[tuple[str, float], ...] = ()) -> Iterator[Flight]:
     ports = {name: free_port() for name in ("ground", "driver", "controller", "router")}
     if router:
         ground_settings = ZenohSettings(mode="client",
                                         connect=(f"tcp/127.0.0.1:{ports['router']}",),
                                         extra_json5={"connect/timeout_ms": "-1"})
     else:
-        ground_settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{ports['ground']}",))
+        ground_settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{ports['ground']}",),
+                                        ingress_limits=ground_ingress_limits)
     f = Flight(Ground(None), vehicle_id, ports, tmp_path, router=router)  # type: ignore[arg-type]
     if router:
         f.start_router()

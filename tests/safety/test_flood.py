@@ -4,8 +4,10 @@ process flies the vehicle (`blimp driver` and `blimp controller` as child proces
 
 Asserted in events: no FAILSAFE status during the flood and the second after (so no gap of the
 IMU above the controller's 0.3 s timeout, of the pilot above 0.5 s), the real pilot, driver and
-controller were never refused, the followed session's mailbox lane was never overwritten, the
-flight goes on. The rates (the flood's puts/s, the motor
+controller were never refused, the flight goes on. (That the flood cannot overwrite the followed
+session's mailbox lane is by construction, tests/spine/test_mailbox_lanes.py; the lane's own
+`followed_overwritten` counts the followed session's messages pushing out its older ones when the
+consumer stalls.) The rates (the flood's puts/s, the motor
 command stream the ground saw, its largest gap) and the machine's load are printed for the
 README: `pytest -s tests/safety/test_flood.py | grep FLOOD`; they are not asserted (the machine
 is shared).
@@ -30,6 +32,7 @@ import pytest
 
 from schemas.common import Mode
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
+from services.cli.common import INGRESS_LIMIT_HZ
 from tests.helpers.procs import REPO, env
 from tests.safety.rig import flight, thrusting
 from tests.safety.test_stream_attacks import changed, counters_once
@@ -53,7 +56,11 @@ def motor_stream(g, start_s: float, seconds: float) -> tuple[float, float]:  # n
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("topic", [PILOT_COMMAND, IMU, MOTOR_COMMAND], ids=lambda t: t.name)
 def test_a_flood_of_junk_from_one_peer_forces_no_failsafe(tmp_path, topic):
-    with flight(tmp_path, "flood") as f:
+    # This process is the pilot and a recorder of every topic, which a real pilot is not: the
+    # flooder's peer finds it by zenoh's gossip and floods it too, so its session gets the same
+    # per-link limit as the vehicle's (else the test's own pilot thread starves, not the vehicle).
+    limits = tuple((t.wildcard(), INGRESS_LIMIT_HZ) for t in (PILOT_COMMAND, IMU, MOTOR_COMMAND))
+    with flight(tmp_path, "flood", ground_ingress_limits=limits) as f:
         g = f.ground
         g.arm_and_fly()
         control = motor_stream(g, time.monotonic(), FLOOD_S)  # the same flight, unflooded
@@ -85,10 +92,6 @@ def test_a_flood_of_junk_from_one_peer_forces_no_failsafe(tmp_path, topic):
               f"{control[0]:.0f} Hz, {control[1] * 1000:.0f} ms); "
               f"failsafe statuses {sum(s.mode is Mode.FAILSAFE for s in statuses)}; "
               f"load {load0:.1f} -> {os.getloadavg()[0]:.1f}; bus counters {overwritten}")
-        lane = {"pilot_command": "controller", "imu": "controller", "motor_command": "driver"}
-        assert after[lane[topic.name]].get(f"{topic.name}.followed_overwritten", 0) == \
-            before[lane[topic.name]].get(f"{topic.name}.followed_overwritten", 0), \
-            "the flood never overwrote the followed session's commands"
         assert statuses and all(s.mode is not Mode.FAILSAFE for s in statuses), sorted(
             {(s.mode.value, s.failsafe.value) for s in statuses})
         refused = {**changed(before["controller"], after["controller"], "pilot_"),

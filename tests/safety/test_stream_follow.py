@@ -141,3 +141,18 @@ def test_without_clock_bounds_a_stamp_advances_at_most_one_step_bound():
     f = StreamFollower(b, 0, 0.0, 0.0)
     assert f.check(1, 5.0, 0.0001) is Advance.STAMP_AHEAD  # lockstep may run fast, not 5 s
     assert f.check(1, 0.01, 0.0002) is Advance.OK
+
+
+def test_a_late_burst_thinned_by_the_ingress_limit_is_within_the_bounds():
+    s = Stream(StreamBounds(max_rate_hz=100.0, max_delay_s=0.5))
+    s.next()
+    # 20 messages sent over 0.4 s arrive together; the link keeps the first only, and the next
+    # one comes 20 ms later: 21 sequence numbers in 20 ms of arrival, 0.4 s of stamps.
+    sent_at = s.t
+    s.t += 0.4
+    assert s.follower.check(s.seq + 1, sent_at + 0.02 - OFFSET, s.t) is Advance.OK
+    s.seq += 22
+    s.t += 0.02
+    assert s.follower.check(s.seq, sent_at + 0.42 - OFFSET, s.t) is Advance.OK
+    # but a forged jump cannot borrow time from a stamp beyond the bounds
+    assert s.forge(s.seq + 1000, s.t - OFFSET + 30.0) is Advance.SEQ_JUMP
