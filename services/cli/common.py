@@ -151,14 +151,15 @@ publisher (a pilot polled at 1000 Hz, an IMU at 1000 Hz, a controller stepping o
 
 def with_ingress_limits(name: str, settings: ZenohSettings) -> ZenohSettings:
     """The controller's and the driver's inputs limited per connected peer (one flooding peer
-    cannot take the interpreter from the control loop), and the router's per connected client
-    (one flooding client cannot flood the links behind it); other services unchanged."""
+    cannot take the interpreter from the control loop); other services unchanged. Not the
+    router: there a limit per client would also thin the vehicle's legitimate back-to-back puts
+    (an event step's motor command and the next sample's), which every subscriber behind it
+    needs."""
     import dataclasses
 
     from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
 
-    inputs = {"controller": (PILOT_COMMAND, IMU), "driver": (MOTOR_COMMAND,),
-              "router": (PILOT_COMMAND, IMU, MOTOR_COMMAND)}.get(name, ())
+    inputs = {"controller": (PILOT_COMMAND, IMU), "driver": (MOTOR_COMMAND,)}.get(name, ())
     if not inputs:
         return settings
     return dataclasses.replace(settings, ingress_limits=tuple(

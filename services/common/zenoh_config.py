@@ -108,9 +108,9 @@ def ingress_downsampling(limits: tuple[tuple[str, float], ...]) -> list[dict[str
     one such interceptor per transport, so the limit applies to each connected peer on its own:
     the flooder's link is thinned to `Hz` puts per second in zenoh's threads, the real pilot's or
     driver's link (a separate peer) is untouched. Behind a router every publisher shares the
-    router's link, so a client session gets no limit and the router's own per-client limit is
-    the defence. A legitimate burst (a stall, then many messages at once) loses all but the
-    first of each 1/Hz.
+    router's link, so a client session gets no limit (there the router's access control decides
+    who may publish at all). A legitimate burst (a stall, then many messages at once) loses all
+    but the first of each 1/Hz.
     """
     return [{"id": "ingress_limits", "flows": ["ingress"], "messages": ["put"],
              "rules": [{"key_expr": key, "freq": hz} for key, hz in limits]}]

@@ -19,10 +19,10 @@ def test_the_controllers_inputs_are_limited_per_link_on_ingress():
         "blimp/*/pilot/command": INGRESS_LIMIT_HZ, "blimp/*/imu": INGRESS_LIMIT_HZ}
 
 
-def test_the_driver_and_the_router_are_limited_other_services_are_not():
+def test_the_driver_is_limited_other_services_are_not():
     assert [r["key_expr"] for r in downsampling("driver", ZenohSettings())[0]["rules"]] == [
         "blimp/*/motors/command"]
-    assert len(downsampling("router", ZenohSettings(mode="router"))[0]["rules"]) == 3
+    assert downsampling("router", ZenohSettings(mode="router")) == []
     assert downsampling("telemetry", ZenohSettings()) == []
     assert downsampling("pilot", ZenohSettings()) == []
 
