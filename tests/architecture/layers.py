@@ -41,6 +41,7 @@ PACKAGES = PRODUCT_PACKAGES + LAB_PACKAGES
 PURE = (
     "schemas/*.py",
     "services/common/vehicle.py",
+    "services/common/stream_follow.py",  # the stream bounds the controller and driver follow by
     "services/common/timeouts.py",  # the services' timeouts and their order, read by all three
     "services/controller/*.py",
     "services/controller/laws/*.py",
