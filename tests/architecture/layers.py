@@ -41,6 +41,7 @@ PACKAGES = PRODUCT_PACKAGES + LAB_PACKAGES
 PURE = (
     "schemas/*.py",
     "services/common/vehicle.py",
+    "services/common/stream_follow.py",  # the stream bounds the controller and driver follow by
     "services/common/timeouts.py",  # the services' timeouts and their order, read by all three
     "services/controller/*.py",
     "services/controller/laws/*.py",
@@ -55,6 +56,9 @@ PURE = (
     "services/mavlink/modes.py",
     "services/mavlink/params.py",
     "services/mavlink/sticks.py",
+    "services/mavlink/rates.py",
+    "services/mavlink/bridge_params.py",
+    "services/mavlink/peers.py",
     "services/telemetry/config.py",
     "dashboards/frames.py",
     "lab/closed_loop.py",
