@@ -107,7 +107,9 @@ def run_bridge(vehicles: list[str] | None, url: str | None, identity: str | None
         logging.getLogger("mavlink").info("zenoh: connecting to %s", " ".join(settings.connect))
     from services.cli.common import service_signing
 
-    signing = service_signing("mavlink")  # one signer: one increasing timestamp for all
+    # The bus command signing (BLIMP_KEYS), one signer for every vehicle: one increasing
+    # timestamp (MAVLink signing on the ground-station link is --signing-key).
+    signing = service_signing("mavlink")
     with contextlib.ExitStack() as stack:
         buses: dict[str, Any] = {}
         runtimes = []
