@@ -110,11 +110,11 @@ def window_lane_view(vid: str) -> rrb.StateTimelineView:
 
 
 def session_lanes_view(vid: str) -> rrb.StateTimelineView:
-    """The whole session: mode, failsafe and arming (and the window phase, for the big picture)."""
+    """The whole session: flight mode, failsafe and arming (and the window phase)."""
     return rrb.StateTimelineView(
         name=f"{vid}: whole session", origin="/",
         contents=[f"+ {entity_path(CONTROLLER_STATUS, vid, name)}"
-                  for name in ("mode", "failsafe", "armed", "window_phase")],
+                  for name in ("flight_mode", "failsafe", "arming", "window_phase")],
     )
 
 
@@ -211,8 +211,8 @@ def _vehicle_routes(vid: str) -> tuple[dict[str, Route], dict[str, tuple[str, ..
           [entity_path(PILOT_COMMAND, vid, n) for n in STICKS])
     merge(entity_path(CONTROLLER_STATUS, vid, LIVE_PITCH),
           [entity_path(CONTROLLER_STATUS, vid, n) for n in ("pitch_rad", "pitch_target_rad")])
-    for name in ("window_phase", "mode", "failsafe", "armed", "window_count", "window_opened",
-                 "events"):
+    for name in ("window_phase", "flight_mode", "failsafe", "arming", "window_count",
+                 "window_opened", "events"):
         path = entity_path(CONTROLLER_STATUS, vid, name)
         routes[path] = (KEEP, path, 0)
     for path in (entity_path(PILOT_COMMAND, vid, "events"),

@@ -19,8 +19,8 @@ WINDOW_PHASE_COLORS: dict[str, int] = {
     WindowPhase.STABILISING.value: 0x42A5F5FF,
 }
 _MODE_PALETTE = (0xAB47BCFF, 0x66BB6AFF, 0x9CCC65FF, 0x26A69AFF, 0x5C6BC0FF, 0xD4E157FF)
-MODE_COLORS: dict[str, int] = {Mode.DISARMED.value: 0x757575FF, Mode.FAILSAFE.value: 0xEF5350FF}
-for _i, _mode in enumerate(m for m in Mode if m.value not in MODE_COLORS):
+MODE_COLORS: dict[str, int] = {}
+for _i, _mode in enumerate(Mode):
     MODE_COLORS[_mode.value] = _MODE_PALETTE[_i % len(_MODE_PALETTE)]  # new modes get a colour
 _FAILSAFE_PALETTE = (0xFFA726FF, 0xEF5350FF, 0xFF7043FF, 0xEC407AFF)
 FAILSAFE_COLORS: dict[str, int] = {FailsafeState.OK.value: 0x66BB6AFF}
@@ -36,7 +36,8 @@ SERVICE_STATE_COLORS: dict[str, int] = {
     ServiceState.STOPPING.value: 0x757575FF,
 }
 ENUM_COLORS: dict[str, dict[str, int]] = {
-    "window_phase": WINDOW_PHASE_COLORS, "mode": MODE_COLORS, "failsafe": FAILSAFE_COLORS,
+    "window_phase": WINDOW_PHASE_COLORS, "flight_mode": MODE_COLORS, "failsafe": FAILSAFE_COLORS,
+    "arming": ARMED_COLORS,
 }
 """State-lane colours by ControllerStatus field name."""
 

@@ -110,6 +110,7 @@ class _VehicleState:
     next_trail_s: float = -float("inf")
     next_arrows_s: float = -float("inf")
     last_window_count: int | None = None
+    last_stop: str | None = None
     last_buttons: tuple[bool, bool] = (False, False)
     last_heartbeat_arrival: dict[str, float] = field(default_factory=dict)
     last_heartbeat: dict[str, Heartbeat] = field(default_factory=dict)
@@ -255,14 +256,16 @@ class EntityLogger(BatchingLogger):
         events = entity_path(CONTROLLER_STATUS, vid, "events")
         lanes = [(name, getattr(m, name).value, ENUM_COLORS.get(name, MODE_COLORS))
                  for name in STATUS_STATE_FIELDS]
-        lanes.append(("armed", "armed" if m.armed else "disarmed", ARMED_COLORS))
         for name, value, colors in lanes:
             changed, old = self._state(vehicle, entity_path(CONTROLLER_STATUS, vid, name), times,
                                        value, colors)
             if changed and old is not None and name != "window_phase":
-                alarming = (name == "failsafe" and value != "ok") or value == "failsafe"
+                alarming = name == "failsafe" and value != "ok"
                 self._text(events, times, f"{name}: {old} -> {value}",
                            "WARN" if alarming else "INFO")
+        if m.stop is not None and m.stop != vehicle.last_stop:
+            self._text(events, times, f"STOP: {m.stop}", "WARN")
+        vehicle.last_stop = m.stop
         if vehicle.last_window_count is not None and m.window_count > vehicle.last_window_count:
             self._scalar(vid, "status/window_opened", ("window_opened",), times, (m.pitch_rad,),
                          lambda: (entity_path(CONTROLLER_STATUS, vid, "window_opened"),),

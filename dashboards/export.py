@@ -255,7 +255,8 @@ def with_unit(column: str, parent: str) -> str:
     """`pitch` under .../truth/attitude -> `pitch_rad`; names that say their unit, states and
     events stay as they are (a state has no unit: its values are names)."""
     if column.endswith(_UNIT_SUFFIXES) or "." in column or column in (
-            "events", "state", "mode", "window_phase", "failsafe", "armed", "mode_request"):
+            "events", "state", "flight_mode", "window_phase", "failsafe", "arming", "armed",
+            "mode_request"):
         return column
     leaf = column.rsplit("/", 1)[-1]
     if leaf in _UNITLESS:

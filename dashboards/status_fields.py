@@ -10,8 +10,8 @@ import typing
 
 from schemas.controller import ControllerStatus
 
-_LANE_ONLY = ("armed",)
-"""A boolean shown as a lane (armed / disarmed), not as a 0/1 scalar."""
+_LANE_ONLY: tuple[str, ...] = ()
+"""Booleans shown as a lane, not as a 0/1 scalar (none: arming is an enum field now)."""
 
 
 def _status_fields() -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
@@ -36,4 +36,5 @@ def _status_fields() -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]
 
 
 STATUS_STATE_FIELDS, STATUS_SCALAR_FIELDS, STATUS_OPTIONAL_FIELDS = _status_fields()
-"""Lanes (enums; `armed` is a lane too), scalars, and scalars that may be absent (None)."""
+"""Lanes (enums: flight_mode, arming, failsafe, window_phase), scalars, and scalars that may be
+absent (None)."""

@@ -7,15 +7,16 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.params import ParamReply, ParamRequest
 from schemas.pilot import PilotCommand
+from schemas.stop import StopAction, StopCommand
 from schemas.truth import VehicleTruth
 
 MESSAGE_MODELS = (
     PilotCommand, ImuSample, MotorCommand, ControllerStatus, VehicleTruth, Heartbeat,
-    ParamRequest, ParamReply,
+    ParamRequest, ParamReply, StopCommand,
 )
 
 __all__ = [
     "SCHEMA_VERSION", "ControllerStatus", "FailsafeState", "Header", "Heartbeat", "ImuSample",
     "MESSAGE_MODELS", "Mode", "MotorCommand", "ParamReply", "ParamRequest", "PilotCommand",
-    "ServiceState", "VehicleTruth", "WindowPhase",
+    "ServiceState", "StopAction", "StopCommand", "VehicleTruth", "WindowPhase",
 ]

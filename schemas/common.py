@@ -9,8 +9,11 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
-SCHEMA_VERSION = 1
-"""Bumped on any incompatible change; decoders reject other versions."""
+from schemas.flight_modes import FLIGHT_MODE_TABLE
+
+SCHEMA_VERSION = 2
+"""Bumped on any incompatible change; decoders reject other versions (2: the vehicle state is
+arming, flight mode and failsafe cause apart; DISARMED and FAILSAFE are no longer modes)."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Norm = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
@@ -73,16 +76,19 @@ class Header(Frozen):
     )
 
 
-class Mode(enum.StrEnum):
-    """Flight mode of the controller."""
+Mode = enum.StrEnum(  # type: ignore[misc]
+    "Mode", [(row.name, row.wire) for row in FLIGHT_MODE_TABLE], module=__name__
+)
+Mode.__doc__ = """Flight mode: one member per row of schemas.flight_modes.FLIGHT_MODE_TABLE.
+
+Not the arming state nor the failsafe: those are ArmingState and FailsafeState."""
+
+
+class ArmingState(enum.StrEnum):
+    """Whether the motors may turn at all (PX4's arming_state, ArduPilot's motors->armed())."""
 
     DISARMED = "disarmed"
-    MANUAL = "manual"
-    ASSIST = "assist"
-    ASSIST_RATE = "assist_rate"
-    ASSIST_TURN = "assist_turn"
-    CONTINUOUS = "continuous"
-    FAILSAFE = "failsafe"
+    ARMED = "armed"
 
 
 class WindowPhase(enum.StrEnum):
@@ -94,9 +100,12 @@ class WindowPhase(enum.StrEnum):
 
 
 class FailsafeState(enum.StrEnum):
-    """Why the motors are (or are not) held neutral by the safety logic."""
+    """The failsafe cause, or OK for none: an armed vehicle in failsafe holds its motors
+    neutral (reported armed: a failsafe is an action taken while armed, not a disarm)."""
 
     OK = "ok"
     PILOT_LOST = "pilot_lost"
     IMU_LOST = "imu_lost"
     SHUTDOWN = "shutdown"
+    INTERNAL = "internal"
+    """A non-finite or out-of-bounds value between the law and the mixer: that step neutral."""

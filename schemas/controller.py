@@ -5,6 +5,7 @@ from __future__ import annotations
 from pydantic import Field
 
 from schemas.common import (
+    ArmingState,
     FailsafeState,
     Finite,
     Frozen,
@@ -20,8 +21,17 @@ class ControllerStatus(Frozen):
     """Published every control step, alongside the MotorCommand it produced."""
 
     header: Header
-    mode: Mode
-    armed: bool
+    arming: ArmingState = Field(description="Whether the motors may turn at all.")
+    flight_mode: Mode = Field(
+        description="The flight mode armed flight runs in (disarmed: the one it arms into).")
+    failsafe: FailsafeState = Field(
+        FailsafeState.OK,
+        description="The failsafe cause (ok: none). Armed in failsafe: motors held neutral.")
+    stop: str | None = Field(
+        None, max_length=120,
+        description="The last stop honoured: who, the action and the reason (none yet: null).")
+    internal_faults: int = Field(
+        0, ge=0, description="Steps whose demand was non-finite or out of bounds (made neutral).")
     window_phase: WindowPhase
     time_in_window_s: NonNegative = Field(description="Time since the current window opened, s.")
     window_count: int = Field(ge=0, description="Windows opened since start.")
@@ -41,8 +51,17 @@ class ControllerStatus(Frozen):
         description="The six motor outputs sent with this step."
     )
     saturated: bool = Field(description="The mixer could not meet the demand exactly.")
-    failsafe: FailsafeState = FailsafeState.OK
     pilot_age_s: NonNegative | None = Field(None, description="Age of the latest pilot command, s.")
     step_latency_s: NonNegative | None = Field(
         None, description="Host time from the input's arrival to this output, s."
     )
+
+    @property
+    def armed(self) -> bool:
+        """Armed (in failsafe too: then the motors are held neutral)."""
+        return self.arming is ArmingState.ARMED
+
+    @property
+    def motors_live(self) -> bool:
+        """Armed and no failsafe: the motors follow the flight law."""
+        return self.armed and self.failsafe is FailsafeState.OK

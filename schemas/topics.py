@@ -18,6 +18,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.params import ParamRequest
 from schemas.pilot import PilotCommand
+from schemas.stop import StopCommand
 from schemas.truth import VehicleTruth
 
 ROOT = "blimp"
@@ -122,6 +123,18 @@ CONTROLLER_STATUS = Topic(
     "Mode, window phase, PID and stabiliser state.",
     max_payload_bytes=4096,
 )
+STOP = Topic(
+    "stop",
+    "command/stop",
+    StopCommand,
+    Qos.COMMAND,
+    None,
+    Direction.GROUND_TO_VEHICLE,
+    "pilot, mavlink, blimp stop",
+    "Disarm or terminate now, whoever holds the vehicle; the controller acts at its arrival.",
+    max_payload_bytes=1024,
+    allowed_sources=frozenset({"pilot", "mavlink", "stop"}),
+)
 SIM_TRUTH = Topic(
     "sim_truth",
     "sim/truth",
@@ -169,6 +182,7 @@ PRESENCE = Topic(
 
 TOPICS: tuple[Topic, ...] = (
     PILOT_COMMAND,
+    STOP,
     IMU,
     MOTOR_COMMAND,
     CONTROLLER_STATUS,

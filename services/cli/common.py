@@ -92,10 +92,10 @@ def setup_logging(verbose: bool = False) -> None:
 
 # --- checks (spellings from the schemas) --------------------------------------------------------
 def flight_mode_names() -> tuple[str, ...]:
-    """Flight modes a user may choose: the Mode enum without the controller's own states."""
-    from schemas.common import Mode
+    """Flight modes a user may choose: the flight-mode table's selectable rows."""
+    from schemas.flight_modes import FLIGHT_MODE_TABLE
 
-    return tuple(m.value for m in Mode if m not in (Mode.DISARMED, Mode.FAILSAFE))
+    return tuple(r.wire for r in FLIGHT_MODE_TABLE if r.selectable)
 
 
 def check_flight_mode(value: str | None, option: str = "--flight-mode") -> str | None:

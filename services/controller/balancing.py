@@ -51,6 +51,14 @@ class AxisPid:
     def reset(self) -> None:
         self._integral = 0.0
 
+    def seed(self, output: float, error: float, error_rate: float) -> None:
+        """Bumpless transfer: the integral that makes this (error, rate) give `output` now
+        (within the integrator clamp), so a mode entered mid-flight continues what the motors
+        were getting instead of restarting from its proportional term."""
+        lim = self.integrator_limit
+        i = -output - (self.kp * error + self.kd * error_rate)
+        self._integral = lim if i > lim else (-lim if i < -lim else i)
+
     def update(
         self, error: float, error_rate: float, dt_s: float, saturated_sign: float = 0.0
     ) -> float:
@@ -121,6 +129,20 @@ class BalancingController:
     def reset(self) -> None:
         self.pitch.reset()
         self.roll.reset()
+
+    def retune(self, p: BalancingParams | ContinuousParams) -> None:
+        """New gains and limits, integrators kept (they are in output units: no jump)."""
+        self.theta0_per_surge_rad = p.theta0_per_surge_rad
+        for axis in (self.pitch, self.roll):
+            axis.kp, axis.ki, axis.kd = p.kp_n_per_rad, p.ki_n_per_rad_s, p.kd_n_s_per_rad
+            axis.integrator_limit, axis.output_limit = p.integrator_limit_n, p.output_limit_n
+
+    def seed(self, surge_norm: float, sway_norm: float, pitch_rad: float, roll_rad: float,
+             pitch_rate_rad_s: float, roll_rate_rad_s: float, fx_n: float, fy_n: float) -> None:
+        """Integrators that make this state give the corrections (fx_n, fy_n) now."""
+        theta0, phi0 = self.targets_rad(surge_norm, sway_norm)
+        self.pitch.seed(fx_n, pitch_rad - theta0, pitch_rate_rad_s)
+        self.roll.seed(fy_n, -(roll_rad - phi0), -roll_rate_rad_s)
 
     def targets_rad(self, surge_norm: float, sway_norm: float) -> tuple[float, float]:
         """(theta0, roll target): nose up for forward surge, roll left for rightward sway."""

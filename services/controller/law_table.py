@@ -1,40 +1,40 @@
-"""Which flight law flies which mode: `build_law` and the parameter sections each law is built
-from (`LAW_SECTIONS`; a change to one of them rebuilds the law). Adding a flight mode is a law
-in services/controller/laws/ and one entry in each here."""
+"""Which mode file flies which flight mode, read from the flight-mode table.
+
+`FLIGHT_MODES` (the selectable ones), `LAW_SECTIONS` (the parameter sections each mode is
+configured from) and `build_law` are derived from `schemas.flight_modes.FLIGHT_MODE_TABLE`;
+nothing here names a mode. Adding a flight mode is a file in services/controller/laws/ (with
+its `LAW`) and a row in the table.
+"""
 
 from __future__ import annotations
 
+import importlib
+
 from schemas.common import Mode
+from schemas.flight_modes import DEFAULT_FLIGHT_MODE_WIRE, FLIGHT_MODE_TABLE, FlightModeRow
 from services.common.vehicle import VehicleParams
-from services.controller.laws import FlightLaw
-from services.controller.laws.assist import AssistLaw
-from services.controller.laws.assist_rate import AssistRateLaw
-from services.controller.laws.assist_turn import AssistTurnLaw
-from services.controller.laws.continuous import ContinuousLaw
-from services.controller.laws.manual import ManualLaw
+from services.controller.laws import FlightMode
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams
 
-LAW_SECTIONS: dict[Mode, tuple[str, ...]] = {
-    Mode.MANUAL: ("balancing",),
-    Mode.ASSIST: ("balancing", "stabiliser"),
-    Mode.ASSIST_RATE: ("assist_rate", "balancing", "stabiliser"),
-    Mode.ASSIST_TURN: ("turn", "balancing", "stabiliser"),
-    Mode.CONTINUOUS: ("continuous",),
-}
-"""The parameter sections each flight law is built from (a change rebuilds the law)."""
+ROWS: dict[Mode, FlightModeRow] = {Mode(row.wire): row for row in FLIGHT_MODE_TABLE}
+FLIGHT_MODES: frozenset[Mode] = frozenset(m for m, row in ROWS.items() if row.selectable)
+"""The flight modes a pilot or a ground station may select."""
+DEFAULT_FLIGHT_MODE = Mode(DEFAULT_FLIGHT_MODE_WIRE)
+LAW_SECTIONS: dict[Mode, tuple[str, ...]] = {m: row.sections for m, row in ROWS.items()}
+"""The parameter sections each mode is configured from (a live set re-configures it)."""
 
 
-def build_law(mode: Mode, p: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> FlightLaw:
-    """The flight law of `mode`, built from its own parameter sections."""
-    if mode is Mode.MANUAL:
-        return ManualLaw(p.balancing, mixer)
-    if mode is Mode.ASSIST:
-        return AssistLaw(p.balancing, p.stabiliser, mixer)
-    if mode is Mode.ASSIST_RATE:
-        return AssistRateLaw(p.assist_rate, p.balancing, p.stabiliser, mixer)
-    if mode is Mode.ASSIST_TURN:
-        return AssistTurnLaw(p.turn, p.balancing, p.stabiliser, mixer, vehicle)
-    if mode is Mode.CONTINUOUS:
-        return ContinuousLaw(p.continuous, mixer)
-    raise ValueError(f"{mode} is not a flight mode")
+def law_class(row: FlightModeRow) -> type[FlightMode]:
+    """The `LAW` of the row's file in services/controller/laws/."""
+    module = importlib.import_module(f"services.controller.laws.{row.law}")
+    return module.LAW  # type: ignore[no-any-return]
+
+
+def build_law(mode: Mode, p: ControllerParams, mixer: Mixer, vehicle: VehicleParams
+              ) -> FlightMode:
+    """The flight mode object of `mode`, configured from the parameters."""
+    row = ROWS.get(mode)
+    if row is None:
+        raise ValueError(f"{mode} is not a flight mode")
+    return law_class(row)(p, mixer, vehicle)

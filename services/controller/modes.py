@@ -1,30 +1,33 @@
-"""The mode state machine: arming, disarming, flight-mode requests, pilot- and IMU-lost failsafes.
+"""The vehicle state machine: arming, the flight mode and the failsafe, kept apart.
 
-Rules (motors are neutral in DISARMED and FAILSAFE):
-- Start DISARMED with the initial flight mode selected (ASSIST_TURN by default). A mode request
-  while disarmed only changes the selection.
+The vehicle state is three things (as PX4 keeps arming_state apart from nav_state, and ArduPilot
+motors->armed() apart from the flight mode): arming (disarmed | armed), the flight mode (one row
+of the flight-mode table; while disarmed, the one it arms into) and the failsafe cause (or OK).
+Motors follow the flight law only when armed with no failsafe.
+
+Rules:
+- Start disarmed with the initial flight mode selected (ASSIST_TURN by default).
 - Arm: a fresh pilot command whose arm button was just pressed (a rising edge, so a button held
-  through a disarm or a failsafe cannot re-arm by itself), disarm not held, sticks neutral (a
-  throttle-cut check), and the IMU present -> the selected flight mode. A press while the IMU is
-  lost is refused (and consumed: holding it until the IMU returns does not arm).
-- Disarm: the disarm button (or a DISARMED mode request) -> DISARMED at once, from any mode; it
-  wins over arm when both are held.
-- Pilot lost: an armed vehicle whose latest pilot command is missing or older than the timeout ->
-  FAILSAFE (PILOT_LOST).
-- IMU lost (`imu_ok=False`: the service's watchdog saw no valid IMU sample for its timeout): an
-  armed vehicle -> FAILSAFE (IMU_LOST). No attitude, no rates: nothing to fly on.
-- Recovery, one rule for both: only while the IMU is present, a fresh pilot command with the
-  sticks neutral resumes the previous flight mode; a fresh command with a stick deflected keeps
-  FAILSAFE (the pilot must centre first, so the vehicle never lurches into a stale deflection).
-  After `failsafe_disarm_s` in FAILSAFE, whatever its cause, the vehicle disarms.
-- Flight-mode requests (MANUAL, ASSIST, ASSIST_RATE, ASSIST_TURN, CONTINUOUS) switch at once
-  while armed, and while in FAILSAFE select the mode it resumes; FAILSAFE cannot be requested.
+  through a disarm cannot re-arm by itself), disarm not held, sticks centred (a throttle-cut
+  check), the IMU present and no flight termination latched. Nothing else arms: not a mode
+  command, not a recovery, not a stop's end. A press refused (IMU lost) is consumed.
+- Disarm: the bound pilot's disarm button, or a stop (`stop`, any ground station, whoever holds
+  the vehicle) -> disarmed at once, from any state. A `terminate` stop also latches: every arm
+  is refused until the controller restarts.
+- Failsafe, one rule for every cause: an armed vehicle whose pilot's latest command is missing
+  or older than the timeout (PILOT_LOST), whose IMU is lost (IMU_LOST), or whose step produced a
+  non-finite or out-of-bounds demand (INTERNAL) stays armed with its motors neutral, and says
+  so. It recovers when the bound pilot sends a fresh command with the sticks centred (and the
+  IMU is present): the flight mode is entered again from the measured state. A fresh command
+  with a stick deflected keeps the failsafe (the pilot must centre first). After
+  `failsafe_disarm_s` in failsafe the vehicle disarms; then only an arm edge arms it.
+- Flight-mode requests switch at once while armed (the core enters the new mode and may be
+  refused by it: `refuse_switch`), and otherwise select the mode to arm into or resume.
 
-The failsafe state reported: IMU_LOST whenever the IMU is lost (in any mode, so a disarmed
-vehicle says why it cannot arm); otherwise, in FAILSAFE, PILOT_LOST while the pilot's commands
-are stale, else the cause that started this failsafe (it lasts until the sticks are centred).
+The failsafe reported: IMU_LOST whenever the IMU is lost (disarmed too, so a disarmed vehicle
+says why it cannot arm); otherwise the cause of the failsafe in force (OK when none).
 
-Time: the FAILSAFE timer accumulates the forward increments of `t_s` between updates, never a
+Time: the failsafe timer accumulates the forward increments of `t_s` between updates, never a
 difference of two absolute stamps, so a new time base (a driver restart: stamps start again from
 zero) neither freezes nor shortens it; `reset_time_base` makes the next increment zero.
 """
@@ -33,29 +36,37 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from schemas.common import FailsafeState, Mode
+from schemas.common import ArmingState, FailsafeState, Mode
 from schemas.pilot import PilotCommand
+from schemas.stop import StopAction
+from services.controller.law_table import DEFAULT_FLIGHT_MODE, FLIGHT_MODES
 
-FLIGHT_MODES = frozenset(
-    {Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS}
-)
-DEFAULT_FLIGHT_MODE = Mode.ASSIST_TURN
-"""The flight mode selected at start: the assisted law a person can turn with (laws/)."""
+__all__ = ["DEFAULT_FLIGHT_MODE", "FLIGHT_MODES", "ModeMachine", "ModeState", "sticks_neutral"]
 
 
 @dataclass(slots=True)
 class ModeState:
-    """Result of one update of the mode machine."""
+    """Result of one update of the state machine."""
 
-    mode: Mode
+    arming: ArmingState
     flight_mode: Mode
-    """The flight mode armed flight runs (or will resume) in."""
-    armed: bool
-    """Motors may turn: true only in a flight mode."""
     failsafe: FailsafeState
     changed: bool
-    """The mode (or the flight mode) changed at this update."""
+    """Arming, the flight mode or the failsafe changed at this update."""
+    entered: bool
+    """The flight law takes over at this update (armed, a switch, a recovery): enter it."""
+    previous_flight_mode: Mode | None
+    """The flight mode that was flying until this update (None: the motors were neutral)."""
     pilot_fresh: bool
+
+    @property
+    def armed(self) -> bool:
+        return self.arming is ArmingState.ARMED
+
+    @property
+    def motors_live(self) -> bool:
+        """Armed with no failsafe: the flight law flies."""
+        return self.arming is ArmingState.ARMED and self.failsafe is FailsafeState.OK
 
 
 def sticks_neutral(pilot: PilotCommand, tolerance_norm: float) -> bool:
@@ -69,18 +80,20 @@ def sticks_neutral(pilot: PilotCommand, tolerance_norm: float) -> bool:
 
 
 class ModeMachine:
-    """Pure mode logic stepped with explicit time, pilot age and IMU presence."""
+    """Pure state logic stepped with explicit time, pilot age and IMU presence."""
 
     __slots__ = (
         "pilot_timeout_s",
         "failsafe_disarm_s",
         "neutral_tolerance_norm",
-        "_mode",
+        "_arming",
         "_flight_mode",
+        "_cause",
         "_prev_arm_button",
         "_failsafe_elapsed_s",
-        "_failsafe_cause",
         "_last_t_s",
+        "_terminated",
+        "_live",
     )
 
     def __init__(
@@ -95,24 +108,57 @@ class ModeMachine:
         self.pilot_timeout_s = pilot_timeout_s
         self.failsafe_disarm_s = failsafe_disarm_s
         self.neutral_tolerance_norm = neutral_tolerance_norm
-        self._mode = Mode.DISARMED
+        self._arming = ArmingState.DISARMED
         self._flight_mode = initial_flight_mode
+        self._cause = FailsafeState.OK
         self._prev_arm_button = False
         self._failsafe_elapsed_s = 0.0
-        self._failsafe_cause = FailsafeState.OK
         self._last_t_s: float | None = None
+        self._terminated = False
+        self._live = False
+        """The flight law flew at the previous update (armed, no failsafe)."""
 
     @property
-    def mode(self) -> Mode:
-        return self._mode
+    def arming(self) -> ArmingState:
+        return self._arming
 
     @property
     def flight_mode(self) -> Mode:
         return self._flight_mode
 
+    @property
+    def failsafe(self) -> FailsafeState:
+        return self._cause
+
+    @property
+    def terminated(self) -> bool:
+        return self._terminated
+
+    @property
+    def motors_live(self) -> bool:
+        return self._arming is ArmingState.ARMED and self._cause is FailsafeState.OK
+
     def reset_time_base(self) -> None:
-        """The next update's time is on a new clock: it advances the FAILSAFE timer by nothing."""
+        """The next update's time is on a new clock: it advances the failsafe timer by nothing."""
         self._last_t_s = None
+
+    def stop(self, action: StopAction) -> None:
+        """A stop: disarmed at once whatever holds the vehicle; `terminate` also latches."""
+        self._arming = ArmingState.DISARMED
+        self._cause = FailsafeState.OK
+        if action is StopAction.TERMINATE:
+            self._terminated = True
+        self._live = False
+
+    def internal_fault(self) -> None:
+        """The step's demand was unusable: failsafe INTERNAL (armed, neutral) from now on."""
+        if self._arming is ArmingState.ARMED and self._cause is FailsafeState.OK:
+            self._enter_failsafe(FailsafeState.INTERNAL)
+        self._live = False
+
+    def refuse_switch(self, back_to: Mode) -> None:
+        """The requested flight mode refused to be entered: `back_to` keeps flying."""
+        self._flight_mode = back_to
 
     def update(
         self,
@@ -122,62 +168,63 @@ class ModeMachine:
         imu_ok: bool = True,
     ) -> ModeState:
         """Advance the machine at `t_s` with the latest pilot command, its age and IMU presence."""
-        before = (self._mode, self._flight_mode)
+        before = (self._arming, self._flight_mode, self._cause)
+        previous_mode = self._flight_mode if self._live else None
         last = self._last_t_s
         elapsed = t_s - last if last is not None and t_s > last else 0.0
         self._last_t_s = t_s
-        if self._mode is Mode.FAILSAFE:
+        if self._arming is ArmingState.ARMED and self._cause is not FailsafeState.OK:
             self._failsafe_elapsed_s += elapsed
+            if self._failsafe_elapsed_s >= self.failsafe_disarm_s:
+                self._disarm()  # not recovered in time: from now on only an arm edge arms
+        armed = self._arming is ArmingState.ARMED
         fresh = (
             pilot is not None and pilot_age_s is not None and pilot_age_s <= self.pilot_timeout_s
         )
         if pilot is not None and fresh:
             arm_edge = pilot.arm and not self._prev_arm_button
             self._prev_arm_button = pilot.arm
+            neutral = sticks_neutral(pilot, self.neutral_tolerance_norm)
             request = pilot.mode_request
-            if pilot.disarm or request is Mode.DISARMED:
-                self._mode = Mode.DISARMED
-            else:
-                if request is not None and request in FLIGHT_MODES:
-                    self._flight_mode = request
-                neutral = sticks_neutral(pilot, self.neutral_tolerance_norm)
-                if self._mode is Mode.DISARMED:
-                    if arm_edge and neutral and imu_ok:
-                        self._mode = self._flight_mode
-                elif self._mode is Mode.FAILSAFE:
-                    if neutral and imu_ok:
-                        self._mode = self._flight_mode
-                    elif self._failsafe_elapsed_s >= self.failsafe_disarm_s:
-                        self._mode = Mode.DISARMED
-                elif imu_ok:
-                    self._mode = self._flight_mode
-                else:
-                    self._enter_failsafe(FailsafeState.IMU_LOST)
-        elif self._mode is Mode.FAILSAFE:
-            if self._failsafe_elapsed_s >= self.failsafe_disarm_s:
-                self._mode = Mode.DISARMED
-        elif self._mode is not Mode.DISARMED:
+            if request is not None and request in FLIGHT_MODES:
+                self._flight_mode = request
+            if pilot.disarm:
+                self._disarm()
+            elif not armed:
+                if arm_edge and neutral and imu_ok and not self._terminated:
+                    self._arming = ArmingState.ARMED
+                    self._cause = FailsafeState.OK
+            elif self._cause is not FailsafeState.OK and neutral and imu_ok:
+                self._cause = FailsafeState.OK  # the bound pilot recovers, sticks centred
+        elif armed and self._cause is FailsafeState.OK:
             self._enter_failsafe(FailsafeState.PILOT_LOST if imu_ok else FailsafeState.IMU_LOST)
+        if self.motors_live and not imu_ok:
+            self._enter_failsafe(FailsafeState.IMU_LOST)
 
-        mode = self._mode
+        live = self.motors_live
+        self._live = live
         if not imu_ok:
             failsafe = FailsafeState.IMU_LOST
-        elif mode is not Mode.FAILSAFE:
-            failsafe = FailsafeState.OK
-        elif not fresh:
+        elif self._cause is not FailsafeState.OK and not fresh:
             failsafe = FailsafeState.PILOT_LOST
         else:
-            failsafe = self._failsafe_cause
+            failsafe = self._cause
+        after = (self._arming, self._flight_mode, self._cause)
         return ModeState(
-            mode=mode,
+            arming=self._arming,
             flight_mode=self._flight_mode,
-            armed=mode in FLIGHT_MODES,
             failsafe=failsafe,
-            changed=(mode, self._flight_mode) != before,
+            changed=after != before,
+            entered=live and (previous_mode is None or previous_mode != self._flight_mode),
+            previous_flight_mode=previous_mode,
             pilot_fresh=fresh,
         )
 
+    def _disarm(self) -> None:
+        self._arming = ArmingState.DISARMED
+        self._cause = FailsafeState.OK
+        self._failsafe_elapsed_s = 0.0
+
     def _enter_failsafe(self, cause: FailsafeState) -> None:
-        self._mode = Mode.FAILSAFE
-        self._failsafe_cause = cause
+        self._cause = cause
         self._failsafe_elapsed_s = 0.0

@@ -326,6 +326,23 @@ class TurnParams(_Section):
         return self
 
 
+class TransferParams(_Section):
+    """Mode switches: how a mode entered mid-flight joins what the sticks ask of it."""
+
+    yaw_accel_rad_s2: float = Field(
+        0.1, gt=0.0, le=2.0,
+        description="A rate mode entered mid-turn (ASSIST_RATE, ASSIST_TURN, CONTINUOUS) starts "
+        "its rate reference at the measured yaw rate and joins the stick's rate at most this "
+        "fast, rad/s^2; 0.1 asks Iz a = 0.0006 N m, a tenth of the yaw authority.",
+    )
+    feedback_blend_s: float = Field(
+        0.5, ge=0.0, le=2.0,
+        description="After a mode is entered its planar feedback (the balancing PID's force) "
+        "is blended in from what the previous mode's was over this time, s: the new PID acts "
+        "on a swing the old mode left without a step in force (0: at once).",
+    )
+
+
 class VerticalParams(_Section):
     heave_gain: float = Field(
         1.0, ge=0.0, le=1.0, description="Heave stick to vertical force, fraction of authority."
@@ -395,6 +412,7 @@ class ControllerParams(_Section):
     assist_rate: AssistRateParams = AssistRateParams()
     continuous: ContinuousParams = ContinuousParams()
     turn: TurnParams = TurnParams()
+    transfer: TransferParams = TransferParams()
     vertical: VerticalParams = VerticalParams()
     attitude: AttitudeParams = AttitudeParams()
     safety: SafetyParams = SafetyParams()

@@ -15,6 +15,12 @@ Safety (the README's fault table is the summary):
 - Who may command: pilot commands from the one pilot session the vehicle armed on
   (`services.controller.pilot_binding`), IMU samples from the one live driver session, and
   parameter sets from an allowed ground identity only; everything else is counted and ignored.
+- A stop (`StopCommand` on its own topic, from any of `STOP.allowed_sources`) is honoured
+  whoever holds the vehicle: at its arrival (not at the next IMU sample) the motors get a
+  neutral, disarmed command and the status says who stopped it; the pilot binding is released.
+- An internal fault (a law or the mixer producing a non-finite or out-of-bounds value) makes
+  that step neutral and the vehicle failsafe `internal`, counted and logged; no exception from
+  the step reaches the IMU handler.
 """
 
 from __future__ import annotations
@@ -36,13 +42,21 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.params import ParamReply, ParamRequest
 from schemas.pilot import PilotCommand
-from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, MOTOR_COMMAND, PILOT_COMMAND
+from schemas.stop import StopCommand
+from schemas.topics import (
+    CONTROLLER_PARAMS,
+    CONTROLLER_STATUS,
+    IMU,
+    MOTOR_COMMAND,
+    PILOT_COMMAND,
+    STOP,
+)
 from services.common.bus import CONTROL_DEPTH, Bus
 from services.common.runtime import SequenceCounter, ServiceRuntime
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.controller.core import HybridController
 from services.controller.imu_guard import ImuGuard, ImuVerdict
-from services.controller.modes import DEFAULT_FLIGHT_MODE, FLIGHT_MODES
+from services.controller.modes import DEFAULT_FLIGHT_MODE
 from services.controller.params import (
     LEGACY_NAMES,
     SECTIONS,
@@ -89,7 +103,7 @@ _COUNTERS = (
     "lockstep_pilot_waits", "imu_lost_events", "imu_foreign", "imu_implausible",
     "imu_new_sessions", "imu_stale", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
     "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
-    "pilot_takeover_refused",
+    "pilot_takeover_refused", "stops", "stop_not_allowed", "internal_faults", "mode_refused",
 )
 
 
@@ -235,7 +249,7 @@ class ControllerNode:
             gap = arrival - self.pilot_arrival_s
             if (not self.config.lockstep and previous is not None and not self.imu_lost
                     and self.imu is not None and gap > params.safety.pilot_timeout_s
-                    and self.core.mode in FLIGHT_MODES):
+                    and self.core.motors_live):
                 # Nothing heard for longer than the timeout, and no step judged it yet (the IMU
                 # may have stalled with it): the failsafe first, then this command.
                 self._count("pilot_gaps")
@@ -250,6 +264,27 @@ class ControllerNode:
                 # The paper's "immediately preempt": do not wait for the next IMU sample.
                 self._count("event_steps")
                 self._step(arrival)
+
+    # --- stop ---------------------------------------------------------------------------------
+    def on_stop(self, message: StopCommand, _key: str) -> None:
+        self.handle_stop(message, time.monotonic())
+
+    def handle_stop(self, message: StopCommand, arrival: float) -> None:
+        """Honour a stop at once, whoever holds the vehicle: neutral and disarmed, published now."""
+        h = message.header
+        with self.lock:
+            if h.source not in (STOP.allowed_sources or ()):
+                self._count("stop_not_allowed")
+                return
+            if self.runtime.stop.is_set():
+                return  # the service's own final neutral command follows
+            self._count("stops")
+            who = f"{h.source} {h.session[:8]}"
+            step = self.core.stop(message.action, who, message.reason)
+            log.warning("STOP (%s) by %s: %s; motors neutral, disarmed", message.action.value,
+                        who, message.reason)
+            stamp = max(self.last_stamp_s, 0.0)
+            self._publish(step, stamp, self._pilot_age_s(stamp, arrival), arrival)
 
     # --- the step ------------------------------------------------------------------------------
     def _pilot_age_s(self, stamp_s: float, now_s: float) -> float | None:
@@ -273,15 +308,23 @@ class ControllerNode:
 
     def _publish(self, step: ControllerStep, stamp: float, pilot_age_s: float | None,
                  input_arrival_s: float | None) -> None:
-        if (step.mode, step.armed, step.failsafe) != self._reported:
-            self._reported = (step.mode, step.armed, step.failsafe)
-            log.info("t=%.2fs mode %s, %s, failsafe %s", stamp, step.mode.value,
-                     "armed" if step.armed else "disarmed", step.failsafe.value)
+        if (step.flight_mode, step.arming, step.failsafe) != self._reported:
+            self._reported = (step.flight_mode, step.arming, step.failsafe)
+            log.info("t=%.2fs %s, flight mode %s, failsafe %s", stamp, step.arming.value,
+                     step.flight_mode.value, step.failsafe.value)
+        if step.internal_faults > self.runtime.counters.get("internal_faults", 0):
+            self.runtime.counters["internal_faults"] = step.internal_faults
+            log.error("internal fault at t=%.2fs (%s): that step neutral, failsafe internal",
+                      stamp, self.core.last_fault)
+        if step.refused:
+            self._count("mode_refused")
+            log.warning("t=%.2fs %s", stamp, step.refused)
         if step.armed:
             self.binding.bind()
-        elif step.mode is Mode.DISARMED:
+        else:
             self.binding.release()
         header_m = Header(source="controller", seq=self.motor_seq(), stamp_s=stamp)
+        # In failsafe the vehicle is armed and the throttle neutral: the driver holds zero.
         self.last_motor = MotorCommand(
             header=header_m, armed=step.armed, throttle_norm=tuple(step.throttle_norm)
         )
@@ -368,6 +411,7 @@ def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
     node = ControllerNode(config, bus, runtime)
     bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH)
     bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH)
+    bus.subscribe(STOP, node.on_stop, depth=CONTROL_DEPTH)
     bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query,
                           CONTROLLER_PARAMS.max_payload_bytes)
     runtime.start()

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from schemas.common import FailsafeState, Mode, WindowPhase
+from schemas.common import ArmingState, FailsafeState, Mode, WindowPhase
 from schemas.controller import ControllerStatus
 
 Throttle6 = tuple[float, float, float, float, float, float]
@@ -25,9 +25,9 @@ STATUS_FIELDS: tuple[str, ...] = tuple(
 class ControllerStep:
     """Everything one control step produced: the motor outputs and the status to publish."""
 
-    armed: bool
+    arming: ArmingState
+    flight_mode: Mode
     throttle_norm: Throttle6
-    mode: Mode
     window_phase: WindowPhase
     time_in_window_s: float
     window_count: int
@@ -43,6 +43,8 @@ class ControllerStep:
     balance_force_n: float
     saturated: bool
     failsafe: FailsafeState
+    stop: str | None = None
+    internal_faults: int = 0
     # Diagnostics beyond ControllerStatus (for experiments and tests).
     roll_rad: float = 0.0
     command_event: bool = False
@@ -62,6 +64,18 @@ class ControllerStep:
     window_fade: float = 0.0
     dt_s: float = field(default=0.0, compare=False)
     """The interval this step integrated over, s (0 after a gap, a new time base or `imu_lost`)."""
+    refused: str | None = None
+    """A flight mode refused to be entered at this step: why (the previous one kept flying)."""
+
+    @property
+    def armed(self) -> bool:
+        """Armed (in failsafe too: then the throttle is neutral)."""
+        return self.arming is ArmingState.ARMED
+
+    @property
+    def motors_live(self) -> bool:
+        """Armed with no failsafe: the throttle is the flight law's."""
+        return self.arming is ArmingState.ARMED and self.failsafe is FailsafeState.OK
 
     def status_fields(self) -> dict[str, Any]:
         """The ControllerStatus fields except header, throttle_norm, pilot_age_s, step_latency_s."""

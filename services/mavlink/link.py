@@ -10,8 +10,14 @@ Pilot input rules (the pilot service's, so a ground station is one more pilot so
   `manual_control_hold_s` (ground stations send 5-25 Hz). After that the bridge publishes
   nothing, so the controller's own pilot-loss failsafe (pilot_timeout_s) fires: the bridge
   never holds a stale stick.
-- Arm, disarm and mode changes are button presses: `button_pulse_s` of commands with the button
-  held, then released (the controller arms on the rising edge, sticks centred).
+- Arm and mode changes are button presses: `button_pulse_s` of commands with the button held,
+  then released (the controller arms on the rising edge, sticks centred). A mode command never
+  arms: disarmed, it only selects the mode the vehicle arms into.
+- Disarm, force disarm (param2 21196) and DO_FLIGHTTERMINATION are a StopCommand on the stop
+  topic, which the controller honours whoever holds the vehicle (another pilot, or nobody).
+- Every COMMAND_ACK tells the truth: ACCEPTED only once the controller's status shows the
+  change; an arm of an armed vehicle changes nothing and is DENIED; FAILED after
+  `ack_timeout_s` without the change.
 - Only one ground station flies: MANUAL_CONTROL from a second sender is ignored while the first
   one's input is fresh.
 """
@@ -26,11 +32,12 @@ from schemas.common import FailsafeState, Header, Mode
 from schemas.controller import ControllerStatus
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
+from schemas.stop import StopAction, StopCommand
 from schemas.truth import VehicleTruth
 from services.controller.attitude import euler_from_quaternion
 from services.controller.modes import DEFAULT_FLIGHT_MODE, sticks_neutral
 from services.mavlink import messages
-from services.mavlink.modes import FLIGHT_MODES, Identity
+from services.mavlink.modes import Identity
 from services.mavlink.sticks import ManualControl, ManualControlError, to_raw_sticks
 from services.pilot.inputs import RawSticks
 from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
@@ -38,6 +45,9 @@ from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
 PILOT_SOURCE = "mavlink"
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_DO_FLIGHTTERMINATION = 185
+FORCE_DISARM_MAGIC = 21196
+"""MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm (ArduPilot's)."""
 MAVLINK_MSG_ID_SET_MODE = 11
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED = 0, 2, 4
 
@@ -84,6 +94,7 @@ class Outbox:
 
     mavlink: list[object] = field(default_factory=list)
     pilot: list[PilotCommand] = field(default_factory=list)
+    stop: list[StopCommand] = field(default_factory=list)
 
 
 def _next_deadline(deadline_s: float, now_s: float, period_s: float) -> float:
@@ -117,6 +128,7 @@ class VehicleLink:
         self.button_release_s = -1e9
         self.pending: list[PendingAck] = []
         self.seq = 0
+        self.stop_seq = 0
         self.last_publish_s = -1e9
         self.flying_on_input = False
         self.next_heartbeat_s = 0.0
@@ -131,14 +143,14 @@ class VehicleLink:
         out = Outbox()
         previous = self.status
         self.status, self.status_arrival_s = status, now_s
-        if status.mode in FLIGHT_MODES:
-            self.selected = status.mode
-        key = (status.mode, status.armed, status.failsafe)
+        self.selected = status.flight_mode
+        key = (status.flight_mode, status.arming, status.failsafe)
         if key != self._reported:
             self._reported = key
             severity, text = messages.mode_text(
-                status.mode, status.armed, status.failsafe,
-                self.identity.gcs_name(status.mode, self.selected))
+                status.flight_mode, status.armed, status.failsafe,
+                self.identity.gcs_name(status.flight_mode,
+                                       status.armed and not status.motors_live))
             out.mavlink.append(messages.statustext(severity, text))
         if previous is None or previous.window_phase != status.window_phase:
             out.mavlink.append(messages.window_phase(status.header.stamp_s, status.window_phase))
@@ -163,10 +175,9 @@ class VehicleLink:
     def state(self, now_s: float) -> messages.VehicleState:
         status = self.status
         return messages.VehicleState(
-            mode=status.mode if status else Mode.DISARMED,
+            flight_mode=status.flight_mode if status else self.selected,
             armed=bool(status and status.armed),
             failsafe=status.failsafe if status else FailsafeState.OK,
-            selected=self.selected,
             imu_fresh=now_s - self.imu_arrival_s <= self.config.imu_timeout_s,
             status_fresh=now_s - self.status_arrival_s <= self.config.status_timeout_s,
         )
@@ -258,27 +269,51 @@ class VehicleLink:
         return sticks_neutral(probe, self.config.neutral_tolerance_norm)  # type: ignore[arg-type]
 
     def on_arm(self, arm: bool, target: tuple[int, int], now_s: float,
-               command: int = MAV_CMD_COMPONENT_ARM_DISARM) -> Outbox:
+               command: int = MAV_CMD_COMPONENT_ARM_DISARM, force: bool = False) -> Outbox:
         out = Outbox()
         self.counters["commands"] += 1
+        if not arm:
+            # A disarm is always sent, status or not: a stop must never wait for a check.
+            kind = "force disarm" if force else "disarm"
+            out.stop.append(self._stop(StopAction.DISARM, f"MAVLink {kind} from "
+                                       f"{target[0]}/{target[1]}", now_s))
+            self._expect(command, target, now_s, lambda s: not s.armed, f"{kind} not confirmed")
+            return out
         if now_s - self.status_arrival_s > self.config.status_timeout_s:
             return self._refuse(out, command, target, MAV_RESULT_FAILED,
-                                "no controller status: cannot arm or disarm")
-        if not arm:
-            self._press(now_s, disarm=True)
-            self._expect(command, target, now_s, lambda s: not s.armed, "disarm not confirmed")
-            return out
+                                "no controller status: cannot arm")
         if self.status is not None and self.status.armed:
-            out.mavlink.append(messages.command_ack(command, MAV_RESULT_ACCEPTED, *target))
-            return out
+            return self._refuse(out, command, target, MAV_RESULT_DENIED,
+                                "already armed: nothing changed")
         fresh = now_s - self.manual_arrival_s <= self.config.manual_control_hold_s
         if fresh and not self._mapped_now_neutral():
             return self._refuse(out, command, target, MAV_RESULT_DENIED,
                                 "arm refused: centre the sticks")
         self._press(now_s, arm=True)
         self._expect(command, target, now_s, lambda s: s.armed,
-                     "arm refused by the controller (another pilot?)")
+                     "arm refused by the controller (another pilot? terminated?)")
         return out
+
+    def on_terminate(self, terminate: bool, target: tuple[int, int], now_s: float) -> Outbox:
+        """DO_FLIGHTTERMINATION: param1 >= 0.5 stops everything and latches until the controller
+        restarts; a request to lift it is refused (there is no in-flight way back)."""
+        out = Outbox()
+        self.counters["commands"] += 1
+        command = MAV_CMD_DO_FLIGHTTERMINATION
+        if not terminate:
+            return self._refuse(out, command, target, MAV_RESULT_DENIED,
+                                "termination is lifted only by restarting the controller")
+        out.stop.append(self._stop(StopAction.TERMINATE,
+                                   f"MAVLink flight termination from {target[0]}/{target[1]}",
+                                   now_s))
+        self._expect(command, target, now_s, lambda s: not s.armed,
+                     "termination not confirmed")
+        return out
+
+    def _stop(self, action: StopAction, reason: str, now_s: float) -> StopCommand:
+        seq, self.stop_seq = self.stop_seq, self.stop_seq + 1
+        return StopCommand(header=Header(source=PILOT_SOURCE, seq=seq, stamp_s=max(now_s, 0.0)),
+                           action=action, reason=reason)
 
     def on_mode(self, custom_mode: int, target: tuple[int, int], now_s: float,
                 command: int) -> Outbox:
@@ -291,15 +326,11 @@ class VehicleLink:
         if now_s - self.status_arrival_s > self.config.status_timeout_s:
             return self._refuse(out, command, target, MAV_RESULT_FAILED,
                                 "no controller status: cannot change mode")
+        # Armed or not, the status shows the flight mode (disarmed: the one it arms into), and
+        # a mode command never arms (the controller's rule).
         self._press(now_s, mode_request=mode)
-        if self.status is not None and self.status.armed:
-            self._expect(command, target, now_s, lambda s: s.mode is mode,
-                         f"mode {mode.value} not confirmed")
-        else:
-            # Disarmed: the controller only changes its selection, which its status does not
-            # show; the request is on the bus, and the heartbeat reports the selection.
-            self.selected = mode
-            out.mavlink.append(messages.command_ack(command, MAV_RESULT_ACCEPTED, *target))
+        self._expect(command, target, now_s, lambda s: s.flight_mode is mode,
+                     f"mode {mode.value} not confirmed")
         return out
 
     def _refuse(self, out: Outbox, command: int, target: tuple[int, int], result: int,

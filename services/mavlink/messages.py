@@ -42,18 +42,19 @@ def time_boot_ms(stamp_s: float) -> int:
 class VehicleState:
     """What a HEARTBEAT and a SYS_STATUS say, from the latest ControllerStatus."""
 
-    mode: Mode
+    flight_mode: Mode
+    """The flight mode (disarmed: the one the vehicle arms into)."""
     armed: bool
+    """Armed, in failsafe too (then the motors are neutral and the mode says LAND)."""
     failsafe: FailsafeState
-    selected: Mode
-    """The flight mode the vehicle will arm into (reported while disarmed)."""
     imu_fresh: bool
     status_fresh: bool
 
 
 def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartbeat_message:
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    if state.mode not in (Mode.MANUAL, Mode.DISARMED, Mode.FAILSAFE):  # assisted modes
+    in_failsafe = state.armed and state.failsafe is not FailsafeState.OK
+    if state.flight_mode is not Mode.MANUAL and not in_failsafe:  # assisted modes
         base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if state.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -65,7 +66,7 @@ def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartb
         system_status = mavlink.MAV_STATE_STANDBY
     return mavlink.MAVLink_heartbeat_message(
         identity.vehicle_type, identity.autopilot, base,
-        identity.custom_mode(state.mode, state.selected), system_status, 3)
+        identity.custom_mode(state.flight_mode, in_failsafe), system_status, 3)
 
 
 def sys_status(state: VehicleState) -> mavlink.MAVLink_sys_status_message:
@@ -142,12 +143,14 @@ def mission_count(target_system: int, target_component: int,
     return mavlink.MAVLink_mission_count_message(target_system, target_component, 0, mission_type)
 
 
-def mode_text(mode: Mode, armed: bool, failsafe: FailsafeState, gcs_name: str) -> tuple[int, str]:
-    """The STATUSTEXT (severity, text) for a change of the controller's mode or failsafe."""
+def mode_text(flight_mode: Mode, armed: bool, failsafe: FailsafeState,
+              gcs_name: str) -> tuple[int, str]:
+    """The STATUSTEXT (severity, text) for a change of arming, flight mode or failsafe."""
+    if failsafe is not FailsafeState.OK and armed:
+        return mavlink.MAV_SEVERITY_CRITICAL, f"FAILSAFE {failsafe.value}: armed, motors neutral"
     if failsafe is not FailsafeState.OK:
-        return mavlink.MAV_SEVERITY_CRITICAL, f"FAILSAFE {failsafe.value}: motors neutral"
-    name = mode.value.upper()
-    if mode is Mode.DISARMED:
-        return mavlink.MAV_SEVERITY_NOTICE, "disarmed"
-    state = "armed" if armed else "disarmed"
-    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), {state}"
+        return mavlink.MAV_SEVERITY_CRITICAL, f"disarmed ({failsafe.value})"
+    name = flight_mode.value.upper()
+    if not armed:
+        return mavlink.MAV_SEVERITY_NOTICE, f"disarmed (mode {name})"
+    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), armed"

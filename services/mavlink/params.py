@@ -55,6 +55,8 @@ SHORT_NAMES: tuple[tuple[str, str], ...] = (
     ("CONT_PIT_OUTMAX", "continuous.output_limit_n"),
     ("CONT_PLANAR", "continuous.planar_authority_fraction"),
     ("CONT_TH0_SURGE", "continuous.theta0_per_surge_rad"),
+    ("XFR_YAW_ACC", "transfer.yaw_accel_rad_s2"),
+    ("XFR_BLEND_T", "transfer.feedback_blend_s"),
     ("CONT_YAW_KP", "continuous.yaw_rate_kp_n_m_s_per_rad"),
     ("CONT_YAW_KI", "continuous.yaw_rate_ki_n_m_per_rad"),
     ("CONT_YAW_MAX", "continuous.max_yaw_rate_rad_s"),

@@ -23,11 +23,20 @@ from schemas.codec import DecodeError, decode
 from schemas.common import VehicleId
 from schemas.health import ServiceState
 from schemas.params import ParamReply, ParamRequest
-from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, PILOT_COMMAND, SIM_TRUTH
+from schemas.topics import (
+    CONTROLLER_PARAMS,
+    CONTROLLER_STATUS,
+    IMU,
+    PILOT_COMMAND,
+    SIM_TRUTH,
+    STOP,
+)
 from services.common.runtime import DeadlineLoop
 from services.mavlink import messages
 from services.mavlink.link import (
+    FORCE_DISARM_MAGIC,
     MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_FLIGHTTERMINATION,
     MAV_CMD_DO_SET_MODE,
     MAV_RESULT_ACCEPTED,
     MAVLINK_MSG_ID_SET_MODE,
@@ -112,6 +121,7 @@ class Bridge:
         self.links: dict[int, VehicleLink] = {}
         self.buses = buses
         self.publishers: dict[int, Any] = {}
+        self.stop_publishers: dict[int, Any] = {}
         self.param_queues: dict[int, queue.Queue[tuple[str, Any, tuple[int, int]]]] = {}
         self.tables: dict[int, ParamTable] = {}
         self.text_id = 0
@@ -122,6 +132,7 @@ class Bridge:
             self.links[sysid] = link
             bus = buses[vehicle_id]
             self.publishers[sysid] = bus.publisher(PILOT_COMMAND)
+            self.stop_publishers[sysid] = bus.publisher(STOP)
             self.param_queues[sysid] = queue.Queue()
             bus.subscribe(CONTROLLER_STATUS, self._on(sysid, "status"), vehicle_id=vehicle_id)
             bus.subscribe(IMU, self._on(sysid, "imu"), vehicle_id=vehicle_id)
@@ -153,6 +164,9 @@ class Bridge:
                 self.conn.mav.send(m)
 
     def deliver(self, sysid: int, out: Any) -> None:
+        for stop in out.stop:  # first: a stop goes out before anything else of this call
+            self.stop_publishers[sysid].put(stop)
+            log.warning("system %d: %s sent (%s)", sysid, stop.action.value, stop.reason)
         if out.mavlink:
             self.send(sysid, *out.mavlink)
         for command in out.pilot:
@@ -224,7 +238,11 @@ class Bridge:
         with self.lock:
             now = self.now()
             if command == MAV_CMD_COMPONENT_ARM_DISARM:
-                self.deliver(sysid, link.on_arm(msg.param1 >= 0.5, sender, now))
+                force = round(msg.param2) == FORCE_DISARM_MAGIC
+                self.deliver(sysid, link.on_arm(msg.param1 >= 0.5, sender, now, force=force))
+                return
+            if command == MAV_CMD_DO_FLIGHTTERMINATION:
+                self.deliver(sysid, link.on_terminate(msg.param1 >= 0.5, sender, now))
                 return
             if command == MAV_CMD_DO_SET_MODE:
                 self.deliver(sysid, link.on_mode(int(msg.param2), sender, now, command))

@@ -7,12 +7,17 @@ from typing import Protocol, runtime_checkable
 
 from schemas.common import Mode
 from schemas.controller import ControllerStatus
+from schemas.flight_modes import FLIGHT_MODE_TABLE, FlightModeRow
 from schemas.truth import VehicleTruth
 
-PILOT_MODES: tuple[Mode, ...] = (
-    Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS
-)
-"""The modes a pilot may request (DISARMED and FAILSAFE are the controller's to enter)."""
+
+def pilot_modes(table: tuple[FlightModeRow, ...] = FLIGHT_MODE_TABLE) -> tuple[Mode, ...]:
+    """The flight modes a pilot may request: the table's selectable rows, in its order."""
+    return tuple(Mode(r.wire) for r in table if r.selectable)
+
+
+PILOT_MODES: tuple[Mode, ...] = pilot_modes()
+"""The modes a pilot may request (arming and failsafe are not modes: the controller's)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +36,8 @@ class RawSticks:
     arm: bool = False
     disarm: bool = False
     mode_request: Mode | None = None
+    stop: bool = False
+    """The emergency stop held: a disarm that also goes out as a StopCommand at once."""
 
     @classmethod
     def neutral(cls) -> RawSticks:

@@ -6,7 +6,7 @@ B = circle, X = square, Y = triangle, Back = share/select)::
     left stick   up/down = surge forward/back     left/right = yaw left/right
     right stick  up/down = heave up/down          left/right = sway left/right
     A = arm   B = disarm   X = MANUAL   Y = ASSIST   Back = CONTINUOUS   Start = ASSIST_RATE
-    RB (right shoulder) = ASSIST_TURN
+    RB (right shoulder) = ASSIST_TURN   Guide (the centre button) = EMERGENCY STOP
 
 Forward and turn share the left thumb, as in driving games, because the ring task is mostly
 "go forward and turn"; heave and sway are secondary and the paper's model decouples heave. The
@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from schemas.flight_modes import FLIGHT_MODE_TABLE
+from services.pilot.inputs import PILOT_MODES, RawSticks
 
 if TYPE_CHECKING:
     import pygame._sdl2.controller as sdl_controller
@@ -63,6 +64,8 @@ class JoystickLayout(BaseModel):
     sway: AxisBinding = AxisBinding(axis="rightx")
     arm: ButtonName = "a"
     disarm: ButtonName = "b"
+    stop: ButtonName = "guide"
+    """Emergency stop: a StopCommand, honoured whoever holds the vehicle."""
     mode_manual: ButtonName = "x"
     mode_assist: ButtonName = "y"
     mode_continuous: ButtonName = "back"
@@ -90,6 +93,7 @@ class RawLayout(BaseModel):
     sway: RawAxisBinding = RawAxisBinding(axis=2)
     arm: int = Field(0, ge=0)
     disarm: int = Field(1, ge=0)
+    stop: int = Field(7, ge=0)
     mode_manual: int = Field(2, ge=0)
     mode_assist: int = Field(3, ge=0)
     mode_continuous: int = Field(4, ge=0)
@@ -139,12 +143,9 @@ def init_sdl() -> None:
     sdl_controller.init()
 
 
-MODE_BUTTONS: tuple[tuple[str, Mode], ...] = (
-    ("mode_manual", Mode.MANUAL),
-    ("mode_assist", Mode.ASSIST),
-    ("mode_continuous", Mode.CONTINUOUS),
-    ("mode_assist_rate", Mode.ASSIST_RATE),
-    ("mode_assist_turn", Mode.ASSIST_TURN),
+MODE_BUTTONS: tuple[tuple[str, Mode], ...] = tuple(
+    (row.joystick_button, Mode(row.wire)) for row in FLIGHT_MODE_TABLE
+    if Mode(row.wire) in PILOT_MODES
 )
 """Each mode's button field in a layout, in the order a press is looked for (the first held
 button wins)."""
@@ -162,6 +163,7 @@ def read_layout(layout: JoystickLayout | RawLayout, axis: Callable[[Any], float]
         arm=button(layout.arm),
         disarm=button(layout.disarm),
         mode_request=next((m for name, m in MODE_BUTTONS if button(getattr(layout, name))), None),
+        stop=button(layout.stop),
     )
 
 

@@ -15,8 +15,10 @@ Keys (see `KEY_HELP`)::
     r / f   heave up / down
     Shift   full deflection
     space   all sticks neutral at once (centre)
-    1 2 3 4 5 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE / ASSIST_TURN
+    1 2 3 4 5 request MANUAL / ASSIST / CONTINUOUS / ASSIST_RATE / ASSIST_TURN (the keys are
+            the flight-mode table's)
     Enter   arm          Backspace or x   disarm (also centres the sticks)
+    !       EMERGENCY STOP: disarm now whoever holds the vehicle (a StopCommand), sticks centred
     Ctrl-D  end the session (the source returns None); Ctrl-C still raises KeyboardInterrupt
 """
 
@@ -36,12 +38,13 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field
 
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from schemas.flight_modes import FLIGHT_MODE_TABLE
+from services.pilot.inputs import PILOT_MODES, RawSticks
 
 KEY_HELP = (
     "w/s surge  a/d yaw  q/e sway  r/f heave: each press steps 0.25 and latches (Shift = full)  "
     "space centre all  1-5 manual/assist/continuous/assist_rate/assist_turn  Enter arm  "
-    "Backspace/x disarm  Ctrl-D quit"
+    "Backspace/x disarm  ! EMERGENCY STOP  Ctrl-D quit"
 )
 
 _AXIS_KEYS: dict[str, tuple[str, float]] = {
@@ -58,13 +61,10 @@ _AXIS_KEYS: dict[str, tuple[str, float]] = {
     "r": ("heave", 1.0),
     "f": ("heave", -1.0),
 }
-_MODE_KEYS = {
-    "1": Mode.MANUAL,
-    "2": Mode.ASSIST,
-    "3": Mode.CONTINUOUS,
-    "4": Mode.ASSIST_RATE,
-    "5": Mode.ASSIST_TURN,
-}
+_MODE_KEYS = {row.keyboard_key: Mode(row.wire) for row in FLIGHT_MODE_TABLE
+              if Mode(row.wire) in PILOT_MODES}
+"""Mode keys: the flight-mode table's."""
+STOP_KEY = "!"
 _AXES = ("surge", "sway", "heave", "yaw")
 
 
@@ -106,6 +106,7 @@ class KeyboardPilot:
         self._axes = {name: _AxisState() for name in _AXES}
         self._arm_until_s = float("-inf")
         self._disarm_until_s = float("-inf")
+        self._stop_until_s = float("-inf")
         self._mode: Mode | None = None
         self._mode_until_s = float("-inf")
         self.ended = False
@@ -136,6 +137,10 @@ class KeyboardPilot:
         elif key == "enter":
             self._arm_until_s = t_s + cfg.button_hold_s
             self._disarm_until_s = float("-inf")
+        elif key == STOP_KEY:
+            self._stop_until_s = t_s + cfg.button_hold_s
+            self._arm_until_s = float("-inf")
+            self._centre()
         elif key in ("backspace", "x", "X"):
             self._disarm_until_s = t_s + cfg.button_hold_s
             self._arm_until_s = float("-inf")
@@ -165,6 +170,7 @@ class KeyboardPilot:
             arm=t_s < self._arm_until_s,
             disarm=t_s < self._disarm_until_s,
             mode_request=self._mode if t_s < self._mode_until_s else None,
+            stop=t_s < self._stop_until_s,
         )
 
 

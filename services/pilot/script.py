@@ -32,10 +32,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from schemas.common import Mode
+from schemas.flight_modes import FLIGHT_MODE_TABLE
 from services.pilot.inputs import PILOT_MODES, RawSticks
 
 AXIS_NAMES: tuple[str, ...] = ("surge", "sway", "heave", "yaw")
-_MODE_NAMES = {mode.value: mode for mode in PILOT_MODES}
+_MODE_NAMES = {row.script_token: Mode(row.wire) for row in FLIGHT_MODE_TABLE
+               if Mode(row.wire) in PILOT_MODES}
+"""`mode=<token>`: the flight-mode table's script tokens."""
 _TOKENS_HELP = "arm, disarm, ramp, mode=" + "|".join(_MODE_NAMES)
 
 SHIPPED_MANEUVERS_DIR = (Path(__file__).parent / "maneuvers").resolve()

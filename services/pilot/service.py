@@ -19,7 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from schemas.common import Header, VehicleId
 from schemas.health import ServiceState
 from schemas.pilot import PilotCommand
-from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH
+from schemas.stop import StopAction, StopCommand
+from schemas.topics import CONTROLLER_STATUS, PILOT_COMMAND, SIM_TRUTH, STOP
 from schemas.truth import VehicleTruth
 from services.common.bus import Bus
 from services.common.config import ConfigError
@@ -126,14 +127,24 @@ def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
 
 def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSource) -> int:
     publisher = bus.publisher(PILOT_COMMAND)
+    stop_publisher = bus.publisher(STOP)
+    stop_seq = SequenceCounter()
     seq = SequenceCounter()
     mapper = StickMapper(config.mapping)
-    runtime.counters.update(published=0, source_ended=0)
+    runtime.counters.update(published=0, source_ended=0, stops_sent=0)
     ended = threading.Event()
     lock = threading.Lock()
     last: dict[str, Any] = {"stamp": -1.0, "command": None}
 
     def publish(mapped: MappedSticks, stamp_s: float) -> PilotCommand:
+        if mapped.disarm and not last.get("disarm"):
+            # The disarm (and emergency-stop) button goes out as a stop first: the controller
+            # honours it whoever holds the vehicle, at its arrival.
+            stop_publisher.put(StopCommand(
+                header=Header(source="pilot", seq=stop_seq(), stamp_s=stamp_s),
+                action=StopAction.DISARM, reason="pilot's disarm / emergency-stop button"))
+            runtime.counters["stops_sent"] += 1
+        last["disarm"] = mapped.disarm
         command = to_command(mapped, seq(), stamp_s)
         publisher.put(command)
         runtime.counters["published"] += 1

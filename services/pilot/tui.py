@@ -61,7 +61,7 @@ def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_
         link = Text(f"link ok ({link_age_s * 1000:.0f} ms)", style="green")
     armed = getattr(status, "armed", None)
     failsafe = _state(status, "failsafe")
-    state.add_row("mode", Text(_state(status, "mode"), style="bold"),
+    state.add_row("mode", Text(_state(status, "flight_mode"), style="bold"),
                   "armed", Text("ARMED" if armed else "disarmed" if armed is not None else "?",
                                 style="bold red" if armed else ""))
     state.add_row("failsafe", Text(failsafe, style="" if failsafe in ("ok", "?") else "bold red"),
@@ -77,7 +77,7 @@ def demo_panel() -> Panel:
 
     from services.pilot.keyboard import KEY_HELP
 
-    status = SimpleNamespace(mode=SimpleNamespace(value="assist"), armed=True,
+    status = SimpleNamespace(flight_mode=SimpleNamespace(value="assist"), armed=True,
                              failsafe=SimpleNamespace(value="ok"),
                              window_phase=SimpleNamespace(value="balancing"))
     return render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 
 from dashboards.frames import quat_from_euler
-from schemas.common import FailsafeState, Header, Mode, WindowPhase
+from schemas.common import ArmingState, FailsafeState, Header, Mode, WindowPhase
 from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
@@ -71,7 +71,7 @@ def window_phase_at(t_s: float) -> tuple[WindowPhase, float, int]:
 
 
 def mode_at(t_s: float) -> Mode:
-    return Mode.DISARMED if t_s < 0.5 else Mode.ASSIST
+    return Mode.ASSIST
 
 
 @dataclass
@@ -109,7 +109,8 @@ class SyntheticVehicle:
         _, pitch, _ = attitude_at(t)
         armed = t >= 0.5
         return ControllerStatus(
-            header=self._header("controller", t), mode=mode_at(t), armed=armed,
+            header=self._header("controller", t), flight_mode=mode_at(t),
+            arming=ArmingState.ARMED if armed else ArmingState.DISARMED,
             window_phase=phase, time_in_window_s=in_window, window_count=count,
             command_surge_norm=0.5, command_yaw_norm=0.1, pitch_rad=pitch, pitch_target_rad=0.05,
             pitch_error_rad=pitch - 0.05, omega_z_rad_s=0.4, omega_y_rad_s=rates_at(t)[1],

@@ -20,6 +20,7 @@ from services.driver.physics.state import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver
 from tests.controller.harness import LoopResult, Sticks, constant, run_closed_loop
+from tests.helpers.vehicle_state import flying
 
 P = ControllerParams()
 R_MAX = P.assist_rate.max_yaw_rate_rad_s
@@ -83,7 +84,7 @@ def test_no_automatic_action_outside_the_window(noisy):
     r = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST_RATE, noisy_imu=noisy)
     idle = 0
     for k, s in enumerate(r.steps):
-        assert s.mode is Mode.ASSIST_RATE
+        assert flying(s, Mode.ASSIST_RATE)
         if s.window_phase is not WindowPhase.STABILISING:
             assert not s.stabiliser_active and s.stabiliser_torque_n_m == 0.0
         if s.window_phase is WindowPhase.IDLE and k > 0:

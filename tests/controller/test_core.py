@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from schemas.common import FailsafeState, Header, Mode, WindowPhase
+from schemas.common import ArmingState, FailsafeState, Header, Mode, WindowPhase
 from schemas.controller import ControllerStatus
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
@@ -40,7 +40,7 @@ def integral(c: HybridController) -> float:
 def armed(mode: Mode = Mode.ASSIST, params: ControllerParams | None = None) -> HybridController:
     c = HybridController(V, params or ControllerParams(), initial_mode=mode)
     step = c.step(0.0, imu(0.0), pilot(arm=True), 0.0)
-    assert step.armed and step.mode is mode
+    assert step.motors_live and step.flight_mode is mode
     return c
 
 
@@ -55,7 +55,7 @@ def test_no_motor_turns_before_arming():
     c = HybridController(V, ControllerParams())
     for k in range(50):
         s = c.step(k * DT, imu(k * DT, gyro=(0, 0, 0.3)), pilot(surge_norm=1.0, yaw_norm=1.0), 0.0)
-        assert not s.armed and s.throttle_norm == (0.0,) * 6 and s.mode is Mode.DISARMED
+        assert not s.armed and s.throttle_norm == (0.0,) * 6 and s.arming is ArmingState.DISARMED
 
 
 def test_status_fields_build_a_valid_controller_status():
@@ -71,7 +71,8 @@ def test_status_fields_build_a_valid_controller_status():
             throttle_norm=s.throttle_norm,
             pilot_age_s=0.0,
         )
-        assert status.mode is s.mode
+        assert (status.flight_mode, status.arming, status.failsafe) == (
+            s.flight_mode, s.arming, s.failsafe)
     assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s"} == set(
         ControllerStatus.model_fields
     )
@@ -190,10 +191,11 @@ def test_pilot_lost_goes_neutral_and_reports_failsafe():
     c = armed()
     fly(c, 0.01, 10, surge_norm=0.5)
     s = c.step(0.2, imu(0.2), pilot(arm=True, surge_norm=0.5), 0.6)
-    assert s.mode is Mode.FAILSAFE and not s.armed and s.throttle_norm == (0.0,) * 6
+    # Armed in failsafe, motors neutral, and the status says so.
+    assert s.armed and not s.motors_live and s.throttle_norm == (0.0,) * 6
     assert s.failsafe is FailsafeState.PILOT_LOST
     s = c.step(0.3, imu(0.3), pilot(arm=True), 0.0)
-    assert s.mode is Mode.ASSIST and s.armed
+    assert s.flight_mode is Mode.ASSIST and s.motors_live
 
 
 def test_pid_in_stabilising_phase_option():
@@ -243,10 +245,10 @@ def test_set_params_takes_effect_with_the_reset_rules():
     steps = fly(c, 2.0, 40, surge_norm=0.8)
     assert [s.window_phase for s in steps[:40]] == [B] * 30 + [S] * 10
     assert steps[0].window_count == count + 1
-    # A balancing change rebuilds the laws built from it: their integrators start from zero.
+    # A gain change re-configures the laws with their state kept: no integrator restarts.
+    before = {m: c.law(m).integrators() for m in FLIGHT_MODES}
     c.set_params(apply_param_update(c.params, {"balancing.ki_n_per_rad_s": 0.2}))
-    assert c.law(Mode.ASSIST).integrators()["pitch"] == 0.0
-    assert c.law(Mode.ASSIST_TURN).integrators()["pitch"] == 0.0
+    assert {m: c.law(m).integrators() for m in FLIGHT_MODES} == before
 
 
 def test_is_command_event():

@@ -17,6 +17,8 @@ from services.controller.core import HybridController
 from services.controller.modes import ModeMachine
 from services.controller.params import ControllerParams
 from tests.controller.samples import imu
+from tests.helpers.vehicle_state import disarmed, in_failsafe
+from tests.helpers.vehicle_state import flying as is_flying
 
 V = VehicleParams()
 DT = 0.01
@@ -44,7 +46,7 @@ def flying(mode: Mode, t_end: float = 1.0, **sticks) -> HybridController:
 
 def armed_machine(mode: Mode = Mode.ASSIST) -> ModeMachine:
     m = ModeMachine(mode, pilot_timeout_s=0.5, failsafe_disarm_s=5.0)
-    assert m.update(0.0, pilot(), 0.0).mode is mode
+    assert is_flying(m.update(0.0, pilot(), 0.0), mode)
     return m
 
 
@@ -52,57 +54,57 @@ def armed_machine(mode: Mode = Mode.ASSIST) -> ModeMachine:
 def test_imu_loss_is_failsafe_and_recovers_only_through_centred_sticks(mode):
     m = armed_machine(mode)
     s = m.update(0.1, pilot(surge_norm=0.5), 0.0, imu_ok=False)
-    assert s.mode is Mode.FAILSAFE and not s.armed and s.failsafe is FailsafeState.IMU_LOST
+    assert in_failsafe(s) and s.failsafe is FailsafeState.IMU_LOST
     # Centred sticks do not resume while the IMU is still missing.
     s = m.update(0.2, pilot(), 0.0, imu_ok=False)
-    assert s.mode is Mode.FAILSAFE and s.failsafe is FailsafeState.IMU_LOST
+    assert in_failsafe(s) and s.failsafe is FailsafeState.IMU_LOST
     # The IMU returns with a stick deflected: still FAILSAFE, still naming its cause.
     s = m.update(0.3, pilot(surge_norm=0.5), 0.0)
-    assert s.mode is Mode.FAILSAFE and s.failsafe is FailsafeState.IMU_LOST
+    assert in_failsafe(s) and s.failsafe is FailsafeState.IMU_LOST
     s = m.update(0.4, pilot(), 0.0)
-    assert s.mode is mode and s.armed and s.failsafe is FailsafeState.OK and s.changed
+    assert is_flying(s, mode) and s.armed and s.failsafe is FailsafeState.OK and s.changed
 
 
 def test_imu_loss_disarms_after_failsafe_disarm_s_even_with_the_pilot_present():
     m = armed_machine()
     m.update(1.0, pilot(yaw_norm=1.0), 0.0, imu_ok=False)
-    assert m.update(5.99, pilot(yaw_norm=1.0), 0.0, imu_ok=False).mode is Mode.FAILSAFE
-    assert m.update(6.0, pilot(yaw_norm=1.0), 0.0, imu_ok=False).mode is Mode.DISARMED
+    assert in_failsafe(m.update(5.99, pilot(yaw_norm=1.0), 0.0, imu_ok=False))
+    assert disarmed(m.update(6.0, pilot(yaw_norm=1.0), 0.0, imu_ok=False))
     # Back after the disarm: a deliberate re-arm is needed, and the IMU must be present.
     s = m.update(6.1, pilot(), 0.0)
-    assert s.mode is Mode.DISARMED and s.failsafe is FailsafeState.OK
+    assert disarmed(s) and s.failsafe is FailsafeState.OK
 
 
 def test_arming_is_refused_while_the_imu_is_lost_and_the_press_is_consumed():
     m = ModeMachine(Mode.ASSIST)
     s = m.update(0.0, pilot(), 0.0, imu_ok=False)
-    assert s.mode is Mode.DISARMED and s.failsafe is FailsafeState.IMU_LOST
+    assert disarmed(s) and s.failsafe is FailsafeState.IMU_LOST
     # The button still held when the IMU returns does not arm by itself.
-    assert m.update(0.1, pilot(), 0.0).mode is Mode.DISARMED
+    assert disarmed(m.update(0.1, pilot(), 0.0))
     m.update(0.2, PilotCommand(header=Header(source="pilot", seq=0, stamp_s=0.0)), 0.0)
-    assert m.update(0.3, pilot(), 0.0).mode is Mode.ASSIST
+    assert is_flying(m.update(0.3, pilot(), 0.0), Mode.ASSIST)
 
 
 def test_pilot_and_imu_lost_together_report_the_imu_then_the_pilot():
     m = armed_machine()
     s = m.update(0.1, None, None, imu_ok=False)
-    assert s.mode is Mode.FAILSAFE and s.failsafe is FailsafeState.IMU_LOST
+    assert in_failsafe(s) and s.failsafe is FailsafeState.IMU_LOST
     s = m.update(0.2, None, None)  # the IMU is back, the pilot is not
-    assert s.mode is Mode.FAILSAFE and s.failsafe is FailsafeState.PILOT_LOST
-    assert m.update(0.3, pilot(), 0.0).mode is Mode.ASSIST
+    assert in_failsafe(s) and s.failsafe is FailsafeState.PILOT_LOST
+    assert is_flying(m.update(0.3, pilot(), 0.0), Mode.ASSIST)
 
 
 def test_a_mode_request_in_imu_failsafe_selects_the_mode_resumed():
     m = armed_machine(Mode.ASSIST)
     m.update(0.1, pilot(), 0.0, imu_ok=False)
-    assert m.update(0.2, pilot(mode_request=Mode.MANUAL), 0.0, imu_ok=False).mode is Mode.FAILSAFE
-    assert m.update(0.3, pilot(), 0.0).mode is Mode.MANUAL
+    assert in_failsafe(m.update(0.2, pilot(mode_request=Mode.MANUAL), 0.0, imu_ok=False))
+    assert is_flying(m.update(0.3, pilot(), 0.0), Mode.MANUAL)
 
 
 def test_disarm_button_works_while_the_imu_is_lost():
     m = armed_machine()
     m.update(0.1, pilot(), 0.0, imu_ok=False)
-    assert m.update(0.2, pilot(disarm=True), 0.0, imu_ok=False).mode is Mode.DISARMED
+    assert disarmed(m.update(0.2, pilot(disarm=True), 0.0, imu_ok=False))
 
 
 def test_failsafe_timer_survives_a_new_time_base():
@@ -110,18 +112,18 @@ def test_failsafe_timer_survives_a_new_time_base():
     m.update(100.0, None, None, imu_ok=False)  # FAILSAFE at t = 100 on the old clock
     m.update(103.0, None, None, imu_ok=False)  # 3 s of it
     m.reset_time_base()
-    assert m.update(0.0, None, None).mode is Mode.FAILSAFE  # the jump back counts nothing
-    assert m.update(1.99, None, None).mode is Mode.FAILSAFE  # 4.99 s in all
-    assert m.update(2.0, None, None).mode is Mode.DISARMED  # 5 s in all
+    assert in_failsafe(m.update(0.0, None, None))  # the jump back counts nothing
+    assert in_failsafe(m.update(1.99, None, None))  # 4.99 s in all
+    assert disarmed(m.update(2.0, None, None))  # 5 s in all
 
 
 def test_a_clock_going_backwards_neither_freezes_nor_extends_the_timer():
     m = armed_machine()
     m.update(50.0, None, None)
     m.update(52.0, None, None)
-    assert m.update(10.0, None, None).mode is Mode.FAILSAFE  # backwards: +0
-    assert m.update(12.99, None, None).mode is Mode.FAILSAFE  # 4.99 s
-    assert m.update(13.0, None, None).mode is Mode.DISARMED
+    assert in_failsafe(m.update(10.0, None, None))  # backwards: +0
+    assert in_failsafe(m.update(12.99, None, None))  # 4.99 s
+    assert disarmed(m.update(13.0, None, None))
 
 
 # --- the controller's API ---------------------------------------------------------------------
@@ -132,16 +134,16 @@ def test_imu_lost_holds_neutral_and_reports_until_centred_sticks(mode):
     c = flying(mode, surge_norm=0.6, yaw_norm=0.8)
     for k in range(30):  # 3 s of watchdog calls at 10 Hz, stick deflected throughout
         s = c.imu_lost(1.0 + 0.1 * k, pilot(surge_norm=0.6, yaw_norm=0.8), 0.0)
-        assert s.mode is Mode.FAILSAFE and not s.armed and s.throttle_norm == NEUTRAL6
+        assert in_failsafe(s) and s.throttle_norm == NEUTRAL6
         assert s.failsafe is FailsafeState.IMU_LOST and s.window_phase is WindowPhase.IDLE
     # The IMU returns, the stick is still deflected: motors stay neutral (no lurch).
     t = 4.0
     for _ in range(20):
         s = c.step(t, imu(t), pilot(surge_norm=0.6, yaw_norm=0.8), 0.0)
-        assert not s.armed and s.throttle_norm == NEUTRAL6 and s.mode is Mode.FAILSAFE
+        assert s.throttle_norm == NEUTRAL6 and in_failsafe(s)
         t += DT
     s = c.step(t, imu(t), pilot(), 0.0)
-    assert s.armed and s.mode is mode and s.failsafe is FailsafeState.OK
+    assert s.armed and is_flying(s, mode) and s.failsafe is FailsafeState.OK
     s = c.step(t + DT, imu(t + DT), pilot(surge_norm=0.6), 0.0)
     assert s.armed and s.throttle_norm[0] > 0.0
 
@@ -152,7 +154,7 @@ def test_imu_lost_longer_than_failsafe_disarm_s_disarms():
     for _ in range(80):  # 8 s without IMU (the case): disarmed after 5 s
         s = c.imu_lost(t, pilot(surge_norm=1.0), 0.0)
         t += 0.1
-    assert s.mode is Mode.DISARMED and s.failsafe is FailsafeState.IMU_LOST
+    assert disarmed(s) and s.failsafe is FailsafeState.IMU_LOST
     s = c.step(t, imu(t), pilot(surge_norm=1.0), 0.0)
     assert not s.armed and s.throttle_norm == NEUTRAL6 and s.failsafe is FailsafeState.OK
     assert not c.step(t + DT, imu(t + DT), pilot(), 0.0).armed  # a new press is needed

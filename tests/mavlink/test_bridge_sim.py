@@ -10,6 +10,7 @@ import pytest
 
 from schemas.common import FailsafeState, Mode
 from services.controller.attitude import euler_from_quaternion
+from tests.helpers.vehicle_state import flying
 from tests.mavlink.conftest import Session, Sticks, wait_status
 from tests.mavlink.gcs import mavlink
 
@@ -68,16 +69,16 @@ def test_arming_mode_changes_and_disarming_are_acknowledged(session: Session):
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED  # selection, disarmed
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
-        wait_status(session, lambda s: s.mode is Mode.CONTINUOUS, timeout_s=2)
+        wait_status(session, lambda s: flying(s, Mode.CONTINUOUS), timeout_s=2)
         gcs.wait_for("HEARTBEAT", lambda m: m.base_mode & 128 and m.custom_mode == 2, since=t)
         gcs.wait_for("STATUSTEXT", lambda m: "CONTINUOUS" in m.text, since=t)
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED
-        wait_status(session, lambda s: s.mode is Mode.MANUAL, timeout_s=2)
+        wait_status(session, lambda s: flying(s, Mode.MANUAL), timeout_s=2)
         t = time.monotonic()
         gcs.conn.mav.set_mode_send(sysid, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 100)
         assert gcs.ack(11, t).result == mavlink.MAV_RESULT_ACCEPTED  # SET_MODE message
-        wait_status(session, lambda s: s.mode is Mode.ASSIST, timeout_s=2)
+        wait_status(session, lambda s: flying(s, Mode.ASSIST), timeout_s=2)
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0)
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_DENIED  # LAND = FAILSAFE
         t = gcs.command(sysid, 9999)
@@ -144,7 +145,7 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         gcs.ack(SET_MODE, t)
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
-        wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL, timeout_s=2)
+        wait_status(session, lambda s: s.armed and flying(s, Mode.MANUAL), timeout_s=2)
         start = session.rec.get("sim_truth")[-1]
         pushed = time.monotonic()
         sticks.axes = (800, 0, 0, 0)  # forward

@@ -14,6 +14,7 @@ import pytest
 
 from schemas.common import Mode
 from tests.helpers.procs import BLIMP, env, free_port, spawn
+from tests.helpers.vehicle_state import flying
 from tests.mavlink.conftest import SYSID, VEHICLE, Session, Sticks, query_params, wait_status
 from tests.mavlink.gcs import Gcs, mavlink, mavutil
 
@@ -141,7 +142,7 @@ def test_the_copter_identity_for_qgc_joystick_names_modes_as_copter_and_centres_
                 assert gcs.ack(176, t).result == mavlink.MAV_RESULT_ACCEPTED
                 t = gcs.command(SYSID, 400, 1)
                 assert gcs.ack(400, t).result == mavlink.MAV_RESULT_ACCEPTED  # z=500: centred
-                wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL)
+                wait_status(session, lambda s: s.armed and flying(s, Mode.MANUAL))
                 seen = gcs.wait_for("HEARTBEAT", lambda m: m.base_mode & 128, since=t)
                 assert mavutil.mode_string_v10(seen) == "ACRO"  # what QGC calls MANUAL
                 t = gcs.command(SYSID, 400, 0)

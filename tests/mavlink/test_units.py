@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from schemas.common import FailsafeState, Header, Mode, WindowPhase
+from schemas.common import ArmingState, FailsafeState, Header, Mode, WindowPhase
 from schemas.controller import ControllerStatus
+from schemas.stop import StopAction
 from services.controller.params import (
     ControllerParams,
     apply_param_update,
@@ -115,9 +116,9 @@ def test_param_lookup_by_index_and_by_name():
 @pytest.mark.parametrize("ident", list(IDENTITIES.values()), ids=list(IDENTITIES))
 def test_flight_modes_round_trip_and_failsafe_cannot_be_requested(ident):
     for mode in FLIGHT_MODES:
-        assert ident.requested_mode(ident.custom_mode(mode, Mode.ASSIST)) is mode
-    assert ident.requested_mode(ident.mode_numbers[Mode.FAILSAFE]) is None
-    assert ident.custom_mode(Mode.DISARMED, Mode.MANUAL) == ident.mode_numbers[Mode.MANUAL]
+        assert ident.requested_mode(ident.custom_mode(mode)) is mode
+    assert ident.requested_mode(ident.failsafe_number) is None
+    assert ident.custom_mode(Mode.MANUAL, in_failsafe=True) == ident.failsafe_number
 
 
 def test_mode_names_are_what_pymavlink_and_so_mavproxy_show():
@@ -126,9 +127,10 @@ def test_mode_names_are_what_pymavlink_and_so_mavproxy_show():
         for number, name in ident.mode_names.items():
             assert theirs[number] == name
     assert 100 not in mavutil.mode_mapping_bynumber(BLIMP.vehicle_type)  # ASSIST: a number
-    assert BLIMP.gcs_name(Mode.MANUAL, Mode.ASSIST) == "MANUAL"
-    assert BLIMP.gcs_name(Mode.ASSIST, Mode.ASSIST) == "Mode(100)"
-    assert COPTER.gcs_name(Mode.ASSIST_TURN, Mode.ASSIST_TURN) == "STABILIZE"
+    assert BLIMP.gcs_name(Mode.MANUAL) == "MANUAL"
+    assert BLIMP.gcs_name(Mode.ASSIST) == "Mode(100)"
+    assert BLIMP.gcs_name(Mode.ASSIST, in_failsafe=True) == "LAND"
+    assert COPTER.gcs_name(Mode.ASSIST_TURN) == "STABILIZE"
     with pytest.raises(ValueError, match="identity"):
         identity("px4")
 
@@ -151,11 +153,12 @@ def test_out_of_range_manual_control_is_refused_not_clamped(bad):
 
 
 # --- the link on a fake clock -----------------------------------------------------------------
-def status(t: float, mode: Mode = Mode.DISARMED, armed: bool = False,
+def status(t: float, mode: Mode = Mode.ASSIST_TURN, armed: bool = False,
            failsafe: FailsafeState = FailsafeState.OK,
            phase: WindowPhase = WindowPhase.IDLE) -> ControllerStatus:
     return ControllerStatus(
-        header=Header(source="controller", seq=int(t * 100), stamp_s=t), mode=mode, armed=armed,
+        header=Header(source="controller", seq=int(t * 100), stamp_s=t), flight_mode=mode,
+        arming=ArmingState.ARMED if armed else ArmingState.DISARMED,
         window_phase=phase, time_in_window_s=0.0, window_count=0, pitch_rad=0.0,
         pitch_target_rad=0.0, pitch_error_rad=0.0, omega_z_rad_s=0.0, omega_y_rad_s=0.0,
         stabiliser_torque_n_m=0.0, stabiliser_u_n_m=0.0, balance_force_n=0.0,
@@ -227,20 +230,25 @@ def test_mode_requests_unknown_numbers_and_a_stale_vehicle():
     assert acks(link.on_mode(1, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_FAILED)]
     link.on_status(status(0.0), 0.0)
     assert acks(link.on_mode(0, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_DENIED)]  # LAND
-    assert acks(link.on_mode(1, (255, 190), 0.0, 176)) == [(176, MAV_RESULT_ACCEPTED)]
-    assert link.selected is Mode.MANUAL
+    # Disarmed, a mode command only selects; ACCEPTED once the status shows the selection.
+    assert acks(link.on_mode(1, (255, 190), 0.0, 176)) == []
     out = link.periodic(0.05)
-    beat = out.mavlink[0]
+    assert out.pilot[0].mode_request is Mode.MANUAL and not out.pilot[0].arm
+    assert acks(link.on_status(status(0.06, Mode.MANUAL), 0.06)) == [(176, MAV_RESULT_ACCEPTED)]
+    assert link.selected is Mode.MANUAL
+    beat = link.periodic(1.2).mavlink[0]
     assert (beat.custom_mode, beat.base_mode & 128, beat.type, beat.autopilot) == (1, 0, 7, 3)
-    assert out.pilot[0].mode_request is Mode.MANUAL
 
 
 def test_heartbeat_system_status_and_sensor_health_follow_the_failsafe():
     link = VehicleLink("v", 3, BLIMP)
-    link.on_status(status(1.0, Mode.FAILSAFE, False, FailsafeState.PILOT_LOST), 1.0)
+    # In failsafe the vehicle is armed with neutral motors: the heartbeat says armed, LAND,
+    # CRITICAL (issue 20: it said DISARMED while a centred stick could resume flight).
+    link.on_status(status(1.0, Mode.ASSIST, True, FailsafeState.PILOT_LOST), 1.0)
     out = link.periodic(1.0).mavlink
     beat, sys = out[0], out[1]
     assert beat.custom_mode == 0 and beat.system_status == messages.mavlink.MAV_STATE_CRITICAL
+    assert beat.base_mode & messages.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     assert not sys.onboard_control_sensors_health & messages.SENSOR_PILOT
     assert not sys.onboard_control_sensors_health & messages.SENSOR_IMU  # no IMU seen
     assert link.periodic(4.5).mavlink == []  # vehicle unseen for 3.5 s: silence
@@ -270,3 +278,51 @@ def test_a_mode_selected_just_before_arming_goes_out_with_the_arm_press():
     link.on_arm(True, (255, 190), 0.001)
     first = link.periodic(0.01).pilot[0]
     assert first.arm and first.mode_request is Mode.MANUAL
+
+
+# --- stops and truthful acknowledgements (issue 20) -------------------------------------------
+@pytest.mark.parametrize("force", [False, True])
+def test_disarm_is_a_stop_and_accepted_only_once_the_status_shows_it(force):
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0, Mode.ASSIST, True), 0.0)  # armed by another pilot, say
+    out = link.on_arm(False, (255, 190), 0.01, force=force)
+    assert [(s.action, s.header.source) for s in out.stop] == [(StopAction.DISARM, "mavlink")]
+    assert ("force disarm" in out.stop[0].reason) is force
+    assert acks(out) == [] and out.pilot == []  # no button press: a stop of its own
+    assert acks(link.on_status(status(0.02, Mode.ASSIST, True), 0.02)) == []
+    assert acks(link.on_status(status(0.03, Mode.ASSIST, False), 0.03)) == [
+        (400, MAV_RESULT_ACCEPTED)]
+
+
+def test_a_disarm_goes_out_even_without_a_status_and_fails_if_never_confirmed():
+    link = VehicleLink("v", 3, BLIMP)
+    out = link.on_arm(False, (255, 190), 0.0)
+    assert len(out.stop) == 1
+    late = [a for _, o in run_link(link, 0.0, 2.0) for a in acks(o)]
+    assert late == [(400, MAV_RESULT_FAILED)]
+
+
+def test_flight_termination_is_a_terminate_stop_and_cannot_be_lifted():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0, Mode.ASSIST, True), 0.0)
+    out = link.on_terminate(True, (255, 190), 0.01)
+    assert [s.action for s in out.stop] == [StopAction.TERMINATE]
+    assert acks(link.on_status(status(0.02, Mode.ASSIST, False), 0.02)) == [
+        (185, MAV_RESULT_ACCEPTED)]
+    out = link.on_terminate(False, (255, 190), 0.03)
+    assert out.stop == [] and acks(out) == [(185, MAV_RESULT_DENIED)]
+
+
+def test_an_arm_that_changes_nothing_is_not_accepted():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0, Mode.ASSIST, True), 0.0)
+    out = link.on_arm(True, (255, 190), 0.01)
+    assert acks(out) == [(400, MAV_RESULT_DENIED)] and out.pilot == []
+
+
+def test_a_mode_command_is_never_an_arm_press():
+    link = VehicleLink("v", 3, BLIMP)
+    link.on_status(status(0.0), 0.0)
+    link.on_mode(2, (255, 190), 0.0, 176)
+    pressed = [c for _, o in run_link(link, 0.0, 0.3) for c in o.pilot]
+    assert pressed and not any(c.arm for c in pressed)

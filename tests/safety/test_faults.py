@@ -14,7 +14,8 @@ import time
 
 import pytest
 
-from schemas.common import FailsafeState, Mode
+from schemas.common import FailsafeState
+from tests.helpers.vehicle_state import in_failsafe
 from tests.safety.rig import flight, neutral
 
 pytestmark = [pytest.mark.zenoh]
@@ -25,7 +26,7 @@ def report(fault: str, seconds: float, what: str) -> None:
 
 
 def failsafe_status(cause: FailsafeState):  # noqa: ANN201
-    return lambda s: s.mode is Mode.FAILSAFE and s.failsafe is cause
+    return lambda s: in_failsafe(s) and s.failsafe is cause
 
 
 @pytest.mark.timeout(90)
@@ -89,7 +90,7 @@ def test_imu_loss_driver_killed_then_restarted(tmp_path):
                              lambda s: abs(s.header.stamp_s - stamp) < 1e-9, restart)
         report("driver restart", stepped.message.step_latency_s,
                "the controller stepped on the new session's first sample; that step's latency")
-        assert stepped.message.mode is Mode.FAILSAFE and not stepped.message.armed
+        assert in_failsafe(stepped.message) and not stepped.message.armed
         g.hold_neutral_while_deflected(1.0)
         g.recover_by_centring()
         out = f.children["controller"].output()

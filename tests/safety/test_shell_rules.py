@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from schemas.common import FailsafeState, Header, Mode
+from schemas.common import FailsafeState, Header
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.params import ParamReply
@@ -23,6 +23,7 @@ from services.common.runtime import ServiceRuntime
 from services.controller import service as controller_service
 from services.controller.service import ControllerConfig, ControllerNode
 from services.driver.service import MotorInbox
+from tests.helpers.vehicle_state import in_failsafe
 
 DRIVER_A = "a" * 16
 DRIVER_B = "b" * 16
@@ -231,7 +232,7 @@ def test_imu_loss_is_a_failsafe_reported_from_the_controllers_own_clock():
     assert rig.neutral
     lost = rig.statuses[n_status:]
     assert len(lost) > 20 and lost[-1].failsafe is FailsafeState.IMU_LOST
-    assert lost[-1].mode is Mode.FAILSAFE
+    assert in_failsafe(lost[-1])
     assert rig.counters["imu_lost_events"] == 1
     # Samples return; the stick is still deflected: neutral holds.
     for _ in range(50):
@@ -342,7 +343,7 @@ def test_a_pilot_silence_longer_than_the_timeout_fails_safe_whatever_the_imu_did
         rig.stamp += 0.01
         rig.imu()
         assert rig.neutral, f"imu_first={imu_first}"
-        assert rig.statuses[-1].mode is Mode.FAILSAFE
+        assert in_failsafe(rig.statuses[-1])
         for _ in range(20):
             rig.tick(surge=0.6)
             assert rig.neutral

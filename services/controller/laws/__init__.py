@@ -1,10 +1,13 @@
-"""Flight laws: one file per law behind one small interface.
+"""Flight modes: one file per mode behind one lifecycle.
 
-A law turns the sticks and the measured state of one step into a body demand:
-`law.demand(context) -> Demand`. The controller core does everything around it (attitude, mode
-machine, the interaction window, the mixer, anti-windup); a law only decides forces and torque.
-Each law is built from its own frozen parameter sections and the mixer (for authorities), and
-`reset()` forgets its state (integrators, bang-bang, references) on a mode change or failsafe.
+Each file exposes `LAW`, a class built as `LAW(params, mixer, vehicle)` that implements
+`FlightMode`: `enter(entry)` (may refuse with a reason; seeds its own state from the measured
+state: rate references from the measured yaw rate, integrators from what the motors were
+getting), `configure(params)` (new gains, state kept: a live parameter set never restarts a law),
+`demand(context) -> Demand` (one step) and `exit()`. The controller core does everything around
+it (attitude, arming and failsafe, the interaction window, the mixer, anti-windup); a mode only
+decides forces and torque. Which file flies which mode, with which parameter sections, is the
+flight-mode table (schemas/flight_modes.py; services/controller/law_table.py loads it).
 
 | mode        | file            | what the sticks mean                                          |
 |-------------|-----------------|---------------------------------------------------------------|
@@ -24,7 +27,40 @@ from services.controller.events import Sticks
 from services.controller.interaction import WindowState
 
 if TYPE_CHECKING:
+    from services.common.vehicle import VehicleParams
     from services.controller.balancing import BalanceOutput, BalancingController
+    from services.controller.mixer import Mixer
+    from services.controller.params import ControllerParams
+
+
+@dataclass(frozen=True, slots=True)
+class EntryState:
+    """What a mode is entered from: the measured state and what the motors were getting."""
+
+    sticks: Sticks
+    roll_rad: float
+    pitch_rad: float
+    roll_rate_rad_s: float
+    pitch_rate_rad_s: float
+    yaw_rate_rad_s: float
+    delivered_fx_n: float
+    """The planar force and yaw torque the mixer delivered at the previous step (0: neutral)."""
+    delivered_fy_n: float
+    delivered_mz_n_m: float
+    feedback_fx_n: float
+    """The previous mode's balancing correction in that force (0 from neutral or MANUAL)."""
+    feedback_fy_n: float
+    from_neutral: bool = False
+    """The motors were neutral until now (arming, a failsafe recovery; the sticks are centred
+    then), rather than flown by another mode."""
+
+
+def join_rate(reference_rad_s: float, target_rad_s: float, accel_rad_s2: float,
+              dt_s: float) -> float:
+    """A rate reference moved towards `target` by at most accel * dt (a bumpless join)."""
+    step = accel_rad_s2 * dt_s
+    delta = target_rad_s - reference_rad_s
+    return target_rad_s if abs(delta) <= step else reference_rad_s + (step if delta > 0 else -step)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,7 +133,9 @@ def windowed_balance(pid: BalancingController, ctx: LawContext, window: WindowSt
     return pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
 
 
-class FlightLaw(Protocol):
+class FlightMode(Protocol):
+    """The lifecycle every mode file's `LAW` implements."""
+
     windowed: bool
     """Runs inside the interaction window (the core steps the window for it)."""
     release_tail_s: float
@@ -105,9 +143,23 @@ class FlightLaw(Protocol):
     protect_window: bool
     """No event cuts this law's windows short (its stick map runs in every phase)."""
 
-    def reset(self) -> None: ...
+    def __init__(self, params: ControllerParams, mixer: Mixer,
+                 vehicle: VehicleParams) -> None: ...
+
+    def enter(self, entry: EntryState) -> str | None:
+        """Take over from `entry`; None, or the reason the mode refuses (then it is not
+        entered and the previous one keeps flying)."""
+        ...
+
+    def configure(self, params: ControllerParams) -> None:
+        """New gains and limits; the state (integrators, references) is kept."""
+        ...
 
     def demand(self, ctx: LawContext) -> Demand: ...
+
+    def exit(self) -> None:
+        """The mode stops flying (a switch, a disarm, a failsafe)."""
+        ...
 
     def integrators(self) -> dict[str, float]:
         """The law's integrator states by name (for tests and diagnostics)."""

@@ -12,15 +12,18 @@ phases and the per-phase policy; this law decides what each phase commands):
 - IDLE (control handed back): the sticks straight, at MANUAL's full authority.
 A new surge (sway) movement resets the pitch (roll) integrator: its target moved. Yaw and heave
 events keep them. The heave stick drives the verticals in every phase.
+Entering mid-flight (`enter`): the PID's integrators are seeded so its first output is the
+correction the motors were getting (none from MANUAL or neutral), the bang-bang starts idle.
 """
 
 from __future__ import annotations
 
 from schemas.common import WindowPhase
+from services.common.vehicle import VehicleParams
 from services.controller.balancing import BalanceOutput, BalancingController
-from services.controller.laws import Demand, LawContext, windowed_balance
+from services.controller.laws import Demand, EntryState, LawContext, windowed_balance
 from services.controller.mixer import Mixer
-from services.controller.params import BalancingParams, StabiliserParams
+from services.controller.params import ControllerParams
 from services.controller.stabiliser import BangBangStabiliser
 
 
@@ -30,18 +33,30 @@ class AssistLaw:
     tail_fade_s = 0.0
     protect_window = False
 
-    def __init__(
-        self, balancing: BalancingParams, stabiliser: StabiliserParams, mixer: Mixer
-    ) -> None:
+    def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._mixer = mixer
-        self._pid = BalancingController.from_params(balancing)
-        self._bang = BangBangStabiliser(stabiliser.deadband_rad_s, stabiliser.hysteresis_rad_s)
+        self._pid = BalancingController.from_params(params.balancing)
+        self._bang = BangBangStabiliser(params.stabiliser.deadband_rad_s,
+                                        params.stabiliser.hysteresis_rad_s)
+        self.configure(params)
+
+    def configure(self, params: ControllerParams) -> None:
+        balancing, stabiliser, mixer = params.balancing, params.stabiliser, self._mixer
+        self._pid.retune(balancing)
+        self._bang.deadband_rad_s = stabiliser.deadband_rad_s
+        self._bang.hysteresis_rad_s = stabiliser.hysteresis_rad_s
         self._u_fraction = stabiliser.u_fraction
         self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
         self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
 
-    def reset(self) -> None:
-        self._pid.reset()
+    def enter(self, entry: EntryState) -> str | None:
+        surge, sway, _, _ = entry.sticks
+        self._pid.seed(surge, sway, entry.pitch_rad, entry.roll_rad, entry.pitch_rate_rad_s,
+                       entry.roll_rate_rad_s, entry.feedback_fx_n, entry.feedback_fy_n)
+        self._bang.reset()
+        return None
+
+    def exit(self) -> None:
         self._bang.reset()
 
     def integrators(self) -> dict[str, float]:
@@ -107,3 +122,6 @@ class AssistLaw:
             automatic_fy_n=bal.delta_fy_n,
             rate_setpoint_rad_s=r_cmd,
         )
+
+
+LAW = AssistLaw

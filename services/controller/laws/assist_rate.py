@@ -7,15 +7,19 @@ window differs. The stick implies r_cmd = yaw_norm * max_rate.
   window opened with the yaw stick centred.
 - STABILISING: the same bang-bang on omega_z - r_cmd instead of omega_z.
 - IDLE: unchanged, sticks straight.
-With the yaw stick centred both reduce exactly to ASSIST's. Pure.
+With the yaw stick centred both reduce exactly to ASSIST's. Entering mid-turn (`enter`), the
+rate request starts from the measured yaw rate and joins the stick's at
+`transfer.yaw_accel_rad_s2`, so a
+switch from a faster turn does not brake at full authority. Pure.
 """
 
 from __future__ import annotations
 
-from services.controller.laws import LawContext
+from services.common.vehicle import VehicleParams
+from services.controller.laws import Demand, EntryState, LawContext, join_rate
 from services.controller.laws.assist import AssistLaw
 from services.controller.mixer import Mixer
-from services.controller.params import AssistRateParams, BalancingParams, StabiliserParams
+from services.controller.params import ControllerParams
 
 
 def rate_command_rad_s(yaw_norm: float, max_yaw_rate_rad_s: float) -> float:
@@ -33,18 +37,38 @@ def balancing_yaw_torque_n_m(
 
 
 class AssistRateLaw(AssistLaw):
-    def __init__(
-        self,
-        rate: AssistRateParams,
-        balancing: BalancingParams,
-        stabiliser: StabiliserParams,
-        mixer: Mixer,
-    ) -> None:
-        super().__init__(balancing, stabiliser, mixer)
+    def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
+        self._joining: float | None = None
+        """The rate request while it joins the stick's after `enter` (None: joined)."""
+        super().__init__(params, mixer, vehicle)
+
+    def configure(self, params: ControllerParams) -> None:
+        super().configure(params)
+        rate = params.assist_rate
         self._max_rate_rad_s = rate.max_yaw_rate_rad_s
         self._kp = rate.yaw_kp_n_m_s_per_rad
+        self._accel = params.transfer.yaw_accel_rad_s2
+
+    def enter(self, entry: EntryState) -> str | None:
+        super().enter(entry)
+        self._joining = entry.yaw_rate_rad_s
+        return None
+
+    def exit(self) -> None:
+        super().exit()
+        self._joining = None
+
+    def demand(self, ctx: LawContext) -> Demand:
+        if self._joining is not None:
+            target = rate_command_rad_s(ctx.sticks[3], self._max_rate_rad_s)
+            self._joining = join_rate(self._joining, target, self._accel, ctx.dt_s)
+            if self._joining == target:
+                self._joining = None
+        return super().demand(ctx)
 
     def rate_request_rad_s(self, yaw_norm: float) -> float:
+        if self._joining is not None:
+            return self._joining
         return rate_command_rad_s(yaw_norm, self._max_rate_rad_s)
 
     def balancing_yaw_n_m(self, ctx: LawContext, rate_request_rad_s: float) -> float:
@@ -55,3 +79,6 @@ class AssistRateLaw(AssistLaw):
             self._mixer.mz_max_n_m,
             self._kp,
         )
+
+
+LAW = AssistRateLaw

@@ -15,7 +15,12 @@ the window's `fade` (1, falling to 0 over the tail's last `tail_fade_s`):
 - BALANCING: the balancing PID around theta0 (as ASSIST), and k (r_ref - omega_z) on yaw.
 - STABILISING: the bang-bang on omega_z - r_ref (the yaw oscillation and the map's model error),
   with u the yaw authority left after the translation, and the PID if pid_in_stabilising_phase.
-- IDLE: the map alone. Pure.
+- IDLE: the map alone.
+Entering mid-flight (`enter`): the rate reference starts at the measured yaw rate (so a switch
+mid-turn holds the turn and joins the stick's rate at the map's own acceleration limit instead
+of starting from rest, which asked for full reverse torque), and the PID's integrators are
+seeded with the correction the motors were getting. From neutral motors (arming, a failsafe
+recovery) the reference starts at rest, as the map depends on the sticks alone. Pure.
 """
 
 from __future__ import annotations
@@ -23,10 +28,15 @@ from __future__ import annotations
 from schemas.common import WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.balancing import BalancingController
-from services.controller.laws import Demand, LawContext, windowed_balance
+from services.controller.laws import Demand, EntryState, LawContext, windowed_balance
 from services.controller.mixer import Mixer
-from services.controller.params import BalancingParams, StabiliserParams, TurnParams
+from services.controller.params import ControllerParams
 from services.controller.stabiliser import BangBangStabiliser
+
+JOINED_RAD_S = 0.01
+"""The reference counts as joined to the stick's rate within this, rad/s (below gyro noise)."""
+JOIN_STICK_MOVE_NORM = 0.05
+"""A yaw stick move beyond this since `enter` ends the gentle join (the events' threshold)."""
 
 
 def yaw_drag_n_m_s(vehicle: VehicleParams) -> float:
@@ -37,37 +47,55 @@ def yaw_drag_n_m_s(vehicle: VehicleParams) -> float:
 class AssistTurnLaw:
     windowed = True
 
-    def __init__(
-        self,
-        turn: TurnParams,
-        balancing: BalancingParams,
-        stabiliser: StabiliserParams,
-        mixer: Mixer,
-        vehicle: VehicleParams,
-    ) -> None:
+    def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
+        self._mixer = mixer
+        self._vehicle = vehicle
+        self._iz = vehicle.inertia_cg_kg_m2[2]
+        self._pid = BalancingController.from_params(params.balancing)
+        self._bang = BangBangStabiliser(params.stabiliser.deadband_rad_s,
+                                        params.stabiliser.hysteresis_rad_s)
+        self._r_ref = 0.0
+        self._accel = 0.0
+        self._joining_yaw: float | None = None
+        """The yaw stick at `enter` while the reference joins its rate (None: joined)."""
+        self.configure(params)
+
+    def configure(self, params: ControllerParams) -> None:
+        turn, balancing, stabiliser, mixer = (params.turn, params.balancing, params.stabiliser,
+                                              self._mixer)
         self.release_tail_s = turn.release_tail_s
         self.tail_fade_s = turn.tail_fade_s
         self.protect_window = turn.protect_window
-        self._mixer = mixer
-        self._pid = BalancingController.from_params(balancing)
-        self._bang = BangBangStabiliser(stabiliser.deadband_rad_s, stabiliser.hysteresis_rad_s)
+        self._pid.retune(balancing)
+        self._bang.deadband_rad_s = stabiliser.deadband_rad_s
+        self._bang.hysteresis_rad_s = stabiliser.hysteresis_rad_s
         self._u_fraction = stabiliser.u_fraction
         self._lag_s = stabiliser.motor_lag_anticipation_s
         self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
         self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
-        self._iz = vehicle.inertia_cg_kg_m2[2]
-        self._drag = turn.yaw_drag_fraction * yaw_drag_n_m_s(vehicle)
+        self._drag = turn.yaw_drag_fraction * yaw_drag_n_m_s(self._vehicle)
         self._max_rate = turn.max_yaw_rate_rad_s
         self._accel_max = turn.yaw_accel_rad_s2
         self._tau = turn.rate_time_constant_s
         self._kp = turn.yaw_kp_n_m_s_per_rad
-        self._r_ref = 0.0
-        self._accel = 0.0
+        self._join_accel = min(params.transfer.yaw_accel_rad_s2, turn.yaw_accel_rad_s2)
 
-    def reset(self) -> None:
-        self._pid.reset()
+    def enter(self, entry: EntryState) -> str | None:
+        surge, sway, _, _ = entry.sticks
+        self._pid.seed(surge, sway, entry.pitch_rad, entry.roll_rad, entry.pitch_rate_rad_s,
+                       entry.roll_rate_rad_s, entry.feedback_fx_n, entry.feedback_fy_n)
         self._bang.reset()
-        self._r_ref = self._accel = 0.0
+        # From another mode: continue its turn. From neutral motors (sticks centred, nothing
+        # delivered): start at rest, so the stick map keeps depending on the sticks alone and the
+        # windows' feedback stops a residual rotation, as at any other time.
+        self._r_ref = 0.0 if entry.from_neutral else entry.yaw_rate_rad_s
+        self._accel = 0.0
+        self._joining_yaw = entry.sticks[3]
+        return None
+
+    def exit(self) -> None:
+        self._bang.reset()
+        self._joining_yaw = None
 
     def integrators(self) -> dict[str, float]:
         return {
@@ -80,8 +108,17 @@ class AssistTurnLaw:
         """Advance the rate reference and return the map's torque (sticks only, no state)."""
         if dt > 0.0:
             r_cmd = yaw_norm * self._max_rate
+            limit = self._accel_max
+            if self._joining_yaw is not None:
+                # After `enter`: join the stick's rate gently, until reached or the stick moves
+                # (then it is the pilot's own change, at the map's own limit).
+                if abs(r_cmd - self._r_ref) < JOINED_RAD_S or abs(
+                        yaw_norm - self._joining_yaw) > JOIN_STICK_MOVE_NORM:
+                    self._joining_yaw = None
+                else:
+                    limit = self._join_accel
             want = (r_cmd - self._r_ref) / max(self._tau, dt)
-            accel = max(-self._accel_max, min(self._accel_max, want))
+            accel = max(-limit, min(limit, want))
             self._r_ref += accel * dt
             self._accel = accel
         return self._iz * self._accel + self._drag * self._r_ref
@@ -136,3 +173,6 @@ class AssistTurnLaw:
             automatic_fy_n=dfy,
             rate_setpoint_rad_s=self._r_ref,
         )
+
+
+LAW = AssistTurnLaw

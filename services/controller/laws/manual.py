@@ -1,10 +1,15 @@
-"""MANUAL: the sticks straight to the mixer at full authority (the paper's unassisted baseline)."""
+"""MANUAL: the sticks straight to the mixer at full authority (the paper's unassisted baseline).
+
+Stateless: entering it is bumpless by construction (the command is the sticks' at once), and
+there is nothing to configure but the pitch target it reports.
+"""
 
 from __future__ import annotations
 
-from services.controller.laws import Demand, LawContext
+from services.common.vehicle import VehicleParams
+from services.controller.laws import Demand, EntryState, LawContext
 from services.controller.mixer import Mixer
-from services.controller.params import BalancingParams
+from services.controller.params import ControllerParams
 
 
 class ManualLaw:
@@ -13,11 +18,17 @@ class ManualLaw:
     tail_fade_s = 0.0
     protect_window = False
 
-    def __init__(self, balancing: BalancingParams, mixer: Mixer) -> None:
+    def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._fx_n, self._fy_n, self._mz_n_m = mixer.fx_max_n, mixer.fy_max_n, mixer.mz_max_n_m
-        self._theta0_per_surge_rad = balancing.theta0_per_surge_rad  # reported only
+        self.configure(params)
 
-    def reset(self) -> None:
+    def configure(self, params: ControllerParams) -> None:
+        self._theta0_per_surge_rad = params.balancing.theta0_per_surge_rad  # reported only
+
+    def enter(self, entry: EntryState) -> str | None:
+        return None
+
+    def exit(self) -> None:
         pass
 
     def integrators(self) -> dict[str, float]:
@@ -34,3 +45,6 @@ class ManualLaw:
             pitch_target_rad=target,
             pitch_error_rad=ctx.pitch_rad - target,
         )
+
+
+LAW = ManualLaw
