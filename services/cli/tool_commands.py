@@ -168,3 +168,42 @@ def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.
         return 0
 
     guarded(main)
+
+
+def stop(
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+    terminate: Annotated[bool, typer.Option(
+        help="Flight termination: disarm and refuse every arm until the controller restarts.")
+    ] = False,
+    reason: Annotated[str, typer.Option(help="Why (logged by the controller, in its status).")
+                      ] = "blimp stop from the command line",
+    timeout_s: Annotated[float, typer.Option(help="Wait this long for the status to confirm.")
+                         ] = 3.0,
+) -> None:
+    """Stop the vehicle now, whoever holds it: motors neutral and disarmed (a StopCommand).
+
+    Repeats the stop until the controller's status shows the vehicle disarmed; exit code 1 if
+    no status confirms it within --timeout-s."""
+
+    def main() -> int:
+        from schemas.stop import STOP_REASON_MAX_CHARS
+        from services.stop_client import StopNotConfirmed, StopStation
+
+        check_vehicle_id(vehicle_id)
+        if not reason.isascii() or not reason.isprintable() or not (
+                1 <= len(reason) <= STOP_REASON_MAX_CHARS):
+            raise CliError(f"--reason: 1-{STOP_REASON_MAX_CHARS} printable ASCII characters")
+        if not 0 < timeout_s <= 60:
+            raise CliError("--timeout-s: more than 0, at most 60")
+        settings = zenoh_settings("peer", connect, None, None, attach=(vehicle_id,))
+        action = "terminate" if terminate else "disarm"
+        with StopStation(vehicle_id, settings) as station:
+            try:
+                status = station.stop(action, reason, timeout_s)
+            except StopNotConfirmed as exc:
+                typer.echo(f"error: {exc}", err=True)
+                return 1
+        typer.echo(f"{vehicle_id}: {status.arming.value}; controller says: {status.stop}")
+        return 0
+
+    guarded(main)

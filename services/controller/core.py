@@ -71,9 +71,11 @@ def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-DEMAND_BOUND_FACTOR = 4.0
+DEMAND_BOUND_FACTOR = 1.0e4
 """A law's demand beyond this many times the mixer's full authority on an axis is a fault, not a
-saturation: no law asks for more than its stick share plus a clamped correction (< 2x)."""
+saturation. Laws may ask for more than the authority (feedback gain x a fast measured rate: up
+to ~500x with the largest gains the parameters allow at 3 rad/s), which the mixer saturates;
+10^4 x is a numerical blow-up, never a command."""
 
 
 class InternalFault(ValueError):
@@ -81,9 +83,9 @@ class InternalFault(ValueError):
 
 
 def _check_demand(d: Demand, mixer: Mixer) -> None:
-    for name, value, full in (("fx", d.fx_n, mixer.fx_max_n), ("fy", d.fy_n, mixer.fy_max_n),
-                              ("fz", d.fz_n, max(mixer.fz_up_max_n, mixer.fz_down_max_n)),
-                              ("mz", d.mz_n_m, mixer.mz_max_n_m)):
+    for name, value, full in (("fx_n", d.fx_n, mixer.fx_max_n), ("fy_n", d.fy_n, mixer.fy_max_n),
+                              ("fz_n", d.fz_n, max(mixer.fz_up_max_n, mixer.fz_down_max_n)),
+                              ("mz_n_m", d.mz_n_m, mixer.mz_max_n_m)):
         if not math.isfinite(value) or abs(value) > DEMAND_BOUND_FACTOR * full:
             raise InternalFault(f"demand {name} = {value!r} (full authority {full:.4g})")
     for name in ("pitch_target_rad", "pitch_error_rad", "balance_force_n",

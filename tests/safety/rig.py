@@ -31,6 +31,7 @@ from schemas.topics import (
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
 from tests.helpers.procs import BLIMP, REPO, env, free_port
+from tests.helpers.vehicle_state import label
 
 
 @dataclass
@@ -46,6 +47,7 @@ class Ground:
     bus: ZenohBus
     surge: float = 0.0
     arm: bool = False
+    mode_request: Any = None
     publishing: bool = True
     lock: threading.Lock = field(default_factory=threading.Lock)
     log: dict[str, list[Recorded]] = field(default_factory=dict)
@@ -76,7 +78,7 @@ class Ground:
                 continue
             self._pub.put(PilotCommand(
                 header=Header(source="pilot", seq=seq, stamp_s=time.monotonic() - t0),
-                surge_norm=self.surge, arm=self.arm))
+                surge_norm=self.surge, arm=self.arm, mode_request=self.mode_request))
             seq += 1
 
     def since(self, name: str, t_s: float) -> list[Recorded]:
@@ -101,7 +103,7 @@ class Ground:
         said = []
         if status:
             m = status[0].message
-            said.append(f"last status {m.mode.value}, failsafe {m.failsafe.value}, "
+            said.append(f"last status {label(m)}, failsafe {m.failsafe.value}, "
                         f"{time.monotonic() - status[0].arrival_s:.1f} s ago")
         if motor:
             said.append(f"last motor command armed={motor[0].message.armed}, "
@@ -131,17 +133,18 @@ class Ground:
         return len(commands)
 
     def recover_by_centring(self) -> float:
-        """Centre the sticks: the flight resumes (armed); returns the time it took."""
+        """Centre the sticks: the flight resumes (the failsafe ends); returns the time it took."""
         self.surge = 0.0
         start = time.monotonic()
-        armed = self.wait_for("motor_command", lambda m: m.armed, start, 10.0)
+        armed = self.wait_for("controller_status", lambda m: m.motors_live, start, 10.0)
         self.surge = 0.6
         self.wait_for("motor_command", thrusting, time.monotonic(), 10.0)
         return armed.arrival_s - start
 
 
 def neutral(m: Any) -> bool:
-    return not m.armed and all(v == 0.0 for v in m.throttle_norm)
+    """Every motor at zero (disarmed, or armed in failsafe: the driver applies zero either way)."""
+    return all(v == 0.0 for v in m.throttle_norm)
 
 
 def thrusting(m: Any) -> bool:

@@ -90,7 +90,7 @@ def test_imu_loss_driver_killed_then_restarted(tmp_path):
                              lambda s: abs(s.header.stamp_s - stamp) < 1e-9, restart)
         report("driver restart", stepped.message.step_latency_s,
                "the controller stepped on the new session's first sample; that step's latency")
-        assert in_failsafe(stepped.message) and not stepped.message.armed
+        assert in_failsafe(stepped.message) and stepped.message.throttle_norm == (0.0,) * 6
         g.hold_neutral_while_deflected(1.0)
         g.recover_by_centring()
         out = f.children["controller"].output()

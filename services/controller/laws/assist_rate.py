@@ -51,7 +51,8 @@ class AssistRateLaw(AssistLaw):
 
     def enter(self, entry: EntryState) -> str | None:
         super().enter(entry)
-        self._joining = entry.yaw_rate_rad_s
+        limit = self._max_rate_rad_s  # a request beyond the stick's range means nothing
+        self._joining = max(-limit, min(limit, entry.yaw_rate_rad_s))
         return None
 
     def exit(self) -> None:

@@ -50,10 +50,12 @@ class ContinuousLaw:
         surge, sway, _, _ = entry.sticks
         self._pid.seed(surge, sway, entry.pitch_rad, entry.roll_rad, entry.pitch_rate_rad_s,
                        entry.roll_rate_rad_s, entry.feedback_fx_n, entry.feedback_fy_n)
-        self._joining = entry.yaw_rate_rad_s
-        # Error 0 at the measured rate: the integral alone gives the torque being delivered.
+        limit = self._max_rate_rad_s  # a setpoint beyond the stick's range means nothing
+        self._joining = max(-limit, min(limit, entry.yaw_rate_rad_s))
+        # The integral that gives the torque being delivered at this error (0 unless the
+        # measured rate is beyond the stick's range).
         self._yaw.integrator_limit = float("inf")
-        self._yaw.seed(entry.delivered_mz_n_m, 0.0, 0.0)
+        self._yaw.seed(entry.delivered_mz_n_m, entry.yaw_rate_rad_s - self._joining, 0.0)
         return None
 
     def exit(self) -> None:
