@@ -1,6 +1,13 @@
 """Typed messages of the blimp system (pydantic v2), their key-expression table and codec."""
 
-from schemas.common import SCHEMA_VERSION, FailsafeState, Header, Mode, WindowPhase
+from schemas.common import (
+    SCHEMA_VERSION,
+    ArmingState,
+    FailsafeState,
+    Header,
+    Mode,
+    WindowPhase,
+)
 from schemas.controller import ControllerStatus
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
@@ -16,7 +23,8 @@ MESSAGE_MODELS = (
 )
 
 __all__ = [
-    "SCHEMA_VERSION", "ControllerStatus", "FailsafeState", "Header", "Heartbeat", "ImuSample",
+    "SCHEMA_VERSION", "ArmingState", "ControllerStatus", "FailsafeState", "Header", "Heartbeat",
+    "ImuSample",
     "MESSAGE_MODELS", "Mode", "MotorCommand", "ParamReply", "ParamRequest", "PilotCommand",
     "ServiceState", "StopAction", "StopCommand", "VehicleTruth", "WindowPhase",
 ]

@@ -67,12 +67,19 @@ def decode(model: type[M], payload: bytes, max_bytes: int | None = None) -> M | 
         return DecodeError(f"{name}: {len(payload)} bytes > {max_bytes}", RejectKind.OVERSIZED)
     try:
         # A first, structural pass: duplicate keys and non-numbers, which pydantic accepts.
-        json.loads(payload, object_pairs_hook=_no_duplicates, parse_constant=_no_constants)
+        parsed = json.loads(payload, object_pairs_hook=_no_duplicates,
+                            parse_constant=_no_constants)
     except _DuplicateKey as exc:
         return DecodeError(f"{name}: duplicate key {exc.args[0]!r}", RejectKind.DUPLICATE_KEY)
     except (ValueError, TypeError, RecursionError) as exc:
         text = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
         return DecodeError(f"{name}: not JSON: {text}", RejectKind.MALFORMED)
+    # Another schema version is refused as such before its fields are judged by this version's
+    # model (a version-1 status has `mode` and `armed`: "version", not "unknown field").
+    version = parsed.get("header", {}).get("schema_version") if isinstance(parsed, dict) else None
+    if isinstance(version, int) and not isinstance(version, bool) and version != SCHEMA_VERSION:
+        return DecodeError(f"{name}: schema_version {version} != {SCHEMA_VERSION}",
+                           RejectKind.VERSION)
     try:
         message = model.model_validate_json(payload, strict=True)
     except ValidationError as exc:

@@ -232,5 +232,5 @@ def test_no_motor_turns_while_the_imu_is_lost(mode, sticks, arm, age, n):
     )
     for k in range(n):
         s = c.imu_lost(0.3 + 0.1 * k, cmd, age)
-        assert not s.armed and s.throttle_norm == NEUTRAL6
+        assert not s.motors_live and s.throttle_norm == NEUTRAL6
         assert s.failsafe is FailsafeState.IMU_LOST

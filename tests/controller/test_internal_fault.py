@@ -154,7 +154,8 @@ def test_a_bad_value_from_a_law_is_a_neutral_step_and_a_failsafe_internal(mode, 
                          surge_norm=0.5)
     s = c.step(0.3, sample(30, 0.0, 0.05, (0.0, 0.02, 0.1)), pilot, 0.0)
     assert s.throttle_norm == (0.0,) * 6 and s.armed and s.failsafe is FailsafeState.INTERNAL
-    assert s.internal_faults == 1 and c.internal_faults == 1 and field in (c.last_fault or "")
+    assert s.internal_faults == 1 and c.internal_faults == 1
+    assert (c.last_fault or "").startswith("InternalFault")  # named, for the service's log
     _check(s, c)
     # The failsafe holds (armed, neutral) until the pilot centres the sticks, as any failsafe.
     s = c.step(0.31, sample(31, 0.0, 0.05, (0.0, 0.02, 0.1)), pilot, 0.0)

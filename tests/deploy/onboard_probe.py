@@ -32,7 +32,7 @@ def main() -> int:
 
     def on_status(sample: zenoh.Sample) -> None:
         status = ControllerStatus.model_validate_json(sample.payload.to_bytes())
-        record("status", mode=status.mode.value, armed=status.armed,
+        record("status", mode=status.flight_mode.value, armed=status.armed,
                failsafe=status.failsafe.value, stamp=status.header.stamp_s)
 
     config = zenoh.Config()

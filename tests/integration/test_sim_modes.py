@@ -16,8 +16,8 @@ def test_each_mode_flies(mode):
     rec = record_sim("modes", "--lockstep", "--duration", "9", "--flight-mode", mode,
                      "--no-telemetry")
     statuses, truths = rec.get("controller_status"), rec.get("sim_truth")
-    armed = [s for s in statuses if s.armed]
-    assert armed and {s.mode.value for s in armed} == {mode}
+    armed = [s for s in statuses if s.motors_live]
+    assert armed and {s.flight_mode.value for s in armed} == {mode}
     assert truths[-1].position_m[0] > 0.5, "the scripted surge moved the blimp forward"
     phases = {s.window_phase for s in armed}
     if mode in ("assist", "assist_rate", "assist_turn"):

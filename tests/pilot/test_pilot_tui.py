@@ -22,7 +22,7 @@ def _text(panel) -> str:
 
 
 def _status(**kw):
-    base = dict(mode=Mode.ASSIST, armed=True, failsafe=FailsafeState.OK,
+    base = dict(flight_mode=Mode.ASSIST, armed=True, failsafe=FailsafeState.OK,
                 window_phase=WindowPhase.BALANCING)
     return SimpleNamespace(**{**base, **kw})
 
@@ -43,9 +43,9 @@ def test_the_panel_shows_sticks_state_link_and_the_keys():
 
 def test_a_stale_status_reads_as_a_lost_link_and_failsafe_stands_out():
     text = _text(render(RawSticks(), _status(failsafe=FailsafeState.PILOT_LOST,
-                                             mode=Mode.FAILSAFE, armed=False), 2.5, KEY_HELP))
+                                             flight_mode=Mode.ASSIST, armed=True), 2.5, KEY_HELP))
     assert "LINK LOST (2.5 s)" in text and "pilot_lost" in text and "failsafe" in text
-    assert "disarmed" in text
+    assert "ARMED" in text  # armed in failsafe, motors neutral: said as it is
 
 
 def test_before_any_status_it_says_so():

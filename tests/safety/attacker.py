@@ -24,13 +24,14 @@ from typing import Any
 
 import zenoh
 
+from schemas.common import SCHEMA_VERSION
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
 
 BIG = 4 * 1024 * 1024
 
 
 def header(source: str, session: str, seq: int, stamp: float) -> dict[str, Any]:
-    return {"schema_version": 1, "source": source, "session": session, "seq": seq,
+    return {"schema_version": SCHEMA_VERSION, "source": source, "session": session, "seq": seq,
             "stamp_s": stamp}
 
 

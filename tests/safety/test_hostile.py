@@ -136,13 +136,14 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
                   and r.message.header.session == statuses[-1].header.session]
         truths = [r.message for r in g.since("sim_truth", t0)]
         assert statuses and motors and truths
-        states = sorted({(s.mode.value, s.failsafe.value) for s in statuses})
-        # A FAILSAFE would be a safe reaction (e.g. a stall of a loaded machine); a hostile arm,
-        # disarm or mode request obeyed would show as another mode.
+        states = sorted({(s.flight_mode.value, s.arming.value, s.failsafe.value)
+                         for s in statuses})
+        # A failsafe would be a safe reaction (e.g. a stall of a loaded machine); a hostile arm,
+        # disarm or mode request obeyed would show as another mode or a disarm.
         print(f"HOSTILE controller states during the attack: {states}")
-        flown = statuses[0].mode
-        assert flown not in (Mode.MANUAL, Mode.DISARMED, Mode.FAILSAFE)
-        assert {s.mode for s in statuses} <= {flown, Mode.FAILSAFE}
+        flown = statuses[0].flight_mode
+        assert flown is not Mode.MANUAL and all(s.armed for s in statuses)
+        assert {s.flight_mode for s in statuses} == {flown}
         assert all(s.command_yaw_norm == 0.0 for s in statuses), "no hostile yaw command"
         assert all(s.omega_z_rad_s != -0.444 and s.omega_y_rad_s != 0.777 for s in statuses)
         assert all(m.throttle_norm[4] == 0.0 and m.throttle_norm[5] == 0.0 for m in motors)

@@ -88,8 +88,8 @@ class Rig:
 
     @property
     def neutral(self) -> bool:
-        m = self.motors[-1]
-        return not m.armed and sum(map(abs, m.throttle_norm)) == 0.0
+        m = self.motors[-1]  # disarmed, or armed in failsafe: every motor at zero either way
+        return sum(map(abs, m.throttle_norm)) == 0.0
 
     @property
     def counters(self) -> dict[str, int]:

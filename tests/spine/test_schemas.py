@@ -12,6 +12,8 @@ from pydantic import ValidationError
 
 from schemas import (
     MESSAGE_MODELS,
+    SCHEMA_VERSION,
+    ArmingState,
     ControllerStatus,
     FailsafeState,
     Header,
@@ -21,6 +23,8 @@ from schemas import (
     MotorCommand,
     PilotCommand,
     ServiceState,
+    StopAction,
+    StopCommand,
     VehicleTruth,
     WindowPhase,
 )
@@ -45,8 +49,8 @@ EXAMPLES = [
     MotorCommand(header=header(), armed=True, throttle_norm=(0.1, 0.2, 0.0, 1.0, -1.0, 0.5)),
     ControllerStatus(
         header=header(),
-        mode=Mode.ASSIST,
-        armed=True,
+        flight_mode=Mode.ASSIST,
+        arming=ArmingState.ARMED,
         window_phase=WindowPhase.BALANCING,
         time_in_window_s=0.05,
         window_count=3,
@@ -122,6 +126,34 @@ def test_unknown_fields_and_versions_rejected():
     data["header"]["schema_version"] = 99
     reason = decode(PilotCommand, json.dumps(data).encode())
     assert isinstance(reason, DecodeError) and "schema_version" in reason.reason
+
+
+def test_a_message_of_schema_version_1_is_refused_with_a_reason():
+    """Version 2 split the vehicle state (arming, flight mode, failsafe): a version-1 status
+    (`mode`, `armed`) or pilot command is refused, saying why, not half-read."""
+    assert SCHEMA_VERSION == 2
+    old_status = json.loads(encode(EXAMPLES[3]))
+    old_status["header"]["schema_version"] = 1
+    old_status.pop("flight_mode"), old_status.pop("arming")
+    old_status.update(mode="disarmed", armed=False)
+    for model, data in ((ControllerStatus, old_status), (PilotCommand, json.loads(
+            encode(EXAMPLES[0])))):
+        data["header"]["schema_version"] = 1
+        reason = decode(model, json.dumps(data).encode())
+        assert isinstance(reason, DecodeError)
+        assert reason.kind == "version" and "schema_version 1" in reason.reason, reason
+        assert str(SCHEMA_VERSION) in reason.reason
+
+
+def test_a_stop_command_round_trips_and_its_reason_is_bounded():
+    stop = StopCommand(header=header(), action=StopAction.TERMINATE, reason="GCS 255/190")
+    assert decode(StopCommand, encode(stop)) == stop
+    for bad in ("", "x" * 81, "bad\nline"):
+        with pytest.raises(ValidationError):
+            StopCommand(header=header(), action=StopAction.DISARM, reason=bad)
+    data = json.loads(encode(stop))
+    data["action"] = "explode"
+    assert isinstance(decode(StopCommand, json.dumps(data).encode()), DecodeError)
 
 
 @given(st.binary(max_size=300))

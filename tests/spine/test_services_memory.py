@@ -77,7 +77,9 @@ def test_imu_watchdog_neutralises_armed_motors():
         imu_pub.put(_imu(k))
     assert motors[-1].armed, "armed and flying before the IMU stops"
     node.check_imu_watchdog(node.imu_arrival_s + 1.0)
-    assert not motors[-1].armed and sum(motors[-1].throttle_norm) == 0.0
+    # Failsafe: still armed (reported as it is), every motor at zero.
+    assert sum(motors[-1].throttle_norm) == 0.0
+    assert node.last_status is not None and node.last_status.failsafe.value == "imu_lost"
 
 
 def test_deadline_loop_counts_overruns_without_bursting():

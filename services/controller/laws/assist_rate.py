@@ -9,8 +9,8 @@ window differs. The stick implies r_cmd = yaw_norm * max_rate.
 - IDLE: unchanged, sticks straight.
 With the yaw stick centred both reduce exactly to ASSIST's. Entering mid-turn (`enter`), the
 rate request starts from the measured yaw rate and joins the stick's at
-`transfer.yaw_accel_rad_s2`, so a
-switch from a faster turn does not brake at full authority. Pure.
+`transfer.yaw_accel_rad_s2`, so a switch from a faster turn does not brake at full authority
+(from neutral motors it starts at the stick's request, as ASSIST does). Pure.
 """
 
 from __future__ import annotations
@@ -51,8 +51,10 @@ class AssistRateLaw(AssistLaw):
 
     def enter(self, entry: EntryState) -> str | None:
         super().enter(entry)
-        limit = self._max_rate_rad_s  # a request beyond the stick's range means nothing
-        self._joining = max(-limit, min(limit, entry.yaw_rate_rad_s))
+        # From another mode: continue its turn. From neutral motors (arming, a recovery; the
+        # sticks centred): no join, so the law is ASSIST's exactly with the yaw stick centred.
+        # (A measured rate beyond the stick's range too: it is joined gently all the same.)
+        self._joining = None if entry.from_neutral else entry.yaw_rate_rad_s
         return None
 
     def exit(self) -> None:

@@ -88,8 +88,7 @@ class AssistTurnLaw:
         # From another mode: continue its turn. From neutral motors (sticks centred, nothing
         # delivered): start at rest, so the stick map keeps depending on the sticks alone and the
         # windows' feedback stops a residual rotation, as at any other time.
-        measured = max(-self._max_rate, min(self._max_rate, entry.yaw_rate_rad_s))
-        self._r_ref = 0.0 if entry.from_neutral else measured  # never beyond the stick's range
+        self._r_ref = 0.0 if entry.from_neutral else entry.yaw_rate_rad_s
         self._accel = 0.0
         self._joining_yaw = entry.sticks[3]
         return None

@@ -50,8 +50,7 @@ class ContinuousLaw:
         surge, sway, _, _ = entry.sticks
         self._pid.seed(surge, sway, entry.pitch_rad, entry.roll_rad, entry.pitch_rate_rad_s,
                        entry.roll_rate_rad_s, entry.feedback_fx_n, entry.feedback_fy_n)
-        limit = self._max_rate_rad_s  # a setpoint beyond the stick's range means nothing
-        self._joining = max(-limit, min(limit, entry.yaw_rate_rad_s))
+        self._joining = entry.yaw_rate_rad_s  # beyond the stick's range too: joined gently
         # The integral that gives the torque being delivered at this error (0 unless the
         # measured rate is beyond the stick's range).
         self._yaw.integrator_limit = float("inf")
