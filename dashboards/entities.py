@@ -74,6 +74,7 @@ from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
+from schemas.stop import StopCommand
 from schemas.topics import (
     CONTROLLER_STATUS,
     HEARTBEAT,
@@ -81,6 +82,7 @@ from schemas.topics import (
     MOTOR_COMMAND,
     PILOT_COMMAND,
     SIM_TRUTH,
+    STOP,
     Topic,
 )
 from schemas.truth import VehicleTruth
@@ -134,7 +136,8 @@ class EntityLogger(BatchingLogger):
         self._vehicles: dict[str, _VehicleState] = {}
         self._handlers: dict[type, Any] = {  # what each message type becomes
             ImuSample: self._imu, ControllerStatus: self._status, MotorCommand: self._motors,
-            VehicleTruth: self._truth, PilotCommand: self._pilot, Heartbeat: self._heartbeat}
+            VehicleTruth: self._truth, PilotCommand: self._pilot, Heartbeat: self._heartbeat,
+            StopCommand: self._stop}
         self.messages_logged = 0
         geometry.log_world(self._log_static)
 
@@ -311,6 +314,12 @@ class EntityLogger(BatchingLogger):
             if now and not before:
                 self._text(events, times, f"{name} pressed", "INFO")
         vehicle.last_buttons = (m.arm, m.disarm)
+
+    def _stop(self, vid: str, vehicle: _VehicleState, m: StopCommand, arrival: float) -> None:
+        """A stop sent (by whichever ground station): an event, at its arrival."""
+        times = self._ground_times(vehicle, arrival)
+        self._text(entity_path(STOP, vid, "events"), times,
+                   f"STOP {m.action.value} sent by {m.header.source}: {m.reason}", "WARN")
 
     def _heartbeat(self, vid: str, vehicle: _VehicleState, m: Heartbeat, arrival: float) -> None:
         times = self._ground_times(vehicle, arrival)

@@ -21,6 +21,7 @@ from schemas.topics import (
     PILOT_COMMAND,
     ROOT,
     SIM_TRUTH,
+    STOP,
     Topic,
 )
 
@@ -60,7 +61,7 @@ def health_root(vehicle_id: str) -> str:
 
 
 LOGGED_TOPICS: tuple[Topic, ...] = (
-    PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
+    PILOT_COMMAND, STOP, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
 )
 """The topics with an entity mapping (parameters and presence are not messages to plot)."""
 
@@ -85,6 +86,7 @@ ENTITY_TABLE: tuple[tuple[Topic, str, str], ...] = (
     (PILOT_COMMAND, "surge|sway|heave|yaw|arm|disarm", "Scalars, normalised sticks, buttons 0/1"),
     (PILOT_COMMAND, "mode_request", "StateChange (on change)"),
     (PILOT_COMMAND, "events", "TextLog: button presses, mode requests"),
+    (STOP, "events", "TextLog: every stop sent (action, sender, reason)"),
     (HEARTBEAT, "state", "StateChange of each service (on change)"),
     (HEARTBEAT, "uptime_s | counters/<name>", "Scalars (counter 'a.b' -> counters/a/b)"),
     (HEARTBEAT, "events", "TextLog: service state changes"),

@@ -316,6 +316,8 @@ class HybridController:
     def _fly(self, t_s: float, dt: float, ms: ModeState, sticks: tuple[float, float, float, float],
              forced: bool) -> ControllerStep:
         roll, pitch, p_rate, q_rate, r_rate = self._measured
+        if not all(math.isfinite(x) for x in self._measured):
+            raise InternalFault(f"measured state not finite: {self._measured!r}")
         law = self._laws[ms.flight_mode]
         window = IDLE_STATE
         if law.windowed:
@@ -451,8 +453,11 @@ class HybridController:
         previous = ms.previous_flight_mode
         if previous is not None and previous is not ms.flight_mode:
             self._laws[previous].exit()
-        self._blend = (self._last_t_s if self._last_t_s is not None else 0.0,
-                       self._feedback[0], self._feedback[1])
+        # From another mode its feedback is blended out; from neutral motors (sticks centred,
+        # nothing delivered) the new mode's PID starts seeded at zero, with nothing to blend.
+        self._blend = None if previous is None else (
+            self._last_t_s if self._last_t_s is not None else 0.0,
+            self._feedback[0], self._feedback[1])
         # A switch is a button event (a window opens), but no stick axis moved because of it:
         # the event detector starts from the sticks as they are, so integrators stay seeded.
         self._window.reset(reference=sticks)
@@ -519,6 +524,9 @@ class HybridController:
     def _neutral_step(
         self, ms: ModeState, roll: float, pitch: float, q_rate: float, r_rate: float, dt: float
     ) -> ControllerStep:
+        # A non-finite estimate is reported as 0 (the status must stay publishable).
+        roll, pitch, q_rate, r_rate = (x if math.isfinite(x) else 0.0
+                                       for x in (roll, pitch, q_rate, r_rate))
         self._last_mz_cmd_n_m = 0.0
         self._delivered, self._feedback = (0.0, 0.0, 0.0), (0.0, 0.0)
         return ControllerStep(

@@ -104,6 +104,7 @@ _COUNTERS = (
     "imu_new_sessions", "imu_stale", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
     "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
     "pilot_takeover_refused", "stops", "stop_not_allowed", "internal_faults", "mode_refused",
+    "status_invalid",
 )
 
 
@@ -330,13 +331,21 @@ class ControllerNode:
         )
         self.motor_pub.put(self.last_motor)
         latency = None if input_arrival_s is None else time.monotonic() - input_arrival_s
-        self.last_status = ControllerStatus(
-            header=Header(source="controller", seq=self.status_seq(), stamp_s=stamp),
-            throttle_norm=tuple(step.throttle_norm),
-            pilot_age_s=pilot_age_s,
-            step_latency_s=latency,
-            **step.status_fields(),
-        )
+        try:
+            self.last_status = ControllerStatus(
+                header=Header(source="controller", seq=self.status_seq(), stamp_s=stamp),
+                throttle_norm=tuple(step.throttle_norm),
+                pilot_age_s=pilot_age_s,
+                step_latency_s=latency,
+                **step.status_fields(),
+            )
+        except ValueError as exc:  # the core guards its values; this is the last line of defence
+            self._count("status_invalid")
+            log.error("status not publishable (%s): motors neutral", str(exc).splitlines()[0])
+            self.last_motor = MotorCommand.neutral(
+                Header(source="controller", seq=self.motor_seq(), stamp_s=stamp))
+            self.motor_pub.put(self.last_motor)
+            return
         self.status_pub.put(self.last_status)
 
     # --- parameters --------------------------------------------------------------------------

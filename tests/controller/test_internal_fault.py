@@ -68,7 +68,8 @@ def values_within_bounds(draw) -> dict:
 
 
 def quaternion(roll: float, pitch: float) -> tuple[float, float, float, float]:
-    cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     return (cr * cp, sr * cp, cr * sp, -sr * sp)
 
 

@@ -45,5 +45,5 @@ def test_a_close_up_window_lane_sits_beside_the_whole_session_lanes():
     assert lane.contents == [f"+ {entity_path(CONTROLLER_STATUS, 'b1', 'window_phase')}"]
     assert f"last {WINDOW_LANE_S:g} s" in lane.name
     session = session_lanes_view("b1")
-    for name in ("mode", "failsafe", "armed", "window_phase"):
+    for name in ("flight_mode", "failsafe", "arming", "window_phase"):
         assert f"+ {entity_path(CONTROLLER_STATUS, 'b1', name)}" in session.contents

@@ -42,11 +42,11 @@ def test_export_writes_one_table_per_stream_with_field_columns(rrd, tmp_path, fm
         table = _read(by_name[parts], fmt)
         assert list(table) == columns, parts
     status = _read(by_name[("blimp1", "controller", "status")], fmt)
-    for column in ("vehicle_time_s", "window_phase", "mode", "pitch_rad", "pitch_target_rad",
+    for column in ("vehicle_time_s", "window_phase", "flight_mode", "pitch_rad", "pitch_target_rad",
                    "step_latency_s", "events"):
         assert column in status
     assert len(status["vehicle_time_s"]) == N
-    for state in ("window_phase", "mode", "armed"):  # forward-filled: no blank rows
+    for state in ("window_phase", "flight_mode", "arming"):  # forward-filled: no blank rows
         assert all(v not in ("", None) for v in status[state]), state
     pilot = _read(by_name[("blimp1", "pilot", "command")], fmt)
     assert list(pilot)[:3] == ["pilot_time_s", "vehicle_time_s", "arrival_time_unix_s"]

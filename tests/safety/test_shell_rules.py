@@ -17,6 +17,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.params import ParamReply
 from schemas.pilot import PilotCommand
+from schemas.stop import StopAction, StopCommand
 from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, MOTOR_COMMAND
 from services.common.bus import MemoryBus
 from services.common.runtime import ServiceRuntime
@@ -375,3 +376,42 @@ def test_a_session_that_joins_late_in_its_life_is_not_taken_for_a_restart():
     rig.seq["imu"] = 10_000
     rig.imu(session=DRIVER_B, gyro=(0.0, 0.0, -0.44))
     assert rig.counters["imu_foreign"] == 1 and rig.counters["imu_new_sessions"] == 0
+
+
+def _stop(rig: Rig, source: str, action: StopAction = StopAction.DISARM) -> None:
+    rig.node.handle_stop(StopCommand(
+        header=Header(source=source, session="3" * 16, seq=0, stamp_s=0.0), action=action,
+        reason="test stop"), rig.t)
+
+
+def test_a_stop_is_honoured_at_its_arrival_whoever_holds_the_vehicle():
+    rig = Rig()
+    rig.fly()  # pilot A holds the vehicle
+    n = len(rig.motors)
+    _stop(rig, "mavlink")  # another station, with no IMU sample in between
+    assert len(rig.motors) == n + 1 and rig.neutral and not rig.motors[-1].armed
+    status = rig.statuses[-1]
+    assert not status.armed and status.stop and "disarm by mavlink" in status.stop
+    assert rig.counters["stops"] == 1
+    for _ in range(30):  # pilot A flies on: the vehicle stays disarmed
+        rig.tick(surge=0.6)
+        assert rig.neutral and not rig.motors[-1].armed
+
+
+def test_a_stop_from_a_source_not_allowed_is_counted_and_ignored():
+    rig = Rig()
+    rig.fly()
+    _stop(rig, "telemetry")
+    assert rig.flying and rig.counters["stop_not_allowed"] == 1 and rig.counters["stops"] == 0
+
+
+def test_a_terminate_refuses_every_arm_until_a_restart():
+    rig = Rig()
+    rig.fly()
+    _stop(rig, "stop", StopAction.TERMINATE)
+    for _ in range(5):
+        rig.tick()
+    for _ in range(20):
+        rig.tick(arm=True)
+        assert not rig.motors[-1].armed
+    assert "terminate by stop" in (rig.statuses[-1].stop or "")

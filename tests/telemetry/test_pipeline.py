@@ -116,15 +116,14 @@ def test_window_phases_change_as_the_status_said(recording):
 
 def test_mode_and_arming_are_logged_on_change_with_an_event(recording):
     _, chunks = recording
-    assert [s for _, s in read_states(chunks, entity_path(CONTROLLER_STATUS, "blimp1", "mode"))
-            ] == ["disarmed", "assist"]
-    assert [s for _, s in read_states(chunks, entity_path(CONTROLLER_STATUS, "blimp1", "armed"))
+    flight_mode = entity_path(CONTROLLER_STATUS, "blimp1", "flight_mode")
+    assert [s for _, s in read_states(chunks, flight_mode)] == ["assist"]
+    assert [s for _, s in read_states(chunks, entity_path(CONTROLLER_STATUS, "blimp1", "arming"))
             ] == ["disarmed", "armed"]
     _, rows = read_component(chunks, entity_path(CONTROLLER_STATUS, "blimp1", "events"),
                              "TextLog:text")
     texts = [r[0] for r in rows]
-    assert "mode: disarmed -> assist" in texts
-    assert "armed: disarmed -> armed" in texts
+    assert "arming: disarmed -> armed" in texts
 
 
 def test_every_services_heartbeat_is_present(recording):
