@@ -13,12 +13,13 @@ from contextlib import contextmanager
 
 import pytest
 
+from lab.emulation.hardware import EmulatedGondola
 from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import ServiceRuntime
 from services.driver import service
 from services.driver.config import DriverConfig
@@ -26,7 +27,6 @@ from services.driver.hardware import bno055 as B
 from services.driver.hardware.backend import HardwareBackend
 from services.driver.hardware.config import HardwareConfig
 from services.driver.hardware.dryrun import dry_run_report
-from services.driver.hardware.emulation import EmulatedGondola
 from tests.helpers.procs import run_blimp
 
 CONFIG = DriverConfig(backend="hardware", vehicle_id="hw")
