@@ -403,12 +403,14 @@ class TransferParams(_Section):
         description="A rate mode entered mid-turn (ASSIST_RATE, ASSIST_TURN, CONTINUOUS) starts "
         "its rate reference at the measured yaw rate and joins the stick's rate at most this "
         "fast, rad/s^2; 0.1 asks Iz a = 0.0006 N m, a tenth of the yaw authority.",
+        json_schema_extra=meta("rad/s^2"),
     )
     feedback_blend_s: float = Field(
         0.5, ge=0.0, le=2.0,
         description="After a mode is entered its planar feedback (the balancing PID's force) "
         "is blended in from what the previous mode's was over this time, s: the new PID acts "
         "on a swing the old mode left without a step in force (0: at once).",
+        json_schema_extra=meta("s"),
     )
 
 
