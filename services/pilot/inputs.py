@@ -39,8 +39,6 @@ class Sticks:
     arm: bool = False
     disarm: bool = False
     mode_request: Mode | None = None
-    stop: bool = False
-    """The emergency stop held: a disarm that also goes out as a StopCommand at once."""
 
     @classmethod
     def neutral(cls) -> Sticks:

@@ -161,9 +161,9 @@ def read_layout(layout: JoystickLayout | RawLayout, axis: Callable[[Any], float]
         heave_norm=axis(layout.heave),
         yaw_norm=axis(layout.yaw),
         arm=button(layout.arm),
-        disarm=button(layout.disarm),
+        # The emergency stop is a disarm: the pilot service sends it as a StopCommand.
+        disarm=button(layout.disarm) or button(layout.stop),
         mode_request=next((m for name, m in MODE_BUTTONS if button(getattr(layout, name))), None),
-        stop=button(layout.stop),
     )
 
 

@@ -168,9 +168,9 @@ class KeyboardPilot:
             heave_norm=value("heave"),
             yaw_norm=value("yaw"),
             arm=t_s < self._arm_until_s,
-            disarm=t_s < self._disarm_until_s,
+            # The emergency stop is a disarm: the pilot service sends it as a StopCommand.
+            disarm=t_s < self._disarm_until_s or t_s < self._stop_until_s,
             mode_request=self._mode if t_s < self._mode_until_s else None,
-            stop=t_s < self._stop_until_s,
         )
 
 

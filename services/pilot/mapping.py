@@ -79,8 +79,8 @@ class StickMapper:
     """Applies a `StickMapping` to successive raw samples; stateful only for the rate limit.
 
     The limiter starts at neutral, so the first sample after start-up cannot jump the command.
-    Buttons pass through, except that disarm wins over arm when both are held, and the
-    emergency stop is a disarm (the pilot service also sends it as a StopCommand).
+    Buttons pass through, except that disarm wins over arm when both are held (a disarm, and so
+    the emergency stop, also goes out as a StopCommand from the pilot service).
     """
 
     def __init__(self, mapping: StickMapping | None = None) -> None:
@@ -114,8 +114,8 @@ class StickMapper:
             sway_norm=axis(m.sway, raw.sway_norm, last.sway_norm),
             heave_norm=axis(m.heave, raw.heave_norm, last.heave_norm),
             yaw_norm=axis(m.yaw, raw.yaw_norm, last.yaw_norm),
-            arm=raw.arm and not (raw.disarm or raw.stop),
-            disarm=raw.disarm or raw.stop,
+            arm=raw.arm and not raw.disarm,
+            disarm=raw.disarm,
             mode_request=raw.mode_request,
         )
         self._last_t_s = t_s

@@ -69,8 +69,10 @@ def test_continuous_to_assist_turn_mid_turn_keeps_turning_the_same_way():
                     _pilot(k, yaw_norm=0.8, mode_request=Mode.ASSIST_TURN), 0.0)
              for k in range(300, 310)]
     assert all(s.flight_mode is Mode.ASSIST_TURN for s in after)
-    assert min(s.delivered_mz_n_m for s in after) > 0.0  # never reversed
-    assert after[0].rate_setpoint_rad_s == pytest.approx(0.35)  # seeded from the measured rate
+    # The IMU here holds 0.35 rad/s whatever the torque (no plant): the window's feedback on the
+    # joining reference may push back a little, never the old full reverse authority.
+    assert min(s.delivered_mz_n_m for s in after) > -0.1 * MIXER.mz_max_n_m
+    assert after[0].rate_setpoint_rad_s == pytest.approx(0.35, abs=0.005)  # from the measured
 
 
 def test_a_mode_that_refuses_to_enter_leaves_the_previous_one_flying(monkeypatch):

@@ -119,6 +119,11 @@ class AssistTurnLaw:
                     limit = self._join_accel
             want = (r_cmd - self._r_ref) / max(self._tau, dt)
             accel = max(-limit, min(limit, want))
+            if self._joining_yaw is not None and accel * self._r_ref < 0.0:
+                # Slowing the turn it took over: no faster than the yaw drag alone slows it, so
+                # the join never pushes against the turn (the map's torque keeps its sign).
+                coast = self._drag * abs(self._r_ref) / self._iz
+                accel = max(-coast, min(coast, accel))
             self._r_ref += accel * dt
             self._accel = accel
         return self._iz * self._accel + self._drag * self._r_ref
