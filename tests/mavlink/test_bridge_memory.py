@@ -89,6 +89,11 @@ def test_two_vehicles_two_system_ids_and_input_goes_to_its_own_vehicle():
     bridge.tick()
     assert any(p.mode_request is Mode.MANUAL for p in seen["alpha"])
     assert not any(p.mode_request for p in seen["beta"])
+    # Disarmed, the selection is acknowledged once alpha's status shows it (the truth), and only
+    # alpha's answers.
+    assert not [m for _, m in conn.sent if m.get_type() == "COMMAND_ACK"]
+    buses["beta"].publisher(CONTROLLER_STATUS).put(status(0.1, Mode.MANUAL))
+    buses["alpha"].publisher(CONTROLLER_STATUS).put(status(0.1, Mode.MANUAL))
     acks = [(src, m.command) for src, m in conn.sent if m.get_type() == "COMMAND_ACK"]
     assert acks == [(4, 176)]
 

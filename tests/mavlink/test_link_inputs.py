@@ -246,7 +246,8 @@ def test_available_and_current_modes_list_only_what_exists():
     link = VehicleLink("v", 3, BLIMP)
     link.on_status(status(0.0), 0.0)
     link.on_mode(1, GCS, 0.0, 176)
-    current = link.build(rates.MSG_CURRENT_MODE, 0.0)
+    link.on_status(status(0.01, Mode.MANUAL), 0.01)  # the controller shows the selection
+    current = link.build(rates.MSG_CURRENT_MODE, 0.01)
     assert (current.custom_mode, current.intended_custom_mode) == (1, 1)
 
 
