@@ -1,4 +1,4 @@
-"""The controller core: attitude -> mode machine -> interaction window -> flight law -> mixer.
+"""The controller core: attitude -> vehicle state -> interaction window -> flight law -> mixer.
 
 `HybridController.step` is called once per IMU sample with the sample's own time stamp, and may be
 called again at once with the same time stamp when a pilot command event arrives (dt = 0 then:
@@ -23,7 +23,7 @@ Stops: `stop` (any ground station's StopCommand, whoever holds the vehicle) disa
 returns a neutral step to publish at the stop's arrival.
 
 IMU loss (the service's API): while no valid IMU sample arrives the service's watchdog calls
-`imu_lost` on its own clock estimate instead of `step`; the mode machine goes FAILSAFE
+`imu_lost` on its own clock estimate instead of `step`; an armed vehicle goes into failsafe
 (IMU_LOST), the motors are neutral and a status is still produced. Recovery follows the
 pilot-loss rule (an IMU sample again, then a fresh pilot command with the sticks centred resumes
 the previous flight mode; `failsafe_disarm_s` in FAILSAFE disarms). `reset_time_base` tells the
@@ -234,7 +234,7 @@ class HybridController:
         """The next sample's stamp is on a new clock (e.g. the driver restarted from t = 0).
 
         The next `step` integrates nothing (dt = 0), re-seeds the attitude filter and restarts
-        the laws' state and the windows; the mode machine keeps its mode, and its FAILSAFE timer
+        the windows; the state machine keeps arming and flight mode, and its failsafe timer
         continues without counting the jump. Call it before stepping the first sample of the
         new time base.
         """
