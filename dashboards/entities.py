@@ -74,6 +74,7 @@ from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
+from schemas.stop import StopCommand
 from schemas.topics import (
     CONTROLLER_STATUS,
     HEARTBEAT,
@@ -81,6 +82,7 @@ from schemas.topics import (
     MOTOR_COMMAND,
     PILOT_COMMAND,
     SIM_TRUTH,
+    STOP,
     Topic,
 )
 from schemas.truth import VehicleTruth
@@ -110,6 +112,7 @@ class _VehicleState:
     next_trail_s: float = -float("inf")
     next_arrows_s: float = -float("inf")
     last_window_count: int | None = None
+    last_stop: str | None = None
     last_buttons: tuple[bool, bool] = (False, False)
     last_heartbeat_arrival: dict[str, float] = field(default_factory=dict)
     last_heartbeat: dict[str, Heartbeat] = field(default_factory=dict)
@@ -133,7 +136,8 @@ class EntityLogger(BatchingLogger):
         self._vehicles: dict[str, _VehicleState] = {}
         self._handlers: dict[type, Any] = {  # what each message type becomes
             ImuSample: self._imu, ControllerStatus: self._status, MotorCommand: self._motors,
-            VehicleTruth: self._truth, PilotCommand: self._pilot, Heartbeat: self._heartbeat}
+            VehicleTruth: self._truth, PilotCommand: self._pilot, Heartbeat: self._heartbeat,
+            StopCommand: self._stop}
         self.messages_logged = 0
         geometry.log_world(self._log_static)
 
@@ -256,14 +260,16 @@ class EntityLogger(BatchingLogger):
         events = entity_path(CONTROLLER_STATUS, vid, "events")
         lanes = [(name, getattr(m, name).value, ENUM_COLORS.get(name, MODE_COLORS))
                  for name in STATUS_STATE_FIELDS]
-        lanes.append(("armed", "armed" if m.armed else "disarmed", ARMED_COLORS))
         for name, value, colors in lanes:
             changed, old = self._state(vehicle, entity_path(CONTROLLER_STATUS, vid, name), times,
                                        value, colors)
             if changed and old is not None and name != "window_phase":
-                alarming = (name == "failsafe" and value != "ok") or value == "failsafe"
+                alarming = name == "failsafe" and value != "ok"
                 self._text(events, times, f"{name}: {old} -> {value}",
                            "WARN" if alarming else "INFO")
+        if m.stop is not None and m.stop != vehicle.last_stop:
+            self._text(events, times, f"STOP: {m.stop}", "WARN")
+        vehicle.last_stop = m.stop
         if vehicle.last_window_count is not None and m.window_count > vehicle.last_window_count:
             self._scalar(vid, "status/window_opened", ("window_opened",), times, (m.pitch_rad,),
                          lambda: (entity_path(CONTROLLER_STATUS, vid, "window_opened"),),
@@ -309,6 +315,12 @@ class EntityLogger(BatchingLogger):
             if now and not before:
                 self._text(events, times, f"{name} pressed", "INFO")
         vehicle.last_buttons = (m.arm, m.disarm)
+
+    def _stop(self, vid: str, vehicle: _VehicleState, m: StopCommand, arrival: float) -> None:
+        """A stop sent (by whichever ground station): an event, at its arrival."""
+        times = self._ground_times(vehicle, arrival)
+        self._text(entity_path(STOP, vid, "events"), times,
+                   f"STOP {m.action.value} sent by {m.header.source}: {m.reason}", "WARN")
 
     def _heartbeat(self, vid: str, vehicle: _VehicleState, m: Heartbeat, arrival: float) -> None:
         times = self._ground_times(vehicle, arrival)

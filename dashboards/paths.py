@@ -21,6 +21,7 @@ from schemas.topics import (
     PILOT_COMMAND,
     ROOT,
     SIM_TRUTH,
+    STOP,
     Topic,
 )
 
@@ -60,7 +61,7 @@ def health_root(vehicle_id: str) -> str:
 
 
 LOGGED_TOPICS: tuple[Topic, ...] = (
-    PILOT_COMMAND, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
+    PILOT_COMMAND, STOP, IMU, MOTOR_COMMAND, CONTROLLER_STATUS, SIM_TRUTH, HEARTBEAT,
 )
 """The topics with an entity mapping (parameters and presence are not messages to plot)."""
 
@@ -75,16 +76,17 @@ ENTITY_TABLE: tuple[tuple[Topic, str, str], ...] = (
     (SIM_TRUTH, "velocity/u|v|w", "Scalars, CB velocity in body axes, m/s"),
     (SIM_TRUTH, "rate/omega_x|omega_y|omega_z", "Scalars, true body rates, rad/s"),
     (SIM_TRUTH, "thrust/<motor name>", "Scalars, thrust after lag and saturation, N"),
-    (CONTROLLER_STATUS, "<enum field>: window_phase|mode|failsafe, and armed",
+    (CONTROLLER_STATUS, "<enum field>: window_phase|flight_mode|arming|failsafe",
      "StateChange lanes (on change)"),
     (CONTROLLER_STATUS, "<numeric field name>", "Scalars: every number of ControllerStatus"),
     (CONTROLLER_STATUS, "window_opened", "Points: the pitch at each window opening (marker)"),
-    (CONTROLLER_STATUS, "events", "TextLog: mode, failsafe, arming, windows opened"),
+    (CONTROLLER_STATUS, "events", "TextLog: flight mode, failsafe, arming, stops, windows"),
     (MOTOR_COMMAND, "<motor name>", "Scalars, normalised command"),
     (MOTOR_COMMAND, "armed", "StateChange (on change)"),
     (PILOT_COMMAND, "surge|sway|heave|yaw|arm|disarm", "Scalars, normalised sticks, buttons 0/1"),
     (PILOT_COMMAND, "mode_request", "StateChange (on change)"),
     (PILOT_COMMAND, "events", "TextLog: button presses, mode requests"),
+    (STOP, "events", "TextLog: every stop sent (action, sender, reason)"),
     (HEARTBEAT, "state", "StateChange of each service (on change)"),
     (HEARTBEAT, "uptime_s | counters/<name>", "Scalars (counter 'a.b' -> counters/a/b)"),
     (HEARTBEAT, "events", "TextLog: service state changes"),

@@ -19,7 +19,7 @@ def demo_panel() -> Panel:
     """A representative panel (for the README picture)."""
     from types import SimpleNamespace
 
-    status = SimpleNamespace(mode=SimpleNamespace(value="assist"), armed=True,
+    status = SimpleNamespace(flight_mode=SimpleNamespace(value="assist"), armed=True,
                              failsafe=SimpleNamespace(value="ok"),
                              window_phase=SimpleNamespace(value="balancing"))
     return render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)

@@ -21,6 +21,10 @@ Pilot input rules (the pilot service's, so a ground station is one more pilot so
 - One ground station flies at a time: input from a second sender is ignored while the first
   one's input is fresh; after that, the second takes over only with centred sticks, announced
   (STATUSTEXT and the service's log).
+- Disarm, force disarm (param2 21196) and DO_FLIGHTTERMINATION are a StopCommand on the stop
+  topic, which the controller honours whoever holds the vehicle (another pilot, or nobody); a
+  mode command never arms. Every COMMAND_ACK tells the truth: ACCEPTED only once the
+  controller's status shows the change; an arm of an armed vehicle changes nothing: DENIED.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from schemas.common import FailsafeState, Header, Mode
 from schemas.controller import ControllerStatus
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
+from schemas.stop import StopAction, StopCommand
 from schemas.truth import VehicleTruth
 from services.controller.attitude import euler_from_quaternion
 from services.controller.modes import DEFAULT_FLIGHT_MODE, sticks_neutral
@@ -52,6 +57,9 @@ from services.pilot.mapping import StickMapper, StickMapping
 PILOT_SOURCE = "mavlink"
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_DO_FLIGHTTERMINATION = 185
+FORCE_DISARM_MAGIC = 21196
+"""MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm (ArduPilot's)."""
 MAVLINK_MSG_ID_SET_MODE = 11
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED = 0, 2, 4
 THROTTLE_DOWN_NORM = -0.9
@@ -63,8 +71,8 @@ def vehicle_state(status: ControllerStatus | None) -> tuple[Mode, bool, Failsafe
     """(flight mode, armed, failsafe) of a controller status: the one place the bridge reads
     them, so a change of how the status carries arming and the mode is one edit."""
     if status is None:
-        return Mode.DISARMED, False, FailsafeState.OK
-    return status.mode, status.armed, status.failsafe
+        return DEFAULT_FLIGHT_MODE, False, FailsafeState.OK
+    return status.flight_mode, status.armed, status.failsafe
 
 
 class LinkConfig(BaseModel):
@@ -135,6 +143,7 @@ class Outbox:
     pilot: list[PilotCommand] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     refused: str | None = None
+    stop: list[StopCommand] = field(default_factory=list)
 
 
 def _next_deadline(deadline_s: float, now_s: float, period_s: float) -> float:
@@ -193,6 +202,7 @@ class VehicleLink:
         self.button_release_s = -1e9
         self.pending: list[PendingAck] = []
         self.seq = 0
+        self.stop_seq = 0
         self.last_publish_s = -1e9
         self.next_heartbeat_s = 0.0
         self.ever_seen = False
@@ -217,8 +227,9 @@ class VehicleLink:
         key = (mode, armed, failsafe)
         if key != self._reported:
             self._reported = key
-            severity, text = messages.mode_text(mode, armed, failsafe,
-                                                self.identity.gcs_name(mode, self.selected))
+            severity, text = messages.mode_text(
+                mode, armed, failsafe,
+                self.identity.gcs_name(mode, armed and failsafe is not FailsafeState.OK))
             out.mavlink.append(messages.statustext(severity, text))
         if previous is None or previous.window_phase != status.window_phase:
             out.mavlink.append(messages.window_phase(status.header.stamp_s, status.window_phase))
@@ -475,21 +486,23 @@ class VehicleLink:
         return raw
 
     def on_arm(self, arm: bool, target: Sender, now_s: float,
-               command: int = MAV_CMD_COMPONENT_ARM_DISARM) -> Outbox:
+               command: int = MAV_CMD_COMPONENT_ARM_DISARM, force: bool = False) -> Outbox:
         out = Outbox()
         self.counters["commands"] += 1
+        if not arm:
+            # A disarm is a stop, always sent, status or not: it must never wait for a check.
+            kind = "force disarm" if force else "disarm"
+            out.stop.append(self._stop(StopAction.DISARM,
+                                       f"MAVLink {kind} from {target[0]}/{target[1]}", now_s))
+            self._expect(command, target, now_s, lambda s: not vehicle_state(s)[1],
+                         f"{kind} not confirmed")
+            return out
         if now_s - self.status_arrival_s > self.config.status_timeout_s:
             return self._refuse(out, command, target, MAV_RESULT_FAILED,
-                                "no controller status: cannot arm or disarm")
-        if not arm:
-            self._press(now_s, disarm=True)
-            self._claim(target, now_s)
-            self._expect(command, target, now_s, lambda s: not vehicle_state(s)[1],
-                         "disarm not confirmed")
-            return out
+                                "no controller status: cannot arm")
         if vehicle_state(self.status)[1]:
-            out.mavlink.append(messages.command_ack(command, MAV_RESULT_ACCEPTED, *target))
-            return out
+            return self._refuse(out, command, target, MAV_RESULT_DENIED,
+                                "already armed: nothing changed")
         sticks = self.sticks if self._input_fresh(now_s) else RawSticks()
         throttle_down = sticks.heave_norm <= THROTTLE_DOWN_NORM and self._neutral(
             RawSticks(surge_norm=sticks.surge_norm, sway_norm=sticks.sway_norm,
@@ -531,16 +544,33 @@ class VehicleLink:
         if now_s - self.status_arrival_s > self.config.status_timeout_s:
             return self._refuse(out, command, target, MAV_RESULT_FAILED,
                                 "no controller status: cannot change mode")
+        # Armed or not, the status shows the flight mode (disarmed: the one it arms into), and
+        # a mode command never arms (the controller's rule).
         self._press(now_s, mode_request=mode)
-        if vehicle_state(self.status)[1]:
-            self._expect(command, target, now_s, lambda s: vehicle_state(s)[0] is mode,
-                         f"mode {mode.value} not confirmed")
-        else:
-            # Disarmed: the controller only changes its selection, which its status does not
-            # show; the request is on the bus, and the heartbeat reports the selection.
-            self.selected = mode
-            out.mavlink.append(messages.command_ack(command, MAV_RESULT_ACCEPTED, *target))
+        self._expect(command, target, now_s, lambda s: vehicle_state(s)[0] is mode,
+                     f"mode {mode.value} not confirmed")
         return out
+
+    def on_terminate(self, terminate: bool, target: Sender, now_s: float) -> Outbox:
+        """DO_FLIGHTTERMINATION: param1 >= 0.5 stops everything and latches until the controller
+        restarts; a request to lift it is refused (there is no in-flight way back)."""
+        out = Outbox()
+        self.counters["commands"] += 1
+        command = MAV_CMD_DO_FLIGHTTERMINATION
+        if not terminate:
+            return self._refuse(out, command, target, MAV_RESULT_DENIED,
+                                "termination is lifted only by restarting the controller")
+        out.stop.append(self._stop(StopAction.TERMINATE,
+                                   f"MAVLink flight termination from {target[0]}/{target[1]}",
+                                   now_s))
+        self._expect(command, target, now_s, lambda s: not vehicle_state(s)[1],
+                     "termination not confirmed")
+        return out
+
+    def _stop(self, action: StopAction, reason: str, now_s: float) -> StopCommand:
+        seq, self.stop_seq = self.stop_seq, self.stop_seq + 1
+        return StopCommand(header=Header(source=PILOT_SOURCE, seq=seq, stamp_s=max(now_s, 0.0)),
+                           action=action, reason=reason)
 
     def _refuse(self, out: Outbox, command: int, target: Sender, result: int,
                 text: str) -> Outbox:

@@ -52,10 +52,16 @@ class VehicleState:
     """What a HEARTBEAT and a SYS_STATUS say, from the latest ControllerStatus."""
 
     mode: Mode
+    """The flight mode (disarmed: the one the vehicle arms into)."""
     armed: bool
+    """Armed, in failsafe too (then the motors are neutral and the mode says LAND)."""
     failsafe: FailsafeState
     selected: Mode
     """The flight mode the vehicle will arm into (reported while disarmed)."""
+
+    @property
+    def in_failsafe(self) -> bool:
+        return self.armed and self.failsafe is not FailsafeState.OK
     imu_fresh: bool
     status_fresh: bool
     position_fresh: bool = False
@@ -65,7 +71,7 @@ class VehicleState:
 
 def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartbeat_message:
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    if state.mode not in (Mode.MANUAL, Mode.DISARMED, Mode.FAILSAFE):  # assisted modes
+    if state.mode is not Mode.MANUAL and not state.in_failsafe:  # assisted modes
         base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if state.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -82,7 +88,7 @@ def heartbeat(identity: Identity, state: VehicleState) -> mavlink.MAVLink_heartb
         system_status = mavlink.MAV_STATE_STANDBY
     return mavlink.MAVLink_heartbeat_message(
         identity.vehicle_type, identity.autopilot, base,
-        identity.custom_mode(state.mode, state.selected), system_status, 3)
+        identity.custom_mode(state.mode, state.in_failsafe), system_status, 3)
 
 
 def sys_status(state: VehicleState) -> mavlink.MAVLink_sys_status_message:
@@ -164,14 +170,15 @@ def mission_count(target_system: int, target_component: int,
 
 
 def mode_text(mode: Mode, armed: bool, failsafe: FailsafeState, gcs_name: str) -> tuple[int, str]:
-    """The STATUSTEXT (severity, text) for a change of the controller's mode or failsafe."""
+    """The STATUSTEXT (severity, text) for a change of arming, flight mode or failsafe."""
+    if failsafe is not FailsafeState.OK and armed:
+        return mavlink.MAV_SEVERITY_CRITICAL, f"FAILSAFE {failsafe.value}: armed, motors neutral"
     if failsafe is not FailsafeState.OK:
-        return mavlink.MAV_SEVERITY_CRITICAL, f"FAILSAFE {failsafe.value}: motors neutral"
+        return mavlink.MAV_SEVERITY_CRITICAL, f"disarmed ({failsafe.value})"
     name = mode.value.upper()
-    if mode is Mode.DISARMED:
-        return mavlink.MAV_SEVERITY_NOTICE, "disarmed"
-    state = "armed" if armed else "disarmed"
-    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), {state}"
+    if not armed:
+        return mavlink.MAV_SEVERITY_NOTICE, f"disarmed (mode {name})"
+    return mavlink.MAV_SEVERITY_NOTICE, f"mode {name} ({gcs_name}), armed"
 
 
 # --- position, HUD, battery, extended state (for maps and HUDs) --------------------------------
@@ -262,23 +269,25 @@ def mission_ack_unsupported(target_system: int, target_component: int,
 # --- modes (AVAILABLE_MODES and CURRENT_MODE are in development.xml, not yet in the
 # ardupilotmega dialect pymavlink 2.4.50 generates: MAVLink 2 encodes them all the same) --------
 def available_modes(identity: Identity, index: int) -> mavlink_dev.MAVLink_available_modes_message:
-    """Mode `index` (1-based) of the modes that exist; FAILSAFE is listed as not selectable."""
+    """Mode `index` (1-based) of the modes that exist; the failsafe is listed as not selectable."""
     modes = available_mode_list(identity)
-    mode, number = modes[index - 1]
-    properties = (mavlink_dev.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE if mode is Mode.FAILSAFE
+    name, number = modes[index - 1]
+    properties = (mavlink_dev.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE if name == "FAILSAFE"
                   else 0)
     return mavlink_dev.MAVLink_available_modes_message(
         len(modes), index, mavlink_dev.MAV_STANDARD_MODE_NON_STANDARD, number, properties,
-        mode.value.upper().encode())
+        name.encode())
 
 
-def available_mode_list(identity: Identity) -> list[tuple[Mode, int]]:
-    return sorted(identity.mode_numbers.items(), key=lambda item: item[1])
+def available_mode_list(identity: Identity) -> list[tuple[str, int]]:
+    """(name, custom mode) of every flight mode, and the failsafe's (armed, motors neutral)."""
+    named = [(m.value.upper(), n) for m, n in identity.mode_numbers.items()]
+    return sorted([*named, ("FAILSAFE", identity.failsafe_number)], key=lambda item: item[1])
 
 
 def current_mode(identity: Identity,
                  state: VehicleState) -> mavlink_dev.MAVLink_current_mode_message:
-    number = identity.custom_mode(state.mode, state.selected)
-    intended = identity.custom_mode(state.selected, state.selected)
+    number = identity.custom_mode(state.mode, state.in_failsafe)
+    intended = identity.custom_mode(state.selected)
     return mavlink_dev.MAVLink_current_mode_message(mavlink_dev.MAV_STANDARD_MODE_NON_STANDARD,
                                                     number, intended)

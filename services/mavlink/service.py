@@ -24,13 +24,22 @@ from schemas.codec import DecodeError, decode
 from schemas.common import VehicleId
 from schemas.health import ServiceState
 from schemas.params import ParamReply, ParamRequest
-from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, IMU, PILOT_COMMAND, SIM_TRUTH
+from schemas.topics import (
+    CONTROLLER_PARAMS,
+    CONTROLLER_STATUS,
+    IMU,
+    PILOT_COMMAND,
+    SIM_TRUTH,
+    STOP,
+)
 from services.common.runtime import DeadlineLoop
 from services.mavlink import messages, rates
 from services.mavlink.bridge_params import BY_NAME as BRIDGE_PARAMS
 from services.mavlink.bridge_params import SPECS as BRIDGE_SPECS
 from services.mavlink.link import (
+    FORCE_DISARM_MAGIC,
     MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_FLIGHTTERMINATION,
     MAV_CMD_DO_SET_MODE,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -181,6 +190,7 @@ class Bridge:
         self.links: dict[int, VehicleLink] = {}
         self.buses = buses
         self.publishers: dict[int, Any] = {}
+        self.stop_publishers: dict[int, Any] = {}
         self.param_queues: dict[int, queue.Queue[tuple[str, Any, tuple[int, int]]]] = {}
         self.tables: dict[int, ParamTable] = {}
         self.text_id = 0
@@ -200,6 +210,7 @@ class Bridge:
         vehicle_id = self.links[sysid].vehicle_id
         self.buses[vehicle_id] = bus
         self.publishers[sysid] = bus.publisher(PILOT_COMMAND)
+        self.stop_publishers[sysid] = bus.publisher(STOP)
         bus.subscribe(CONTROLLER_STATUS, self._on(sysid, "status"), vehicle_id=vehicle_id)
         bus.subscribe(IMU, self._on(sysid, "imu"), vehicle_id=vehicle_id)
         bus.subscribe(SIM_TRUTH, self._on(sysid, "truth"), vehicle_id=vehicle_id)
@@ -250,7 +261,10 @@ class Bridge:
                 self.conn.mav.send(m)
 
     def deliver(self, sysid: int, out: Any) -> None:
-        # The pilot command first: a stick change goes to the motors before anything else.
+        # A stop first, then the pilot command: a stick change goes to the motors before the rest.
+        for stop in out.stop:
+            self.stop_publishers[sysid].put(stop)
+            log.warning("system %d: %s sent (%s)", sysid, stop.action.value, stop.reason)
         for command in out.pilot:
             self.publishers[sysid].put(command)
         for line in out.log:
@@ -362,7 +376,11 @@ class Bridge:
         with self.lock:
             now = self.now()
             if command == MAV_CMD_COMPONENT_ARM_DISARM:
-                self.deliver(sysid, link.on_arm(msg.param1 >= 0.5, sender, now))
+                force = round(msg.param2) == FORCE_DISARM_MAGIC
+                self.deliver(sysid, link.on_arm(msg.param1 >= 0.5, sender, now, force=force))
+                return
+            if command == MAV_CMD_DO_FLIGHTTERMINATION:
+                self.deliver(sysid, link.on_terminate(msg.param1 >= 0.5, sender, now))
                 return
             if command == MAV_CMD_DO_SET_MODE:
                 self.deliver(sysid, link.on_mode(int(msg.param2), sender, now, command))

@@ -79,7 +79,8 @@ class StickMapper:
     """Applies a `StickMapping` to successive raw samples; stateful only for the rate limit.
 
     The limiter starts at neutral, so the first sample after start-up cannot jump the command.
-    Buttons pass through, except that disarm wins over arm when both are held.
+    Buttons pass through, except that disarm wins over arm when both are held (a disarm, and so
+    the emergency stop, also goes out as a StopCommand from the pilot service).
     """
 
     def __init__(self, mapping: StickMapping | None = None) -> None:

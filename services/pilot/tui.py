@@ -60,7 +60,7 @@ def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_
         link = Text(f"link ok ({link_age_s * 1000:.0f} ms)", style="green")
     armed = getattr(status, "armed", None)
     failsafe = _state(status, "failsafe")
-    state.add_row("mode", Text(_state(status, "mode"), style="bold"),
+    state.add_row("mode", Text(_state(status, "flight_mode"), style="bold"),
                   "armed", Text("ARMED" if armed else "disarmed" if armed is not None else "?",
                                 style="bold red" if armed else ""))
     state.add_row("failsafe", Text(failsafe, style="" if failsafe in ("ok", "?") else "bold red"),

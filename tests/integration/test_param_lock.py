@@ -14,7 +14,6 @@ import time
 
 import pytest
 
-from schemas.common import Mode
 from schemas.params import ParamReply
 from schemas.topics import CONTROLLER_PARAMS
 from tests.helpers.procs import BLIMP, REPO, env
@@ -56,7 +55,7 @@ def listed(f: Flight) -> dict[str, list[str]]:
 @pytest.mark.timeout(240)
 def test_safety_is_locked_while_armed_and_the_window_rule_holds_over_processes(tmp_path):
     with flight(tmp_path, VEHICLE) as f:
-        f.ground.wait_for("controller_status", lambda s: s.mode is Mode.DISARMED, 0.0, 60.0)
+        f.ground.wait_for("controller_status", lambda s: not s.armed, 0.0, 60.0)
 
         rows = listed(f)
         assert rows["safety.pilot_timeout_s"][:4] == ["0.5", "s", "(0, 5]", "no"]
@@ -90,13 +89,14 @@ def test_safety_is_locked_while_armed_and_the_window_rule_holds_over_processes(t
 
         # FAILSAFE (the pilot falls silent) still counts as armed ...
         f.ground.publishing = False
-        lost = f.ground.wait_for("controller_status", lambda s: s.mode is Mode.FAILSAFE,
+        lost = f.ground.wait_for("controller_status",
+                                 lambda s: s.armed and s.failsafe.value != "ok",
                                  time.monotonic(), 10.0)
         in_failsafe = query(f, {"op": "set", "source": "ground",
                                 "values": {"safety.pilot_timeout_s": 0.6}})
         assert not in_failsafe.ok and "cannot change while armed" in (in_failsafe.error or "")
         # ... until it disarms (failsafe_disarm_s later): then the same set is accepted
-        f.ground.wait_for("controller_status", lambda s: s.mode is Mode.DISARMED,
+        f.ground.wait_for("controller_status", lambda s: not s.armed,
                           lost.arrival_s, 20.0)
         accepted = blimp_param(f, "set", "safety.pilot_timeout_s=0.6")
         assert accepted.returncode == 0, accepted.stderr

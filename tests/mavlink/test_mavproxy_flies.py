@@ -69,7 +69,7 @@ def test_mavproxy_arms_flies_with_rc_and_its_loss_is_the_only_lost_pilot(session
             # `arm throttle` and no stick stream: MAVProxy's heartbeats hold centred sticks
             mark = console.send("arm throttle")
             console.wait_for("ACCEPTED", mark)
-            armed = wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL)
+            armed = wait_status(session, lambda s: s.motors_live and s.flight_mode is Mode.MANUAL)
             held_from = time.monotonic()
             # four pilot timeouts (0.5 s) of controller steps: a lost pilot would show in them
             wait_status(session, lambda s: s.header.stamp_s >= armed.header.stamp_s + 2.0)

@@ -34,7 +34,6 @@ import time
 
 import pytest
 
-from schemas.common import Mode
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
 from services.cli.common import INGRESS_LIMIT_HZ
 from tests.helpers.procs import REPO, env
@@ -94,10 +93,10 @@ def test_a_flood_of_junk_from_one_peer_forces_no_failsafe(tmp_path, topic):
               f"{sent['rate_per_s'] / 1000:.0f}k puts/s; motor commands seen by the ground "
               f"{hz:.0f} Hz, largest gap {gap * 1000:.0f} ms (unflooded just before: "
               f"{control[0]:.0f} Hz, {control[1] * 1000:.0f} ms); "
-              f"failsafe statuses {sum(s.mode is Mode.FAILSAFE for s in statuses)}; "
+              f"failsafe statuses {sum(s.failsafe.value != 'ok' for s in statuses)}; "
               f"load {load0:.1f} -> {os.getloadavg()[0]:.1f}; bus counters {overwritten}")
-        failsafes = sorted({(s.mode.value, s.failsafe.value) for s in statuses
-                            if s.mode is Mode.FAILSAFE})
+        failsafes = sorted({(s.flight_mode.value, s.failsafe.value) for s in statuses
+                            if s.failsafe.value != "ok"})
         print(f"FLOOD {topic.name}: failsafe causes during it {failsafes or 'none'}")
         assert statuses, "the controller kept reporting through the flood"
         refused = {**changed(before["controller"], after["controller"], "pilot_"),

@@ -18,7 +18,6 @@ from typing import Any
 
 import pytest
 
-from schemas.common import Mode
 from tests.helpers.procs import REPO, env
 from tests.safety.rig import Flight, flight, thrusting
 
@@ -58,8 +57,9 @@ def no_failsafe_between(f: Flight, start_s: float, end_s: float) -> list[Any]:
     assert statuses, "the controller reported during the attack"
     beats = [r.message for r in f.ground.since("heartbeat", 0.0)
              if r.message.service == "controller"]
-    assert all(s.mode is not Mode.FAILSAFE for s in statuses), (sorted(
-        {(s.mode.value, s.failsafe.value) for s in statuses}), beats[-1].counters)
+    assert all(s.failsafe.value == "ok" for s in statuses), (sorted(
+        {(s.flight_mode.value, s.arming.value, s.failsafe.value) for s in statuses}),
+        beats[-1].counters)
     return statuses
 
 
@@ -144,6 +144,6 @@ def test_imu_samples_stamped_0_29_s_ahead_cannot_hold_the_watchdog_off(tmp_path)
               f"{span:.1f} s): imu_stamp_ahead {c['imu_stamp_ahead'] - before['imu_stamp_ahead']}"
               f", real samples refused {c['imu_stale'] - before['imu_stale']}, control steps "
               f"during the attack {len(window)} (statuses seen, one per step), status "
-              f"{statuses[-1].mode.value}/{statuses[-1].failsafe.value}")
+              f"{statuses[-1].flight_mode.value}/{statuses[-1].failsafe.value}")
         assert changed(before, c, "imu_") == {"imu_stamp_ahead": sent["sent"]}, \
             "and every real sample was stepped"
