@@ -1,7 +1,11 @@
-# A simulated session in containers: `docker compose up` (or `podman-compose up`), then open
-# http://localhost:9090 (Rerun web viewer). Multicast scouting does not cross container networks,
-# so every service connects to the router explicitly. Build first: see deploy/Dockerfile (the
-# wheelhouse) or run `deploy/container/compose-up.sh`, which does all of it with podman.
+# A simulated session in containers: `docker compose up` (or `podman-compose up`) builds the
+# image from this repository on first use (deploy/Dockerfile: the project from the build
+# context, its dependencies from the package index), then open http://localhost:9090 (Rerun web
+# viewer). Offline: BLIMP_WHEELHOUSE=1 installs from build/wheelhouse instead (made by
+# deploy/container/wheelhouse.sh); no registry for the base image: BLIMP_BASE_IMAGE (see
+# deploy/container/base-image.sh). Multicast scouting does not cross container networks, so
+# every service connects to the router explicitly. The controller flies the default flight mode,
+# as `blimp sim` does (`blimp param` or the controller's --flight-mode change it).
 # Host ports: BLIMP_ROUTER_PORT (7447), BLIMP_WEB_PORT (9090), BLIMP_GRPC_PORT (9876); the web
 # viewer's page connects the browser to the gRPC port 9876, so change that one only for tests.
 # Shutdown: `docker compose down` stops in reverse dependency order (pilot, controller,
@@ -13,6 +17,7 @@ x-blimp: &blimp
     dockerfile: deploy/Dockerfile
     args:
       BASE_IMAGE: ${BLIMP_BASE_IMAGE:-docker.io/library/python:3.11-slim}
+      WHEELHOUSE: ${BLIMP_WHEELHOUSE:-0}
   image: ${BLIMP_IMAGE:-localhost/blimp-assist:latest}
   restart: on-failure
   stop_signal: SIGTERM
@@ -50,8 +55,7 @@ services:
     depends_on:
       - router
       - driver
-    command: ["controller", "--zenoh-mode", "client", "--connect", "tcp/router:7447",
-              "--flight-mode", "assist"]
+    command: ["controller", "--zenoh-mode", "client", "--connect", "tcp/router:7447"]
     healthcheck:
       <<: *health
       test: ["CMD", "python3", "deploy/container/healthcheck.py", "controller"]

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Build the wheelhouse the Dockerfile installs from, on the host (where pip's index and cache
-# are), so the image build needs no network:
-#   build/wheelhouse/deps/      every dependency of the extras (stable: the image layer that
-#                               installs them is reused while they do not change)
+# Build the wheelhouse for installs with no package index: the image's offline option
+# (`--build-arg WHEELHOUSE=1`, or BLIMP_WHEELHOUSE=1 for docker compose) and
+# `deploy/sbc/install.sh --wheelhouse`. Run it on a machine that reaches the index:
+#   build/wheelhouse/deps/      every dependency of the extras, and the build backend the image
+#                               builds the project with (stable: the image layer that installs
+#                               them is reused while they do not change)
 #   build/wheelhouse/project/   the project's own wheel (changes with every source edit)
 #   usage: deploy/container/wheelhouse.sh [EXTRAS] [OUT]   (default vehicle,ground build/wheelhouse)
 # EXTRAS=vehicle makes an SBC-sized image (no rerun, pygame, matplotlib, datafusion).
@@ -15,7 +17,7 @@ python="${PYTHON:-python3}"
 cd "$(dirname "$0")/../.."
 tmp="$out.tmp"
 rm -rf "$tmp" && mkdir -p "$tmp/deps" "$tmp/project"
-"$python" -m pip wheel -q --wheel-dir "$tmp/deps" ".[$extras]" 2>&1 \
+"$python" -m pip wheel -q --wheel-dir "$tmp/deps" ".[$extras]" "setuptools>=70.1" 2>&1 \
   | { grep -v -e "^WARNING: Location .* is ignored" -e "BuildBackendWarning" -e "^ *!!" \
       -e "^ *\*\*\*" -e "^ *$" -e "license" -e "corresp(dist" -e "By 2027" -e "See https" \
       -e "or your builds" -e "^ *Please use" >&2 || true; }

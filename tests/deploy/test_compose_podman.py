@@ -1,18 +1,23 @@
 """docker-compose.yml really run, in containers, with Debian's podman and podman-compose.
 
-What it does, as a user would: makes the base image (the official python:3.11-slim if it can be
-pulled; otherwise, and said so, a Python base built from Debian's own packages by debootstrap,
-cached in podman's image store so later runs reuse it), builds the project's image from a
-wheelhouse made on the host, brings the compose file up, watches from the host over the
-published router port that the vehicle arms and flies, asks the web viewer's port for its page,
-runs every container's health check (the heartbeats), stops the session and checks that the
-last motor command on the wire is the controller's disarmed neutral and that every service
-exited through its own exit path (code 0, not killed), then brings it down.
+What it does, as a user would on a fresh clone: copies the repository's files (what `git clone`
+gives: tracked and not ignored, as they are in the work tree) to a new folder and runs
+`podman-compose up -d` there, which builds the image from that build context (the project from
+its sources, the dependencies from the package index) and starts the session; then watches from
+the host over the published router port that the vehicle arms and flies, asks the web viewer's
+port for its page, runs every container's health check (the heartbeats), stops the session and
+checks that the last motor command on the wire is the controller's disarmed neutral and that
+every service exited through its own exit path (code 0, not killed), then brings it down.
 
-Substitutions (printed when the test runs): podman for the Docker engine, podman-compose for
-`docker compose`, deploy/container/containers.conf (raised nofile/nproc limits, runc), and the
-local base image where no registry is reachable. Without systemd as init, podman does not run
-health checks on a timer; the test runs them itself (`podman healthcheck run`).
+Substitutions, only where this machine forces them (each printed when the test runs): podman for
+the Docker engine, podman-compose for `docker compose`, deploy/container/containers.conf (raised
+nofile/nproc limits, runc); where no image registry answers, a Python base built from Debian's
+own packages by deploy/container/base-image.sh (cached in podman's store) for python:3.11-slim;
+and where the host trusts a CA bundle of its own (a TLS-intercepting proxy in front of the
+package index), that bundle added to the base image for pip. Without systemd as init, podman
+does not run health checks on a timer (it logs one `level=error` line per container saying so
+and health stays "starting"); the test runs them itself (`podman healthcheck run`), which
+turns them "healthy".
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import time
 import urllib.request
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
+from pathlib import Path
 
 import pytest
 
@@ -39,6 +45,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.zenoh]
 
 OFFICIAL_BASE = "docker.io/library/python:3.11-slim"
 LOCAL_BASE = "localhost/blimp-base:bookworm"
+BASE_WITH_HOST_CA = "localhost/blimp-base:host-ca"
 IMAGE = "localhost/blimp-assist:test"
 CONTAINERS_CONF = REPO / "deploy" / "container" / "containers.conf"
 SERVICES = ("router", "driver", "controller", "pilot", "telemetry")
@@ -53,8 +60,9 @@ def _env(**extra: str) -> dict[str, str]:
     return {**os.environ, "CONTAINERS_CONF": str(CONTAINERS_CONF), **extra}
 
 
-def _run(argv: list[str], timeout_s: float, **env: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(argv, cwd=REPO, env=_env(**env), capture_output=True, text=True,
+def _run(argv: list[str], timeout_s: float, cwd: Path = REPO,
+         **env: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(argv, cwd=cwd, env=_env(**env), capture_output=True, text=True,
                           timeout=timeout_s, stdin=subprocess.DEVNULL)
 
 
@@ -96,16 +104,51 @@ def _base_image(capsys: pytest.CaptureFixture[str]) -> str:
     return LOCAL_BASE
 
 
-def _build_image(base: str, capsys: pytest.CaptureFixture[str]) -> None:
-    started = time.monotonic()
-    wheels = _run(["bash", "deploy/container/wheelhouse.sh", "vehicle,ground"], 600,
-                  PYTHON=sys.executable)
-    assert wheels.returncode == 0, wheels.stderr[-2000:]
-    build = _run(["podman", "build", "-q", "-f", "deploy/Dockerfile", "--build-arg",
-                  f"BASE_IMAGE={base}", "-t", IMAGE, "."], 900)
-    assert build.returncode == 0, build.stderr[-3000:]
-    _say(capsys, f"image {IMAGE} built on {base} in {time.monotonic() - started:.0f} s "
-                 "(wheelhouse on the host, no network in the build)")
+def _fresh_clone(into: Path) -> Path:
+    """The repository's files as `git clone` gives them (tracked, not ignored), work-tree content."""
+    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                            cwd=REPO, capture_output=True, check=True, timeout=60).stdout
+    clone = into / "clone"
+    for name in filter(None, listed.decode().split("\0")):
+        source = REPO / name
+        if not source.is_symlink() and not source.is_file():
+            continue  # deleted in the work tree, not yet in the index
+        target = clone / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            target.symlink_to(os.readlink(source))
+        else:
+            shutil.copy2(source, target)
+    return clone
+
+
+def _host_ca_bundle() -> Path | None:
+    """The CA bundle pip on this host is told to trust (PIP_CERT, pip's `cert`), if any."""
+    named = os.environ.get("PIP_CERT")
+    if not named:
+        config = subprocess.run([sys.executable, "-m", "pip", "config", "get", "global.cert"],
+                                capture_output=True, text=True, timeout=60)
+        named = config.stdout.strip() if config.returncode == 0 else ""
+    return Path(named) if named and Path(named).is_file() else None
+
+
+def _with_host_ca(base: str, work: Path, capsys: pytest.CaptureFixture[str]) -> str:
+    """`base` plus the host's CA bundle for pip, where the host has one; else `base`."""
+    bundle = _host_ca_bundle()
+    if bundle is None:
+        return base
+    context = work / "host-ca"
+    context.mkdir()
+    shutil.copy(bundle, context / "host-ca.crt")
+    (context / "Containerfile").write_text(
+        f"FROM {base}\nCOPY host-ca.crt /etc/ssl/certs/host-ca.crt\n"
+        "ENV PIP_CERT=/etc/ssl/certs/host-ca.crt\n")
+    built = _run(["podman", "build", "-q", "-t", BASE_WITH_HOST_CA, str(context)], 300)
+    assert built.returncode == 0, built.stderr[-2000:]
+    _say(capsys, f"base image: SUBSTITUTED {BASE_WITH_HOST_CA} = {base} + this host's CA bundle "
+                 f"({bundle}) as PIP_CERT: pip on this host is told to trust that bundle (the "
+                 "package index is reached through it), so pip in the build is too")
+    return BASE_WITH_HOST_CA
 
 
 class Watcher:
@@ -177,15 +220,15 @@ def _wait(what: str, condition, timeout_s: float) -> None:
 
 
 @pytest.mark.timeout(1200)
-def test_compose_session_flies_in_podman(capsys):
+def test_compose_session_flies_in_podman(capsys, tmp_path):
     reason = _podman_can_run()
     if reason is not None:
         pytest.skip(f"podman cannot run here: {reason}")
     _say(capsys, "substituted: podman for the Docker engine, podman-compose for `docker "
                  "compose`, CONTAINERS_CONF=deploy/container/containers.conf (nofile/nproc "
                  "limits, runc); health checks run by the test (no systemd timers here)")
-    base = _base_image(capsys)
-    _build_image(base, capsys)
+    base = _with_host_ca(_base_image(capsys), tmp_path, capsys)
+    clone = _fresh_clone(tmp_path)
 
     project = f"blimptest{os.getpid()}"
     ports = {"BLIMP_ROUTER_PORT": free_port(), "BLIMP_WEB_PORT": free_port(),
@@ -193,6 +236,10 @@ def test_compose_session_flies_in_podman(capsys):
     compose_env = {k: str(v) for k, v in ports.items()}
     compose_env.update(BLIMP_IMAGE=IMAGE, BLIMP_BASE_IMAGE=base)
     compose = ["podman-compose", "-p", project]
+    # `up` builds only an image it does not find: untag an earlier run's (its layers stay, so
+    # the dependency layer is reused while pyproject.toml does not change) so this run builds
+    # from this clone, as a user's first `docker compose up` does.
+    _run(["podman", "untag", IMAGE], 60)
 
     def names() -> dict[str, str]:
         out = _run(["podman", "ps", "-a", "--filter", f"label=io.podman.compose.project={project}",
@@ -203,12 +250,20 @@ def test_compose_session_flies_in_podman(capsys):
         return "\n".join(f"--- {s}:\n" + _run(["podman", "logs", "--tail", "15", n], 30).stderr
                          for s, n in names().items())
 
+    def health(name: str) -> str:
+        return _run(["podman", "inspect", "--format", "{{.State.Health.Status}}", name],
+                    30).stdout.strip()
+
     try:
         started = time.monotonic()
-        up = _run([*compose, "up", "-d"], 300, **compose_env)
+        up = _run([*compose, "up", "-d"], 900, cwd=clone, **compose_env)
+        built = _run(["podman", "image", "exists", IMAGE], 30).returncode == 0
+        assert built, f"`up` built no image {IMAGE}:\n{up.stdout[-3000:]}{up.stderr[-3000:]}"
         # podman-compose 1.0.3 exits 0 even when a container fails: check the containers.
         running = names()
         assert set(running) == set(SERVICES), f"{up.stderr[-2000:]}\n{logs()}"
+        _say(capsys, f"`podman-compose up -d` in a fresh clone: image built from the clone and "
+                     f"five containers started in {time.monotonic() - started:.0f} s")
         # The status is published at 100 Hz while armed (the script flies ~19 s armed), so a
         # watcher that connects a few seconds after `up` misses nothing it checks.
         with _watch(ports["BLIMP_ROUTER_PORT"]) as watcher:
@@ -217,6 +272,7 @@ def test_compose_session_flies_in_podman(capsys):
             for service, name in names().items():
                 check = _run(["podman", "healthcheck", "run", name], 60)
                 assert check.returncode == 0, f"{service} unhealthy: {check.stdout}{logs()}"
+                assert health(name) == "healthy", f"{service}: health {health(name)!r}"
             _wait("the vehicle flies 1 m north (sim truth from the host)",
                   lambda: watcher.flown_m() > 1.0, 60)
             _say(capsys, f"armed and flew {watcher.flown_m():.1f} m, "
@@ -225,9 +281,12 @@ def test_compose_session_flies_in_podman(capsys):
                     f"http://127.0.0.1:{ports['BLIMP_WEB_PORT']}/", timeout=10) as page:
                 assert page.status == 200
                 assert b"<html" in page.read(4096).lower()
-            stop = _run([*compose, "stop"], 180, **compose_env)
+            stop = _run([*compose, "stop"], 180, cwd=clone, **compose_env)
             assert stop.returncode == 0, stop.stderr[-2000:]
-            time.sleep(0.5)
+            # The controller's disarmed neutral is its last word: once its container has
+            # exited, wait until that command (or nothing newer) has reached the watcher.
+            _wait("the controller's last motor command reaches the host",
+                  lambda: watcher.last_motor is not None and not watcher.last_motor.armed, 10)
             with watcher.lock:
                 last = watcher.last_motor
             assert last is not None and watcher.motor_count > 100
@@ -240,7 +299,7 @@ def test_compose_session_flies_in_podman(capsys):
         for service in ("router", "driver", "controller", "pilot"):
             assert codes[service] == "0", f"{service} exit code {codes[service]}\n{logs()}"
     finally:
-        _run([*compose, "down"], 300, **compose_env)
+        _run([*compose, "down"], 300, cwd=clone, **compose_env)
         # podman-compose 1.0.3's `down` leaves the network it made: remove it too.
         _run(["podman", "network", "rm", "-f", f"{project}_default"], 60)
     assert names() == {}, "containers left after `down`"

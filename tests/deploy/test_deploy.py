@@ -116,15 +116,23 @@ def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
             result.stderr)
 
 
-def test_dockerfile_installs_from_the_wheelhouse_as_non_root():
+def test_dockerfile_builds_from_the_context_offline_only_on_request_and_runs_as_non_root():
     dockerfile = (REPO / "deploy" / "Dockerfile").read_text()
     assert "ARG BASE_IMAGE=docker.io/library/python:3.11-slim" in dockerfile
     assert "FROM ${BASE_IMAGE}" in dockerfile
-    installs = [line for line in dockerfile.splitlines() if "pip install" in line]
-    assert installs and all("--no-index" in line for line in installs)  # no network in the build
-    assert "USER blimp" in dockerfile and "COPY deploy " in dockerfile
+    # The project's own sources come from the build context; the wheelhouse is optional (a
+    # pattern COPY: a fresh clone has none) and used only with WHEELHOUSE=1.
+    for source in ("schemas", "services", "dashboards", "deploy"):
+        assert f"COPY {source} " in dockerfile, source
+    assert "COPY pyproject.toml build/wheelhouse/dep[s] " in dockerfile
+    assert "USER blimp" in dockerfile
     ignore = (REPO / ".dockerignore").read_text().split()
-    assert ignore[ignore.index("*"):] == ["*", "!build/wheelhouse", "!deploy", "deploy/certs"]
+    kept = {line[1:] for line in ignore if line.startswith("!")}
+    assert {"pyproject.toml", "schemas", "services", "dashboards", "deploy"} <= kept
+    assert "deploy/certs" in ignore  # never keys or certificates in an image
+    compose = yaml.safe_load((REPO / "docker-compose.yml").read_text())
+    args = compose["x-blimp"]["build"]["args"]
+    assert args["WHEELHOUSE"] == "${BLIMP_WHEELHOUSE:-0}"
 
 
 def test_every_compose_service_has_a_heartbeat_health_check_and_a_restart_policy():

@@ -75,3 +75,47 @@ def wait_listening(port: int, host: str = "127.0.0.1", proc: subprocess.Popen[st
             return
         assert time.monotonic() < deadline, f"nothing listens on {host}:{port} after {timeout_s} s"
         time.sleep(0.05)
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """Every live descendant of `pid` (children, theirs, ...) with its command line, read from
+    /proc/PID/task/*/children: the processes this test started, never others of the machine."""
+    found: dict[int, str] = {}
+    todo = [pid]
+    while todo:
+        parent = todo.pop()
+        for children in Path(f"/proc/{parent}/task").glob("*/children"):
+            with suppress(OSError):
+                for child in map(int, children.read_text().split()):
+                    with suppress(OSError):
+                        cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+                        found[child] = cmdline.replace(b"\0", b" ").decode(errors="replace")
+                        todo.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    """True while `pid` runs (a zombie, exited but not yet reaped, counts as gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def wait_descendants(proc: subprocess.Popen[str], *words: str,
+                     timeout_s: float = 60.0) -> dict[str, int]:
+    """Until `proc` has, for each of `words`, a descendant whose command line has that word as
+    an argument; returns word -> pid. Fails at once if `proc` exits first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert proc.poll() is None, f"exited {proc.returncode} before its children appeared"
+        tree = descendants(proc.pid)
+        pids = {word: pid for word in words for pid, cmdline in sorted(tree.items())
+                if word in cmdline.split()}
+        if len(pids) == len(words):
+            return pids
+        assert time.monotonic() < deadline, (
+            f"no child {sorted(set(words) - set(pids))} of pid {proc.pid} after {timeout_s} s: "
+            f"{sorted(tree.values())}")
+        time.sleep(0.05)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 
 import pytest
 
-from tests.helpers.procs import BLIMP, spawn
+from tests.helpers.procs import BLIMP, alive, descendants, spawn, wait_descendants
 from tests.helpers.recorder import record_sim
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
@@ -43,15 +42,13 @@ def test_sim_flows_and_responds_to_the_script(tmp_path):
 @pytest.mark.parametrize("victim", ["controller", "driver", "pilot"])
 def test_killing_a_child_stops_the_rest(victim):
     with spawn(*BLIMP, "sim", "--duration", "60", "--vehicle-id", "kill", "--no-telemetry") as proc:
-        time.sleep(6)
-        import subprocess
-
-        pids = subprocess.run(["pgrep", "-f", f"services.cli {victim} --vehicle-id kill"],
-                              capture_output=True, text=True).stdout.split()
-        assert pids, f"no {victim} child found"
-        os.kill(int(pids[0]), signal.SIGKILL)
+        # The session's own children, found by pid (never by name across the machine), once
+        # all three are up.
+        pids = wait_descendants(proc, "driver", "controller", "pilot")
+        tree = descendants(proc.pid)
+        os.kill(pids[victim], signal.SIGKILL)
         out, _ = proc.communicate(timeout=30)
     assert proc.returncode != 0, out
     assert f"{victim} exited with code -9" in out
-    left = subprocess.run(["pgrep", "-f", "--vehicle-id kill"], capture_output=True, text=True)
-    assert left.stdout.strip() == "", "orphan processes left behind"
+    left = {pid: cmdline for pid, cmdline in tree.items() if alive(pid)}
+    assert left == {}, f"orphan processes left behind: {left}"

@@ -28,6 +28,26 @@ def disarmed(session: Session) -> None:
     wait_status(session, lambda s: not s.armed)
 
 
+def _bridge_beats(session: Session) -> list:
+    return [b for b in session.rec.get("heartbeat") if b.service == "mavlink"]
+
+
+def _bridge_counter(session: Session, name: str) -> int:
+    beats = _bridge_beats(session)
+    return beats[-1].counters.get(name, 0) if beats else 0
+
+
+def _wait_bridge_beat(session: Session, predicate, timeout_s: float = 10.0):  # noqa: ANN001,ANN202
+    """The first heartbeat of the bridge that satisfies `predicate`, waited for."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        matching = [b for b in _bridge_beats(session) if predicate(b)]
+        if matching:
+            return matching[0]
+        assert time.monotonic() < deadline, f"no such bridge heartbeat within {timeout_s} s"
+        time.sleep(0.05)
+
+
 def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session: Session):
     t0 = time.monotonic()
     time.sleep(3.5)
@@ -194,12 +214,18 @@ def test_garbage_and_out_of_range_input_move_nothing_and_the_bridge_keeps_answer
     gcs, sysid = session.gcs, session.sysid
     disarmed(session)
     t = time.monotonic()
+    other_before = _bridge_counter(session, "mavlink_other_target")
     gcs.conn.write(b"\xfd\x09garbage that is not MAVLink\x00\xff" * 20)
     for _ in range(10):
         gcs.manual(sysid, -32768, 0, 0, 0)  # outside [-1000, 1000]: refused, not clamped
         gcs.manual(sysid + 1, 1000, 0, 0, 0)  # another system's
-        time.sleep(0.02)
-    time.sleep(0.5)
+    # The bridge reads its link in order: once its heartbeat counts the tenth message for the
+    # other system (the last one sent), every refused one before it has been handled. Any
+    # PilotCommand they caused would go out within one 50 Hz period, long before the bridge's
+    # next heartbeat (1 Hz): when that one has arrived, "nothing published" is proved.
+    handled = _wait_bridge_beat(
+        session, lambda b: b.counters.get("mavlink_other_target", 0) >= other_before + 10)
+    _wait_bridge_beat(session, lambda b: b.header.seq > handled.header.seq)
     # refused MANUAL_CONTROL does not count as input: the bridge published nothing at all
     assert not [p for a, p in session.arrivals.get("pilot")
                 if a >= t and p.header.source == "mavlink"]
