@@ -17,6 +17,7 @@ from __future__ import annotations
 import typer
 
 from services.cli import experiment_commands, service_commands, sim_command, tool_commands
+from services.cli.common import plain_help
 from services.cli.common import setup_logging as _setup_logging  # services/mavlink/cli.py's
 
 __all__ = ["app", "main", "_setup_logging"]
@@ -51,6 +52,8 @@ param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
 app.command()(tool_commands.bench)
 app.command("sim-plots")(tool_commands.sim_plots)
+
+plain_help(app)
 
 
 def main() -> None:

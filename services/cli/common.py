@@ -174,3 +174,69 @@ def controller_config(config: Path | None, flags: dict[str, Any],
     except ValueError as exc:
         raise CliError(f"controller params: {exc}") from exc
     return cfg
+
+
+# --- help text --------------------------------------------------------------------------------
+def _no_type(ctx: object) -> None:
+    return None
+
+
+def _plain_flags(params: list[Any]) -> list[Any]:
+    """typer 0.29 prints every flag's "type" as `<bool>` (`--help <bool>` too): a flag takes no
+    value, so its help shows none."""
+    from typer.core import TyperOption
+
+    for param in params:
+        if isinstance(param, TyperOption) and param.is_flag:
+            param.display_type_rich = _no_type  # type: ignore[method-assign]
+    return params
+
+
+def _usage_pieces(command: Any, ctx: Any) -> list[str]:
+    """The usage line as commands usually write it: `blimp replay [OPTIONS] RRD`, not typer's
+    `{rrd}` (required arguments in capitals, optional ones in brackets)."""
+    from typer.core import TyperArgument
+
+    pieces = [command.options_metavar] if command.options_metavar else []
+    for param in command.get_params(ctx):
+        if not isinstance(param, TyperArgument):
+            pieces.extend(param.get_usage_pieces(ctx))
+            continue
+        name = (param.metavar or param.name or "").upper() + ("..." if param.nargs != 1 else "")
+        pieces.append(name if param.required else f"[{name}]")
+    return pieces
+
+
+def plain_help(app: typer.Typer) -> None:
+    """Give every command and group of `app` (recursively) the help formatting above."""
+    from typer.core import TyperCommand, TyperGroup
+    from typer.models import DefaultPlaceholder
+
+    def typers_own(cls: Any, default: type) -> bool:
+        return cls is None or cls is default or isinstance(cls, DefaultPlaceholder)
+
+    class Command(TyperCommand):
+        def get_params(self, ctx: Any) -> list[Any]:
+            return _plain_flags(super().get_params(ctx))
+
+        def collect_usage_pieces(self, ctx: Any) -> list[str]:
+            return _usage_pieces(self, ctx)
+
+    class Group(TyperGroup):
+        def get_params(self, ctx: Any) -> list[Any]:
+            return _plain_flags(super().get_params(ctx))
+
+    def walk(typer_app: typer.Typer) -> None:
+        # typer's own classes (or none given) are replaced; a command's own class is kept.
+        if typers_own(typer_app.info.cls, TyperGroup):
+            typer_app.info.cls = Group
+        for info in typer_app.registered_commands:
+            if typers_own(info.cls, TyperCommand):
+                info.cls = Command
+        for group in typer_app.registered_groups:
+            if typers_own(group.cls, TyperGroup):
+                group.cls = Group
+            if group.typer_instance is not None:
+                walk(group.typer_instance)
+
+    walk(app)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 import time
 
 import pytest
@@ -74,8 +73,7 @@ def test_bad_config_files_give_one_line(tmp_path):
 
 
 @pytest.mark.timeout(30)
-def test_help_and_topics():
-    assert run_blimp("--help").returncode == 0
+def test_topics_lists_the_topic_table():
     result = run_blimp("topics")
     assert result.returncode == 0 and "blimp/<vehicle_id>/imu" in result.stdout
 
@@ -110,4 +108,3 @@ def test_param_get_and_set_over_zenoh():
         assert "no_such_gain" in _one_line_error(unknown)
         after = json.loads(run_blimp("param", "get", *connect, timeout_s=30).stdout)
         assert after["window.balancing_s"] == pytest.approx(0.12)  # refused sets changed nothing
-    assert sys is not None

@@ -41,8 +41,23 @@ def _compose_commands() -> list[tuple[str, list[str]]]:
     "name,command", _compose_commands(), ids=lambda x: x if isinstance(x, str) else ""
 )
 def test_compose_commands_parse(name, command):
+    # `--help` is eager: it does not check values, but an unknown option fails before it; and
+    # every option the compose file gives must be one the command lists.
     result = run_blimp(*command, "--help", timeout_s=30)
     assert result.returncode == 0, f"{name}: {result.stderr}"
+    for option in (word for word in command if word.startswith("--")):
+        assert option in result.stdout, f"{name}: {option} is not an option of {command[0]}"
+
+
+@pytest.mark.parametrize("name", ["docker-compose.yml", "deploy/Dockerfile", ".dockerignore"])
+def test_the_files_the_container_recipes_name_exist(name):
+    import re
+
+    text = (REPO / name).read_text()
+    named = {m.rstrip(".,:;)`'\"") for m in re.findall(r"\bdeploy/[\w./-]+", text)}
+    assert named, name
+    missing = sorted(p for p in named if not (REPO / p).exists())
+    assert not missing, f"{name} names {missing}, which do not exist"
 
 
 @pytest.mark.parametrize(
