@@ -105,9 +105,11 @@ def _base_image(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def _fresh_clone(into: Path) -> Path:
-    """The repository's files as `git clone` gives them (tracked, not ignored), work-tree content."""
-    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others",
-                             "--exclude-standard"], cwd=REPO, capture_output=True, check=True, timeout=60).stdout
+    """The repository's files as `git clone` gives them (tracked, not ignored), with the work
+    tree's content (so an edit is tested before it is committed)."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=REPO, capture_output=True, check=True, timeout=60).stdout
     clone = into / "clone"
     for name in filter(None, listed.decode().split("\0")):
         source = REPO / name
