@@ -208,10 +208,22 @@ def replay(rrd_path: str | Path, *, web: bool | None = None, web_port: int = 909
     if "--serve-web" in argv:
         url = web_viewer_url(web_port, f"rerun+http://127.0.0.1:{grpc_port}/proxy")
         announce(f"serving {path} to the web viewer: {url}  (Ctrl-C to stop)")
+    # The viewer runs in its own session (a Ctrl-C in the terminal reaches only us), so it is
+    # ours to stop: on Ctrl-C and on SIGTERM/SIGHUP (a service manager, a closed terminal),
+    # which would otherwise end this process at once and leave the viewer serving its ports.
+    import signal
+
+    class _Stopped(Exception):
+        pass
+
+    def stop(signum: int, frame: object) -> None:
+        raise _Stopped
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
     proc = subprocess.Popen(argv, env=viewer_env(), start_new_session=True)
     try:
         return proc.wait()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Stopped):
         proc.terminate()
         try:
             proc.wait(5.0)
@@ -219,3 +231,6 @@ def replay(rrd_path: str | Path, *, web: bool | None = None, web_port: int = 909
             proc.kill()
             proc.wait()
         return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

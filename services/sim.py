@@ -318,11 +318,12 @@ def recording_target(vehicle_id: str, save: Path | None, *, web: bool, viewer: s
 
 
 def resolve_pilot(spec: str, maneuvers_dir: Path) -> str:
-    """`script:default` names a file shipped in deploy/maneuvers."""
+    """`script:default` names a file shipped in deploy/maneuvers; a path (with a folder, or a
+    suffix) is the user's file, named as given in any error."""
     if spec.startswith("script:"):
         target = spec.split(":", 1)[1]
         path = Path(target)
-        if not path.suffix and not path.exists():
+        if not path.suffix and len(path.parts) == 1 and not path.exists():
             path = maneuvers_dir / f"{target}.txt"
         return f"script:{path}"
     return spec

@@ -23,13 +23,15 @@ def replay(
     rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
     web: Annotated[bool | None, typer.Option("--web/--native", help="Default: web when there is no display.")] = None,
     web_port: Annotated[int, typer.Option(help="Web viewer port.")] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="The web viewer's data port (gRPC).")] = 9876,
 ) -> None:
     """Open a recording in the Rerun viewer."""
 
     def main() -> int:
         from dashboards.recording import replay as do_replay
 
-        return do_replay(rrd, web=web, web_port=web_port, announce=typer.echo)
+        return do_replay(rrd, web=web, web_port=web_port, grpc_port=grpc_port,
+                         announce=typer.echo)
 
     guarded(main)
 

@@ -39,6 +39,7 @@ def _one_line_error(result) -> str:
         (["sim", "--duration", "-1"], "--duration"),
         (["sim", "--vehicle-id", "Bad Id"], "vehicle id"),
         (["sim", "--pilot", "script:/nonexistent/maneuver.txt"], "nonexistent"),
+        (["sim", "--pilot", "script:/nonexistent"], "/nonexistent:"),  # as given, no .txt added
         (["driver", "--connect", "127.0.0.1:7447"], "tcp/HOST:PORT"),
         (["driver", "--zenoh-mode", "satellite"], "zenoh mode"),
         (["driver", "--imu-rate", "-5"], "imu_rate_hz"),

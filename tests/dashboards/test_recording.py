@@ -91,3 +91,36 @@ def test_replay_is_native_with_a_display_and_web_without(tmp_path):
     assert native[-1] == str(rrd) and "--serve-web" not in native
     web = replay_argv(rrd, env={}, web_port=9191, grpc_port=9192)
     assert web[1:] == ["--serve-web", "--web-viewer-port", "9191", "--port", "9192", str(rrd)]
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("stop", ["SIGTERM", "SIGHUP"])
+def test_replay_stopped_by_a_signal_stops_its_viewer(tmp_path, stop):
+    """`blimp replay` serves through `rerun --serve-web` in a session of its own; a SIGTERM (a
+    service manager) or SIGHUP (a closed terminal) must not leave that viewer on its ports."""
+    import os
+    import signal
+
+    import rerun as rr
+
+    from tests.helpers.procs import BLIMP, alive, free_port, spawn, wait_descendants
+
+    rrd = tmp_path / "r.rrd"
+    rec = rr.RecordingStream("replaytest")
+    rec.save(str(rrd))
+    rec.log("x", rr.Scalars(1.0))
+    rec.flush()
+    rec.disconnect()
+    with spawn(*BLIMP, "replay", str(rrd), "--web", "--web-port", str(free_port()),
+               "--grpc-port", str(free_port())) as proc:
+        viewer = wait_descendants(proc, "--serve-web", timeout_s=30)["--serve-web"]
+        try:
+            os.kill(proc.pid, getattr(signal, stop))
+            out, _ = proc.communicate(timeout=30)
+            deadline = time.monotonic() + 10
+            while alive(viewer):
+                assert time.monotonic() < deadline, f"the viewer {viewer} outlived replay:\n{out}"
+                time.sleep(0.05)
+        finally:
+            if alive(viewer):  # its own session: the spawn's clean-up would not reach it
+                os.kill(viewer, signal.SIGKILL)
