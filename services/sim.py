@@ -5,9 +5,11 @@ session works where multicast scouting does not (containers, CI). The endpoints 
 written to the vehicle's session file (`services.session`), so `blimp param get`, `blimp
 telemetry`, a second pilot or a MAVLink bridge attach with no flags.
 
-A session ends at `--duration`, on Ctrl-C, when any child fails, or when a scripted or synthetic
-pilot's task is done (script ended, ring passed or given up): the pilot then exits 0 after a
-line `task done: <what>`, and the sim prints a one-line summary with the recording's path.
+A session ends at `--duration` (a cap), on Ctrl-C, when any child fails, or when a scripted or
+synthetic pilot's task is done (script ended, ring passed or given up): the pilot then exits 0
+after a line `task done: <what>`, and the sim prints a one-line summary with the recording's
+path. With `--hold` the pilot's task ending does not end the session: it stays up (the vehicle
+disarmed, free for another pilot) until the cap or a signal.
 Children are stopped in a safety order: pilot first (it sends a neutral command), then the
 controller (it sends neutral motors), then the driver, and telemetry last so the recording holds
 the shutdown. Children get SIGTERM if this process dies.
@@ -53,6 +55,9 @@ def _die_with_parent(parent_pid: int) -> None:  # pragma: no cover - runs betwee
 class SimConfig:
     vehicle_id: str = "blimp1"
     duration_s: float | None = None
+    """A cap on the session's length (sim seconds with lockstep); None: no cap."""
+    hold: bool = False
+    """Keep the session up when the pilot's task is done (until the cap or a signal)."""
     pilot: str = "script:default"
     flight_mode: str | None = None
     """Initial flight mode; None: the controller's default."""
@@ -226,13 +231,22 @@ def run_sim(config: SimConfig, out: object = sys.stdout) -> int:
             keyboard = name == "pilot" and config.pilot.startswith("keyboard")
             children[name] = Child(name, child_argv(name, config), out, terminal=keyboard,
                                    vehicle_id=config.vehicle_id)
+        finished: set[str] = set()  # children that are done and need no watching (--hold)
         while not stop.is_set():
             for name, child in children.items():
-                code = child.proc.poll()
+                code = None if name in finished else child.proc.poll()
                 if code is None:
                     continue
                 if name == "driver" and config.lockstep and code == 0:
                     reason["why"] = "lockstep duration reached"
+                elif name == "pilot" and code == 0 and config.hold:
+                    child.reader.join(timeout=1.0)
+                    finished.add(name)
+                    cap = (f"--duration {config.duration_s:g} s" if config.duration_s
+                           else "Ctrl-C")
+                    _say(out, f"pilot's task done: {child.task_done or 'input ended'}; holding "
+                              f"the session (--hold) until {cap}")
+                    continue
                 elif name == "pilot" and code == 0:
                     child.reader.join(timeout=1.0)  # its last lines, the task line among them
                     reason["why"] = f"pilot's task done: {child.task_done or 'input ended'}"

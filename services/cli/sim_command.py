@@ -38,7 +38,8 @@ def _checked_sets(model: Any, pairs: list[str] | None, vehicle_id: str,
 
 
 def sim(
-    duration: Annotated[float | None, typer.Option(help="Seconds to run (sim seconds with --lockstep); default: until the pilot's task is done (script ended, ring passed) or Ctrl-C.")] = None,
+    duration: Annotated[float | None, typer.Option(help="A cap: stop after at most this many seconds (sim seconds with --lockstep). The session ends earlier when the pilot's task is done (script ended, ring passed), unless --hold; default: no cap.")] = None,
+    hold: Annotated[bool, typer.Option("--hold", help="Keep the session up after the pilot's task is done (its pilot gone, the vehicle disarmed, free for another pilot such as `blimp mavlink`), until --duration or Ctrl-C.")] = False,
     vehicle_id: VehicleOpt = "blimp1",
     pilot_: Annotated[str, typer.Option("--pilot", help="script:FILE (default: deploy/maneuvers/default.txt), keyboard, joystick, synthetic[:N].")] = "script:default",
     flight_mode: FlightModeOpt = None, mode: OldModeOpt = None,
@@ -85,7 +86,7 @@ def sim(
         telemetry_args = _checked_sets(TelemetryConfig, telemetry_set, vehicle_id)
         save_path, sinks = (None, ()) if no_telemetry else recording_target(
             vehicle_id, save, web=web, viewer=viewer)
-        cfg = SimConfig(vehicle_id=vehicle_id, duration_s=duration, pilot=pilot_spec,
+        cfg = SimConfig(vehicle_id=vehicle_id, duration_s=duration, hold=hold, pilot=pilot_spec,
                         flight_mode=flight_mode, lockstep=lockstep, seed=seed,
                         extra_connect=tuple(connect or ()), telemetry=not no_telemetry,
                         telemetry_args=(*sinks, *telemetry_args), recording=save_path,

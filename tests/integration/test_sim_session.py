@@ -52,3 +52,25 @@ def test_killing_a_child_stops_the_rest(victim):
     assert f"{victim} exited with code -9" in out
     left = {pid: cmdline for pid, cmdline in tree.items() if alive(pid)}
     assert left == {}, f"orphan processes left behind: {left}"
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("hold", [False, True])
+def test_duration_is_a_cap_and_hold_keeps_the_session_after_the_script(tmp_path, hold):
+    """`--duration` caps a session that its pilot's script would end anyway; `--hold` keeps it
+    up after the script, until that cap (the README's MAVProxy recipe needs the session to
+    last)."""
+    script = tmp_path / "short.txt"
+    script.write_text("0.0 neutral\n0.5 end\n")
+    argv = [*BLIMP, "sim", "--duration", "8", "--vehicle-id", f"hold{int(hold)}",
+            "--no-telemetry", "--pilot", f"script:{script}", *(["--hold"] if hold else [])]
+    with spawn(*argv) as proc:
+        out, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 0, out
+    summary = [line for line in out.splitlines() if "ended ok" in line]
+    assert summary, out
+    if hold:
+        assert "holding the session (--hold) until --duration 8 s" in out, out
+        assert "ended ok: duration reached" in summary[0], summary
+    else:
+        assert "ended ok: pilot's task done" in summary[0], summary
