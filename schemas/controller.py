@@ -12,6 +12,7 @@ from schemas.common import (
     Mode,
     NonNegative,
     Norm,
+    SessionId,
     WindowPhase,
 )
 
@@ -46,3 +47,6 @@ class ControllerStatus(Frozen):
     step_latency_s: NonNegative | None = Field(
         None, description="Host time from the input's arrival to this output, s."
     )
+    pilot_session: SessionId | None = Field(
+        None, description="The pilot session (its Header.session) the controller is bound to "
+        "while armed: commands of any other session are ignored. None: no pilot holds it.")

@@ -292,9 +292,15 @@ class ControllerNode:
             throttle_norm=tuple(step.throttle_norm),
             pilot_age_s=pilot_age_s,
             step_latency_s=latency,
+            pilot_session=self._holder(),
             **step.status_fields(),
         )
         self.status_pub.put(self.last_status)
+
+    def _holder(self) -> str | None:
+        """The session the vehicle is bound to (shown to pilots whose commands it ignores)."""
+        followed = self.binding.followed
+        return followed[1] if self.binding.bound and followed is not None else None
 
     # --- parameters --------------------------------------------------------------------------
     def handle_param_query(self, payload: bytes | None) -> bytes:

@@ -1,6 +1,6 @@
 """What one control step produces: `ControllerStep`, the motor outputs with the status to publish
 and the diagnostics experiments and tests read. `STATUS_FIELDS` are the `ControllerStatus`
-fields a step fills, derived from the schema (the service adds header, throttle, age, latency).
+fields a step fills, derived from the schema (the service adds the rest).
 """
 
 from __future__ import annotations
@@ -14,11 +14,12 @@ from schemas.controller import ControllerStatus
 Throttle6 = tuple[float, float, float, float, float, float]
 NEUTRAL_THROTTLE: Throttle6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-_SERVICE_FIELDS = frozenset({"header", "throttle_norm", "pilot_age_s", "step_latency_s"})
+_SERVICE_FIELDS = frozenset({"header", "throttle_norm", "pilot_age_s", "step_latency_s",
+                             "pilot_session"})
 STATUS_FIELDS: tuple[str, ...] = tuple(
     name for name in ControllerStatus.model_fields if name not in _SERVICE_FIELDS
 )
-"""The ControllerStatus fields a step fills (the service adds header, throttle, age, latency)."""
+"""The ControllerStatus fields a step fills (the service adds the rest)."""
 
 
 @dataclass(slots=True)

@@ -234,6 +234,10 @@ class KeyboardSource:
     interpreter exit as a last resort.
     """
 
+    quits_when_input_ends = True
+    """Ctrl-D (or a hung-up terminal) is the person quitting, not a script ending: the pilot
+    service sends neutral and exits, whether or not it was told to exit when done."""
+
     def __init__(self, config: KeyboardConfig | None = None, fd: int | None = None,
                  display: bool | None = None) -> None:
         self._fd = sys.stdin.fileno() if fd is None else fd
@@ -273,7 +277,10 @@ class KeyboardSource:
         from services.pilot.tui import render
 
         age = None if self._status_at is None else now - self._status_at
-        self._live.update(render(self._last, self._status, age, KEY_HELP), refresh=True)
+        from schemas.common import PROCESS_SESSION
+
+        self._live.update(render(self._last, self._status, age, KEY_HELP,
+                                 own_session=PROCESS_SESSION), refresh=True)
 
     def __enter__(self) -> KeyboardSource:
         return self

@@ -155,8 +155,14 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
             raw = RawSticks.neutral()
         return mapper.apply(t_s, raw)
 
+    quits = getattr(source, "quits_when_input_ends", False)
+
     def finished(now_s: float) -> bool:
-        """With exit_when_done: the input ended and neutral was held for the grace time."""
+        """With exit_when_done: the input ended and neutral was held for the grace time. A
+        source whose end is the user quitting (Ctrl-D at the keyboard) finishes at once."""
+        if quits and ended.is_set():
+            log.info("%s%s", TASK_DONE, done.get("what", "input ended"))
+            return True
         if not (config.exit_when_done and ended.is_set()):
             return False
         if now_s - float(done.get("t_s", now_s)) < config.done_grace_s:

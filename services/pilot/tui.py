@@ -44,8 +44,13 @@ def _state(status: Any, name: str) -> str:
 
 
 def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_help: str,
-           *, title: str = "blimp keyboard pilot") -> Panel:
-    """The panel: four stick bars, buttons, the vehicle's state and link, then the key help."""
+           *, title: str = "blimp keyboard pilot", own_session: str | None = None) -> Panel:
+    """The panel: four stick bars, buttons, the vehicle's state and link, then the key help.
+
+    With the link lost the vehicle's state is not shown as if current: each value reads `?`
+    with the last one seen. `own_session` (this pilot's Header.session) against the status's
+    `pilot_session` says whether the vehicle follows this pilot or another one holds it (whose
+    commands it obeys while this pilot's are ignored)."""
     bars = Table.grid(padding=(0, 1))
     for name, value in (("surge", sticks.surge_norm), ("sway", sticks.sway_norm),
                         ("heave", sticks.heave_norm), ("yaw", sticks.yaw_norm)):
@@ -53,21 +58,33 @@ def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_
     buttons = "ARM" if sticks.arm else "DISARM" if sticks.disarm else "-"
     request = sticks.mode_request.value if sticks.mode_request is not None else "-"
     state = Table.grid(padding=(0, 2))
+    lost = link_age_s is not None and status is not None and link_age_s > LINK_LOST_S
     if link_age_s is None or status is None:
         link = Text("no vehicle status yet", style="bold yellow")
-    elif link_age_s > LINK_LOST_S:
-        link = Text(f"LINK LOST ({link_age_s:.1f} s)", style="bold red")
+    elif lost:
+        link = Text(f"LINK LOST: no vehicle status for {link_age_s:.1f} s", style="bold red")
     else:
         link = Text(f"link ok ({link_age_s * 1000:.0f} ms)", style="green")
     armed = getattr(status, "armed", None)
+    armed_text = "ARMED" if armed else "disarmed" if armed is not None else "?"
     failsafe = _state(status, "failsafe")
-    state.add_row("mode", Text(_state(status, "mode"), style="bold"),
-                  "armed", Text("ARMED" if armed else "disarmed" if armed is not None else "?",
-                                style="bold red" if armed else ""))
-    state.add_row("failsafe", Text(failsafe, style="" if failsafe in ("ok", "?") else "bold red"),
-                  "window", Text(_state(status, "window_phase"), style="cyan"))
+
+    def shown(text: str, style: str) -> Text:
+        # A lost vehicle's last state is history, not the present: say so.
+        return Text(f"? (last {text})", style="dim") if lost else Text(text, style=style)
+
+    state.add_row("mode", shown(_state(status, "mode"), "bold"),
+                  "armed", shown(armed_text, "bold red" if armed else ""))
+    state.add_row("failsafe",
+                  shown(failsafe, "" if failsafe in ("ok", "?") else "bold red"),
+                  "window", shown(_state(status, "window_phase"), "cyan"))
     state.add_row("link", link, "sent", Text(f"{buttons}  mode request {request}"))
-    return Panel(Group(bars, Text(""), state, Text(""), Text(key_help, style="dim")),
+    rows = [bars, Text(""), state]
+    holder = getattr(status, "pilot_session", None)
+    if holder is not None and own_session is not None and holder != own_session and not lost:
+        rows += [Text(""), Text(f"ANOTHER PILOT HOLDS THE VEHICLE (session {holder}): your "
+                                "commands are ignored until it disarms", style="bold red")]
+    return Panel(Group(*rows, Text(""), Text(key_help, style="dim")),
                  title=title, border_style="blue")
 
 

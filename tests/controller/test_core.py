@@ -72,7 +72,8 @@ def test_status_fields_build_a_valid_controller_status():
             pilot_age_s=0.0,
         )
         assert status.mode is s.mode
-    assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s"} == set(
+    assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s",
+                                 "pilot_session"} == set(
         ControllerStatus.model_fields
     )
 

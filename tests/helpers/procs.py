@@ -36,7 +36,8 @@ def run_blimp(
 
 
 @contextmanager
-def spawn(*argv: str, cwd: Path | None = None) -> Iterator[subprocess.Popen[str]]:
+def spawn(*argv: str, cwd: Path | None = None,
+          extra_env: dict[str, str] | None = None) -> Iterator[subprocess.Popen[str]]:
     """Start a process in its own session; on exit it and its children are killed."""
     proc = subprocess.Popen(
         list(argv),
@@ -44,7 +45,7 @@ def spawn(*argv: str, cwd: Path | None = None) -> Iterator[subprocess.Popen[str]
         stderr=subprocess.STDOUT,
         text=True,
         cwd=cwd or REPO,
-        env=env(),
+        env={**env(), **(extra_env or {})},
         start_new_session=True,
         stdin=subprocess.DEVNULL,
     )

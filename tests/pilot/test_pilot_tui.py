@@ -44,8 +44,26 @@ def test_the_panel_shows_sticks_state_link_and_the_keys():
 def test_a_stale_status_reads_as_a_lost_link_and_failsafe_stands_out():
     text = _text(render(RawSticks(), _status(failsafe=FailsafeState.PILOT_LOST,
                                              mode=Mode.FAILSAFE, armed=False), 2.5, KEY_HELP))
-    assert "LINK LOST (2.5 s)" in text and "pilot_lost" in text and "failsafe" in text
-    assert "disarmed" in text
+    assert "LINK LOST: no vehicle status for 2.5 s" in text and "failsafe" in text
+    assert "? (last pilot_lost)" in text and "? (last disarmed)" in text
+
+
+def test_a_vehicle_gone_while_armed_is_not_shown_as_armed_now():
+    text = _text(render(RawSticks(), _status(), 3.0, KEY_HELP))
+    assert "LINK LOST" in text and "link ok" not in text
+    assert "? (last ARMED)" in text and "? (last assist)" in text
+    assert text.count("ARMED") == 1, text  # only as the last value seen
+
+
+def test_another_pilot_holding_the_vehicle_is_said():
+    mine, theirs = "a" * 16, "b" * 16
+    held = _text(render(RawSticks(), _status(pilot_session=theirs), 0.02, KEY_HELP,
+                        own_session=mine))
+    assert f"ANOTHER PILOT HOLDS THE VEHICLE (session {theirs})" in held
+    assert "your commands are ignored" in held
+    for status in (_status(pilot_session=mine), _status(pilot_session=None)):
+        text = _text(render(RawSticks(), status, 0.02, KEY_HELP, own_session=mine))
+        assert "ANOTHER PILOT" not in text
 
 
 def test_before_any_status_it_says_so():
