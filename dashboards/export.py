@@ -31,6 +31,12 @@ TIME_COLUMN_NAMES = {VEHICLE_TIME: "vehicle_time_s", PILOT_TIME: "pilot_time_s",
 _PRIMARY = {"Scalars:scalars", "StateChange:state", "TextLog:text", "TextDocument:text"}
 _VECTOR_AXES = {"rerun.components.Translation3D": ("x", "y", "z"),
                 "rerun.components.RotationQuat": ("x", "y", "z", "w")}
+_VECTOR_UNITS = {"rerun.components.Translation3D": "_m",  # the body frame in the world, m
+                 "rerun.components.RotationQuat": "_norm"}  # a unit quaternion: dimensionless
+_AXIS_ORDER = ("n", "e", "d", "u", "v", "w", "x", "y", "z", "roll", "pitch", "yaw",
+               "omega_x", "omega_y", "omega_z")
+"""Columns of one group in the order the axes are read (north, east, down; roll, pitch, yaw),
+not alphabetically (d, e, n)."""
 _CONTROL = {"rerun.controls.RowId"}
 
 
@@ -230,7 +236,7 @@ def _flat_columns(table: pa.Table, index: dict[str, EntityInfo], parent: str
         if ctype in _VECTOR_AXES:
             for k, axis in enumerate(_VECTOR_AXES[ctype]):
                 field_name = component.split(":", 1)[1]
-                out.append((f"{leaf}.{field_name}_{axis}",
+                out.append((f"{leaf}.{field_name}_{axis}{_VECTOR_UNITS[ctype]}",
                             pc.cast(pc.list_element(first, k), pa.float64())))
         elif component in _PRIMARY:
             out.append((leaf, first))
@@ -254,7 +260,7 @@ _UNITLESS = {"window_count": "_count", "saturated": "_bool", "arm": "_bool", "di
 def with_unit(column: str, parent: str) -> str:
     """`pitch` under .../truth/attitude -> `pitch_rad`; names that say their unit, states and
     events stay as they are (a state has no unit: its values are names)."""
-    if column.endswith(_UNIT_SUFFIXES) or "." in column or column in (
+    if column.endswith((*_UNIT_SUFFIXES, "_count")) or "." in column or column in (
             "events", "state", "mode", "window_phase", "failsafe", "armed", "mode_request"):
         return column
     leaf = column.rsplit("/", 1)[-1]
@@ -286,11 +292,21 @@ def group_table(store: ChunkStore, index: dict[str, EntityInfo], parent: str,
     states = {_leaf(e, parent) for e in members
               if "StateChange:state" in index.get(e, EntityInfo()).components}
     out: dict[str, pa.ChunkedArray] = {}
-    for name, column in columns:
+    for name, column in sorted(columns, key=lambda item: _axis_rank(item[0])):
         if name in states:
             column = pc.fill_null_forward(column)
+        if name == "armed" and pa.types.is_string(column.type):
+            column = pc.equal(column, "armed")  # the lane's names as the boolean they are
         out[with_unit(name, parent)] = column
     return pa.table(out)
+
+
+def _axis_rank(name: str) -> int:
+    """Time columns first, then the axes in _AXIS_ORDER, then the rest as they came (the sort
+    is stable)."""
+    if name in TIME_COLUMN_NAMES.values():
+        return -1
+    return _AXIS_ORDER.index(name) if name in _AXIS_ORDER else len(_AXIS_ORDER)
 
 
 def _leaf(entity: str, parent: str) -> str:

@@ -26,10 +26,12 @@ EXPECTED = {
     ("blimp1", "imu", "gyro"): ["vehicle_time_s", "arrival_time_unix_s", "omega_x_rad_s",
                                 "omega_y_rad_s", "omega_z_rad_s"],
     ("blimp1", "sim", "truth", "attitude"): ["vehicle_time_s", "arrival_time_unix_s",
-                                             "pitch_rad", "roll_rad", "yaw_rad"],
-    ("blimp1",): ["vehicle_time_s", "arrival_time_unix_s", "body.quaternion_x",
-                  "body.quaternion_y", "body.quaternion_z", "body.quaternion_w",
-                  "body.translation_x", "body.translation_y", "body.translation_z"],
+                                             "roll_rad", "pitch_rad", "yaw_rad"],
+    ("blimp1", "sim", "truth", "position"): ["vehicle_time_s", "arrival_time_unix_s",
+                                             "n_m", "e_m", "d_m"],
+    ("blimp1",): ["vehicle_time_s", "arrival_time_unix_s", "body.quaternion_x_norm",
+                  "body.quaternion_y_norm", "body.quaternion_z_norm", "body.quaternion_w_norm",
+                  "body.translation_x_m", "body.translation_y_m", "body.translation_z_m"],
 }
 
 
@@ -48,6 +50,9 @@ def test_export_writes_one_table_per_stream_with_field_columns(rrd, tmp_path, fm
     assert len(status["vehicle_time_s"]) == N
     for state in ("window_phase", "mode", "armed"):  # forward-filled: no blank rows
         assert all(v not in ("", None) for v in status[state]), state
+    # `armed` is a boolean (not the lane's names), a count is not `_count_count`
+    assert {str(v).lower() for v in status["armed"]} <= {"true", "false"}, set(status["armed"])
+    assert "window_count" in status and not [c for c in status if c.endswith("_count_count")]
     pilot = _read(by_name[("blimp1", "pilot", "command")], fmt)
     assert list(pilot)[:3] == ["pilot_time_s", "vehicle_time_s", "arrival_time_unix_s"]
     for svc in ("driver", "controller", "pilot", "telemetry"):
