@@ -270,7 +270,11 @@ def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[
     warmup = min(30.0, 0.2 * seconds)
     rec = run_session(seconds, telemetry=True, sample_every_s=5.0 if seconds > 120 else 1.0)
     series = rec.proc_samples
-    start = next((s for t, s in series if t >= warmup and len(s) == 4), None)
+    # The warm-up counts from the first IMU sample, not from the launch: the driver publishes
+    # only once the other three services are up, so by then every import is done (a baseline
+    # taken during the imports would count them as growth).
+    flying_from = (rec.first_imu_t_s or 0.0) + warmup
+    start = next((s for t, s in series if t >= flying_from and len(s) == 4), None)
     end_candidates = [s for _, s in series if len(s) == 4]
     end = end_candidates[-1] if end_candidates else None
     rss = {n: [(round(t, 1), s[n].rss_bytes) for t, s in series if n in s]
@@ -282,7 +286,7 @@ def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[
     if start is None or end is None:
         raise RuntimeError("soak: never saw all four services running after the warm-up")
     for name in ("driver", "controller", "pilot", "telemetry"):
-        figs.add(f"{name}_rss_start_mb", f"{name} RSS after {warmup:.0f} s warm-up",
+        figs.add(f"{name}_rss_start_mb", f"{name} RSS after {warmup:.0f} s of flight",
                  start[name].rss_bytes / MB, "MB")
         figs.add(f"{name}_rss_end_mb", f"{name} RSS at the end", end[name].rss_bytes / MB, "MB")
         figs.add(f"{name}_rss_growth_mb", f"{name} RSS growth", (end[name].rss_bytes
@@ -295,7 +299,8 @@ def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[
                   if "drop" in k and not k.startswith("max"))
     figs.add("rejected", "payloads rejected by any service", int(rejected), "", zero())
     figs.add("dropped", "messages dropped by any service", int(dropped), "", zero())
-    notes.append("RSS from /proc/PID/statm; start is after the warm-up (imports, first "
-                 "allocations), end is the last reading with all four services up; counters "
-                 "from each service's last heartbeat; the pilot flies a repeating 20 s pattern.")
+    notes.append("RSS from /proc/PID/statm; start is after the warm-up (counted from the first "
+                 "IMU sample: imports done, first allocations), end is the last reading with "
+                 "all four services up; counters from each service's last heartbeat; the pilot "
+                 "flies a repeating 20 s pattern.")
 
