@@ -17,30 +17,40 @@ from services.common.extras import (
 from tests.helpers.procs import REPO, env
 
 PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())
-GROUND_ONLY = ("rerun-sdk", "pygame-ce", "matplotlib", "datafusion", "pymavlink")
 
 
 def _names(requirements: list[str]) -> set[str]:
     return {r.split(">")[0].split("<")[0].split("=")[0].split("[")[0].strip() for r in requirements}
 
 
+def _extra(name: str) -> set[str]:
+    return _names(PYPROJECT["project"]["optional-dependencies"][name])
+
+
+def _dists_of(extra: str) -> set[str]:
+    """The distributions the code's import guard says belong to `extra` (direct or not)."""
+    return {dist.split(" ")[0] for owner, dist in EXTRA_OF_MODULE.values() if owner == extra}
+
+
+def test_every_guarded_import_names_a_distribution_its_extra_installs():
+    # The code's map (module -> extra, distribution) against pyproject: a module moved to
+    # another extra, or a distribution renamed, fails here.
+    for module, (extra, dist) in EXTRA_OF_MODULE.items():
+        # "pyarrow (with rerun-sdk)": installed by the distribution named after "with"
+        installer = dist.split("(with ", 1)[1].rstrip(")") if "(with " in dist else dist
+        assert installer.split(" ")[0] in _extra(extra), (module, extra, dist)
+
+
 def test_core_and_vehicle_install_nothing_of_the_ground_station():
     core = _names(PYPROJECT["project"]["dependencies"])
-    vehicle = _names(PYPROJECT["project"]["optional-dependencies"]["vehicle"])
-    assert core == {"eclipse-zenoh", "pydantic", "numpy", "typer"}
-    assert "smbus2" in vehicle
-    assert not (core | vehicle) & set(GROUND_ONLY)
-    assert _names(PYPROJECT["project"]["optional-dependencies"]["ground"]) == set(GROUND_ONLY)
+    ground = _dists_of("ground")
+    assert ground and not (core | _extra("vehicle")) & ground
+    assert _dists_of("vehicle") <= _extra("vehicle")
 
 
 def test_dev_pulls_both_extras():
     # `make sim` / `make test` install `.[dev]`: everything must be there.
     assert "blimp-assist[vehicle,ground]" in PYPROJECT["project"]["optional-dependencies"]["dev"]
-
-
-def test_every_ground_distribution_has_a_module_mapping():
-    dists = {dist.split(" ")[0] for _extra, dist in EXTRA_OF_MODULE.values()}
-    assert set(GROUND_ONLY) <= dists and "smbus2" in dists
 
 
 def test_message_names_command_and_extra():

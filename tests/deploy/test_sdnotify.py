@@ -53,12 +53,12 @@ def test_runtime_says_ready_feeds_the_watchdog_and_says_stopping(notify_socket):
         runtime.shutdown(grace_s=0.0)
     assert got[0] == b"READY=1"
     assert got[1:] == [b"WATCHDOG=1"] * 3
-    rest = []
-    with pytest.raises(TimeoutError):
-        notify_socket.settimeout(0.3)
-        while True:
-            rest.append(notify_socket.recv(64))
-    assert b"STOPPING=1" in rest
+    # After the shutdown: watchdog pings may still be queued, then STOPPING=1 (the socket's
+    # 3 s timeout is the deadline).
+    rest = [notify_socket.recv(64)]
+    while rest[-1] == b"WATCHDOG=1":
+        rest.append(notify_socket.recv(64))
+    assert rest[-1] == b"STOPPING=1", rest
 
 
 @pytest.mark.timeout(20)
@@ -72,18 +72,28 @@ def test_watchdog_not_fed_when_heartbeats_fail(notify_socket):
             raise RuntimeError("bus down")
 
         runtime.publish_heartbeat = broken  # type: ignore[method-assign]
-        time.sleep(0.1)
-        _drain(notify_socket)  # what was sent before the failure was injected
-        time.sleep(0.3)
-        notify_socket.settimeout(0.3)
-        with pytest.raises(TimeoutError):
+        # One failed beat counted: every ping sent before the failure is in the socket (the
+        # heartbeat loop pings after a beat, in the same thread; a datagram arrives at once).
+        _wait_count(runtime, "heartbeat_errors", 1)
+        _drain(notify_socket)
+        failed = runtime.counters["heartbeat_errors"]
+        _wait_count(runtime, "heartbeat_errors", failed + 3)
+        notify_socket.setblocking(False)
+        with pytest.raises(BlockingIOError):
             notify_socket.recv(64)  # no WATCHDOG=1 while beats fail: systemd would restart it
-        assert runtime.counters["heartbeat_errors"] >= 3
         runtime.stop.set()
 
 
+def _wait_count(runtime: ServiceRuntime, name: str, at_least: int, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while runtime.counters.get(name, 0) < at_least:
+        assert time.monotonic() < deadline, f"{name} never reached {at_least}"
+        time.sleep(0.01)
+
+
 def _drain(sock: socket.socket) -> None:
-    sock.settimeout(0.1)
-    with suppress(TimeoutError):
+    """Everything already in the socket (nothing waited for)."""
+    sock.setblocking(False)
+    with suppress(BlockingIOError):
         while True:
             sock.recv(64)

@@ -11,8 +11,14 @@ from services.driver.physics.plots import main, make_physics_plots
 def test_plots_are_written(tmp_path: Path) -> None:
     paths = make_physics_plots(tmp_path / "out")
     assert [p.name for p in paths] == ["free_swing.png", "forward_step.png"]
+    import matplotlib.image as mpimg
+    import numpy as np
+
     for p in paths:
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        pixels = mpimg.imread(p)  # a PNG that decodes, of a figure's size, with a plot in it
+        assert pixels.shape[0] >= 200 and pixels.shape[1] >= 300, pixels.shape
+        colours = np.unique(pixels.reshape(-1, pixels.shape[-1]).round(2), axis=0)
+        assert len(colours) > 20, f"{p.name}: {len(colours)} colours, nearly blank"
 
 
 def test_plots_module_entry_point(tmp_path: Path) -> None:

@@ -30,7 +30,7 @@ from schemas.topics import (
 )
 from services.common.bus import ZenohBus
 from services.common.zenoh_config import ZenohSettings, build_config
-from tests.helpers.procs import BLIMP, REPO, env, free_port
+from tests.helpers.procs import BLIMP, REPO, env, free_port, wait_listening
 
 
 @dataclass
@@ -93,6 +93,21 @@ class Ground:
             time.sleep(0.01)
         raise AssertionError(f"no {name} matching within {timeout_s} s; {self.last_state()}")
 
+    def wait_count(self, name: str, count: int, after_s: float,
+                   predicate: Callable[[Any], bool] = lambda _m: True,
+                   timeout_s: float = 15.0) -> list[Recorded]:
+        """Until `count` messages of `name` matching `predicate` arrived after `after_s`: a span
+        measured in the vehicle's own messages, not in the test's sleeping."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            got = [r for r in self.since(name, after_s) if predicate(r.message)]
+            if len(got) >= count:
+                return got
+            if time.monotonic() > deadline:
+                raise AssertionError(f"only {len(got)} of {count} {name} within {timeout_s} s; "
+                                     f"{self.last_state()}")
+            time.sleep(0.01)
+
     def last_state(self) -> str:
         """What the vehicle last said it was doing: the reason a wait failed."""
         with self.lock:
@@ -119,16 +134,16 @@ class Ground:
         self.surge = surge
         self.wait_for("motor_command", thrusting, time.monotonic())
 
-    def hold_neutral_while_deflected(self, seconds: float, surge: float = 0.6) -> int:
-        """Keep a stick deflected; every motor command meanwhile must be neutral. Returns the
-        number of motor commands seen (the controller kept answering)."""
+    def hold_neutral_while_deflected(self, commands: int = 100, surge: float = 0.6) -> int:
+        """Keep a stick deflected for `commands` motor commands (1 s at the 100 Hz IMU rate);
+        every one must be neutral. Returns how many were seen (the controller kept answering)."""
         self.surge = surge
         start = time.monotonic()
-        time.sleep(seconds)
-        commands = self.since("motor_command", start)
-        bad = [r.message for r in commands if not neutral(r.message)]
+        seen = self.wait_count("motor_command", commands, start)
+        commands_seen = seen
+        bad = [r.message for r in commands_seen if not neutral(r.message)]
         assert not bad, f"{len(bad)} thrusting commands before the sticks were centred"
-        return len(commands)
+        return len(commands_seen)
 
     def recover_by_centring(self) -> float:
         """Centre the sticks: the flight resumes (armed); returns the time it took."""
@@ -226,8 +241,9 @@ def flight(tmp_path: Path, vehicle_id: str, *, router: bool = False,
         ground_settings = ZenohSettings(listen=(f"tcp/127.0.0.1:{ports['ground']}",))
     f = Flight(Ground(None), vehicle_id, ports, tmp_path, router=router)  # type: ignore[arg-type]
     if router:
-        f.start_router()
-        time.sleep(1.5)  # the ground's client needs the router up to open
+        router_proc = f.start_router()
+        # the ground's client needs the router up to open
+        wait_listening(ports["router"], proc=router_proc.proc)
     try:
         with ZenohBus(build_config(ground_settings), vehicle_id) as bus:
             f.ground.bus = bus

@@ -42,7 +42,7 @@ def test_pilot_loss(tmp_path):
         assert first_neutral.arrival_s <= lost.arrival_s + 0.05
         g.surge = 0.6
         g.publishing = True  # the link is back, the stick still deflected
-        g.hold_neutral_while_deflected(1.0)
+        g.hold_neutral_while_deflected()
         g.recover_by_centring()
 
 
@@ -58,12 +58,10 @@ def test_imu_loss_driver_stopped(tmp_path):
         report("IMU loss (driver SIGSTOP)", lost.arrival_s - max(t0, last_imu),
                "SIGSTOP -> IMU_LOST status")
         # The controller keeps reporting from its own clock while the IMU is silent.
-        time.sleep(1.0)
-        during = g.since("controller_status", lost.arrival_s + 0.05)
-        assert len(during) >= 10 and all(s.message.failsafe is FailsafeState.IMU_LOST
-                                         for s in during)
+        during = g.wait_count("controller_status", 10, lost.arrival_s + 0.05)
+        assert all(s.message.failsafe is FailsafeState.IMU_LOST for s in during)
         f.children["driver"].signal(signal.SIGCONT)
-        g.hold_neutral_while_deflected(1.0)
+        g.hold_neutral_while_deflected()
         g.recover_by_centring()
 
 
@@ -90,7 +88,7 @@ def test_imu_loss_driver_killed_then_restarted(tmp_path):
         report("driver restart", stepped.message.step_latency_s,
                "the controller stepped on the new session's first sample; that step's latency")
         assert stepped.message.mode is Mode.FAILSAFE and not stepped.message.armed
-        g.hold_neutral_while_deflected(1.0)
+        g.hold_neutral_while_deflected()
         g.recover_by_centring()
         out = f.children["controller"].output()
         assert "new session" in out and "new time base" in out
@@ -101,7 +99,8 @@ def test_controller_killed(tmp_path):
     with flight(tmp_path, "fctl") as f:
         g = f.ground
         g.arm_and_fly(surge=0.8)
-        time.sleep(0.5)  # the motors spin up (their lag)
+        # the motors spin up (their lag): the sim's thrust is there to be cut
+        g.wait_for("sim_truth", lambda m: sum(m.thrust_n) > 0.05, time.monotonic())
         old_session = g.since("motor_command", 0.0)[-1].message.header.session
         f.children["controller"].signal(signal.SIGKILL)
         t0 = time.monotonic()
@@ -118,17 +117,16 @@ def test_controller_killed(tmp_path):
                "SIGKILL -> the sim's thrust below 90 %: the driver's neutral + ~5 ms of motor lag")
         report("controller SIGKILL (10 %)", dropped.arrival_s - t0,
                "SIGKILL -> thrust below 10 % (includes ~0.12 s of the 0.05 s motor lag)")
-        time.sleep(1.0)
-        assert all(sum(r.message.thrust_n) < 0.1 * thrust0
-                   for r in g.since("sim_truth", dropped.arrival_s)), "neutral holds"
+        held = g.wait_count("sim_truth", 100, dropped.arrival_s)  # 1 s of the sim's truth
+        assert all(sum(r.message.thrust_n) < 0.1 * thrust0 for r in held), "neutral holds"
         # A new controller starts DISARMED: it never flies the old deflection.
         f.start("controller")
         first_new = g.wait_for("motor_command", lambda m: m.header.session != old_session, t0,
                                40.0)
-        time.sleep(1.0)
-        new = [r.message for r in g.since("motor_command", first_new.arrival_s)
-               if r.message.header.session != old_session]
-        assert new and all(not m.armed for m in new)
+        new = [r.message for r in g.wait_count(
+            "motor_command", 100, first_new.arrival_s,
+            lambda m: m.header.session != old_session)]  # its first second
+        assert all(not m.armed for m in new)
 
 
 @pytest.mark.timeout(150)
@@ -144,13 +142,13 @@ def test_router_restart_always_fails_safe(tmp_path):
         for trial in range(3):
             f.children["router"].kill()
             down = time.monotonic()
-            time.sleep(1.0)
+            time.sleep(1.0)  # the fault itself: one second without a router (no waiting on it)
             f.start_router()
             first = g.wait_for("motor_command", lambda _m: True, time.monotonic(), 30.0)
             assert neutral(first.message), f"trial {trial}: thrust at once after the restart"
             report(f"router restart {trial}", first.arrival_s - down,
                    "router killed -> first (neutral) motor command seen after it is back")
-            g.hold_neutral_while_deflected(1.0)
+            g.hold_neutral_while_deflected()
             g.recover_by_centring()
         out = f.children["controller"].output()
         detections = [float(x) for x in re.findall(r"IMU lost \([^;]+; ([0-9.]+)s", out)]

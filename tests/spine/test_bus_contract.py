@@ -18,7 +18,7 @@ from schemas.common import Header
 from schemas.health import Heartbeat, ServiceState
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
-from schemas.topics import HEARTBEAT, IMU, PILOT_COMMAND, PRESENCE
+from schemas.topics import HEARTBEAT, IMU, PILOT_COMMAND, PRESENCE, SIM_TRUTH
 from services.common.bus import Bus, MemoryBus, ZenohBus
 from services.common.mailbox import Mailbox
 from services.common.zenoh_config import ZenohSettings, build_config
@@ -34,12 +34,27 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float = 10.0) -> bool:
     return predicate()
 
 
+def propagated(rx: Bus, tx: Bus, vehicle_id: str = "v1") -> None:
+    """Until `tx` knows every declaration `rx` made so far (subscribers, queryables, liveliness
+    subscribers), proved by an event: `rx` declares a probe subscriber after them, and a
+    session's declarations arrive in order, so once a probe put by `tx` reaches `rx`, `tx` had
+    the earlier ones too. The probe is an undecodable sim-truth payload (no test here uses
+    that topic): it is counted as rejected and reaches no callback."""
+    rx.subscribe(SIM_TRUTH, lambda _m, _k: None, vehicle_id=vehicle_id)
+
+    def probed() -> bool:
+        tx.put_raw(SIM_TRUTH.key(vehicle_id), b"probe")
+        counters = rx.stats.topics.get("sim_truth")
+        return counters is not None and counters.rejected > 0
+
+    assert wait_until(probed), "the probe never arrived: the sessions are not linked"
+
+
 @contextmanager
 def zenoh_pair(vid_a: str, vid_b: str) -> Iterator[tuple[Bus, Bus]]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with ZenohBus(build_config(ZenohSettings(listen=(endpoint,))), vid_a) as a, \
             ZenohBus(build_config(ZenohSettings(connect=(endpoint,))), vid_b) as b:
-        time.sleep(0.5)  # the link and the declarations propagate
         yield a, b
 
 
@@ -68,7 +83,7 @@ def test_publish_subscribe_in_order_with_rejects_counted_by_kind(pair):
     with pair("v1", "v1") as (rx, tx):
         got: list[int] = []
         rx.subscribe(IMU, lambda m, _k: got.append(m.header.seq))
-        time.sleep(0.2 if isinstance(rx, ZenohBus) else 0)
+        propagated(rx, tx)
         pub = tx.publisher(IMU)
         pub.put(imu(0))
         tx.put_raw(IMU.key("v1"), b"not json")
@@ -91,7 +106,7 @@ def test_other_vehicles_are_isolated_and_wildcard_subscriptions_see_only_real_id
         every: list[str] = []
         rx.subscribe(PILOT_COMMAND, lambda _m, k: mine.append(k))
         rx.subscribe(HEARTBEAT, lambda _m, k: every.append(k), vehicle_id="*")
-        time.sleep(0.2 if isinstance(rx, ZenohBus) else 0)
+        propagated(rx, tx)
         tx.publisher(PILOT_COMMAND).put(PilotCommand(header=Header(source="pilot", seq=0,
                                                                    stamp_s=0)))
         beat = Heartbeat(header=Header(source="pilot", seq=0, stamp_s=0), service="pilot",
@@ -112,7 +127,7 @@ def test_queryable_answers_and_refuses_oversized_requests(pair):
             return b'{"ok": true}'
 
         server.declare_queryable("blimp/v1/controller/params", handler, max_payload_bytes=64)
-        time.sleep(0.3 if isinstance(server, ZenohBus) else 0)
+        propagated(server, client)
         assert client.query("blimp/v1/controller/params", b'{"op": "get"}') == [b'{"ok": true}']
         [refused] = client.query("blimp/v1/controller/params", b"x" * 65)
         assert b'"ok": false' in refused and seen == [b'{"op": "get"}']
@@ -131,7 +146,7 @@ def test_liveliness_tokens_appear_and_go_with_their_session(pair):
 
         key = PRESENCE.key("v1", service="driver")
         watcher.subscribe_liveliness(PRESENCE.wildcard("v1"), on_token)
-        time.sleep(0.2 if isinstance(watcher, ZenohBus) else 0)
+        propagated(watcher, peer)
         peer.declare_token(key)
         assert wait_until(lambda: (key, True) in events)
         peer.close()
@@ -142,7 +157,7 @@ def test_liveliness_tokens_appear_and_go_with_their_session(pair):
 def test_a_failing_callback_is_counted_every_time_and_logged_once_per_burst(pair, caplog):
     with pair("v1", "v1") as (rx, tx):
         rx.subscribe(IMU, lambda _m, _k: 1 / 0)
-        time.sleep(0.2 if isinstance(rx, ZenohBus) else 0)
+        propagated(rx, tx)
         pub = tx.publisher(IMU)
         with caplog.at_level(logging.ERROR, logger="bus"):
             for seq in range(5):

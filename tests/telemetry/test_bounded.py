@@ -96,7 +96,14 @@ def test_telemetry_under_a_flood_of_invented_vehicles_exits_on_sigterm(tmp_path)
                                                lambda _sample: up.set())
             assert up.wait(60), "telemetry never sent a heartbeat"
             beats.undeclare()
-            time.sleep(0.5)  # its subscriptions reach us
+            # Its subscriptions reach us: a publisher on an IMU key matches them (zenoh's own
+            # matching status, an event; the heartbeat alone does not prove it).
+            probe = session.declare_publisher("blimp/v0/imu")
+            deadline = time.monotonic() + 30
+            while not probe.matching_status.matching:
+                assert time.monotonic() < deadline, "telemetry's IMU subscription never matched"
+                time.sleep(0.01)
+            probe.undeclare()
             for i in range(3000):
                 session.put(f"blimp/v{i}/imu", payload)
                 if i % 10 == 0:
