@@ -136,7 +136,9 @@ def motors_view(vid: str) -> rrb.TimeSeriesView:
 
 
 def windows_panel(vid: str) -> rrb.Container:
-    return rrb.Vertical(window_lane_view(vid), session_lanes_view(vid), row_shares=[1, 2],
+    # One lane above, four below (mode, failsafe, armed, window phase): shares that let all
+    # four whole-session lanes show at the README picture's 1280x720.
+    return rrb.Vertical(window_lane_view(vid), session_lanes_view(vid), row_shares=[1, 2.6],
                         name=f"{vid}: windows")
 
 
@@ -146,7 +148,7 @@ def vehicle_tab(vid: str) -> rrb.Container:
         rrb.Horizontal(pitch_view(vid), windows_panel(vid)),
         rrb.Horizontal(sticks_view(vid), motors_view(vid), window_count_view(vid),
                        column_shares=[2, 2, 1]),
-        row_shares=[1, 1.3, 1], name=vid,
+        row_shares=[1, 1.6, 1], name=vid,
     )
 
 

@@ -175,7 +175,9 @@ def _tail(text: str, lines: int = 5) -> str:
 
 def screenshot(rrd_path: str | Path, out_png: str | Path, size: tuple[int, int] = (1280, 720),
                *, timeout_s: float = 60.0, settle_s: float = 1.5) -> Path:
-    """Render `rrd_path` (with its blueprint) at the end of its time range into `out_png`.
+    """Render `rrd_path` (with its blueprint) into `out_png`, the time cursor at the end of its
+    time range or, when the recording ends idle, just after its last preemption window
+    (`last_active_s`).
 
     The picture is `size` pixels. Raises RendererUnavailable when no renderer exists here (the
     message says what to install), ScreenshotError on a timeout or a viewer failure. The viewer
@@ -195,7 +197,14 @@ def screenshot(rrd_path: str | Path, out_png: str | Path, size: tuple[int, int] 
             client = viewer.client(timeout_s)
             client.open(str(rrd))  # type: ignore[attr-defined]
             _wait_loaded(client, started + timeout_s)
-            client.set_time(play_state="following")  # type: ignore[attr-defined]
+            cursor_s = last_active_s(rrd)
+            if cursor_s is None:
+                client.set_time(play_state="following")  # type: ignore[attr-defined]
+            else:
+                from dashboards.entities import VEHICLE_TIME
+
+                client.set_time(VEHICLE_TIME, duration=cursor_s,  # type: ignore[attr-defined]
+                                play_state="paused")
             time.sleep(settle_s)
             raw = out.with_suffix(".raw.png")
             client.save_screenshot(str(raw))  # type: ignore[attr-defined]
@@ -211,6 +220,38 @@ def screenshot(rrd_path: str | Path, out_png: str | Path, size: tuple[int, int] 
             watchdog.cancel()
     _fit(raw, out, size)
     return out
+
+
+ACTIVE_TAIL_S = 0.5
+"""The picture's time cursor stands this long after the last preemption window closed."""
+
+
+def last_active_s(rrd: Path) -> float | None:
+    """Where the picture's time cursor goes: shortly after the last preemption window closed,
+    when the recording goes on idle after it (a session that ends disarmed), so the close-up
+    window lane (the last few seconds before the cursor) shows windows, not an idle stretch;
+    None (the end) when a window is open at the end or there was none."""
+    from dashboards.export import load_chunks, read_states
+
+    chunks = load_chunks(rrd)
+    lanes = sorted({c.entity_path for c in chunks
+                    if c.entity_path.endswith("/controller/status/window_phase")})
+    best: float | None = None
+    end = 0.0
+    for lane in lanes:
+        states = read_states(chunks, lane)
+        if not states:
+            continue
+        end = max(end, states[-1][0])
+        closed = [t for (t, state), (_t0, before) in zip(states[1:], states, strict=False)
+                  if state == "idle" and before != "idle"]
+        if closed and states[-1][1] == "idle":
+            best = max(best or 0.0, closed[-1])
+        elif states[-1][1] != "idle":
+            return None  # a window is open at the end: the end is the active moment
+    if best is None or best + ACTIVE_TAIL_S >= end:
+        return None
+    return best + ACTIVE_TAIL_S
 
 
 def _wait_loaded(client: object, deadline: float) -> None:

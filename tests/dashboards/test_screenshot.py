@@ -51,3 +51,34 @@ def test_no_vulkan_driver_is_reported_as_renderer_unavailable(tmp_path, monkeypa
     rrd.write_bytes(b"")
     with pytest.raises(RendererUnavailable, match="mesa-vulkan-drivers"):
         screenshot(rrd, tmp_path / "x.png")
+
+
+def _lane_recording(path, phases):  # noqa: ANN001
+    import rerun as rr
+
+    from dashboards.entities import VEHICLE_TIME
+
+    rec = rr.RecordingStream("lanetest")
+    rec.save(str(path))
+    for t_s, phase in phases:
+        rec.set_time(VEHICLE_TIME, duration=t_s)
+        rec.log("blimp/v1/controller/status/window_phase", rr.StateChange(state=phase))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def test_the_picture_of_a_session_that_ends_idle_stands_after_its_last_window(tmp_path):
+    """The close-up lane shows the last seconds before the cursor: a recording that ends with a
+    long idle stretch (disarmed, script over) is shown just after its last window closed."""
+    from dashboards.screenshot import ACTIVE_TAIL_S, last_active_s
+
+    ends_idle = _lane_recording(tmp_path / "idle.rrd", [
+        (0.0, "idle"), (1.0, "balancing"), (1.1, "stabilising"), (1.2, "idle"),
+        (5.0, "balancing"), (5.1, "stabilising"), (5.2, "idle"), (20.0, "idle")])
+    assert last_active_s(ends_idle) == pytest.approx(5.2 + ACTIVE_TAIL_S)
+    ends_active = _lane_recording(tmp_path / "active.rrd", [
+        (0.0, "idle"), (1.0, "balancing"), (1.2, "idle"), (9.9, "balancing")])
+    assert last_active_s(ends_active) is None  # the end is the active moment
+    never = _lane_recording(tmp_path / "never.rrd", [(0.0, "idle"), (9.0, "idle")])
+    assert last_active_s(never) is None
