@@ -148,6 +148,13 @@ def telemetry(
     """Telemetry: every topic of the vehicles to Rerun (live viewer, web viewer, .rrd)."""
 
     def main() -> int:
+        import os
+
+        # Recordings are written without a footer on purpose (dashboards.recording: its chunk
+        # manifest would stay in memory for the whole session, growing with every chunk), and
+        # Rerun warns about that choice for every file: a line on every session that is no
+        # fault. Set before Rerun is imported (it reads RUST_LOG then); a user's RUST_LOG wins.
+        os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")
         from services.common.config import load_layered, parse_set
         from services.telemetry import service
         from services.telemetry.config import TelemetryConfig

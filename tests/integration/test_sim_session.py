@@ -74,3 +74,16 @@ def test_duration_is_a_cap_and_hold_keeps_the_session_after_the_script(tmp_path,
         assert "ended ok: duration reached" in summary[0], summary
     else:
         assert "ended ok: pilot's task done" in summary[0], summary
+
+
+@pytest.mark.timeout(120)
+def test_a_recorded_session_prints_no_rerun_warning(tmp_path):
+    """Telemetry writes its file without a footer on purpose: Rerun's warning about that choice
+    is not shown on every session (the one line is filtered, nothing else)."""
+    rrd = tmp_path / "quiet.rrd"
+    with spawn(*BLIMP, "sim", "--lockstep", "--duration", "2", "--vehicle-id", "quiet",
+               "--save", str(rrd)) as proc:
+        out, _ = proc.communicate(timeout=100)
+    assert proc.returncode == 0, out
+    assert rrd.is_file() and rrd.stat().st_size > 0
+    assert "write_footer" not in out and " WARN" not in out, out
