@@ -65,7 +65,7 @@ def dashboard_screenshot(
     """Render the dashboard of a recording to a PNG with the headless native viewer."""
 
     def main() -> int:
-        from dashboards.screenshot import screenshot
+        from lab.screenshot import screenshot
 
         if not rrd.is_file():
             raise CliError(f"{rrd}: no such recording")
@@ -77,13 +77,17 @@ def dashboard_screenshot(
 
 
 def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:
-    """Write one JSON Schema per message, so a client in any language can talk to the blimp."""
+    """Write one JSON Schema per message (and the controller's parameters), so a client in any
+    language can talk to the blimp."""
 
     def main() -> int:
         from schemas import MESSAGE_MODELS
 
         out_dir.mkdir(parents=True, exist_ok=True)
-        for model in MESSAGE_MODELS:
+        from services.controller.params import ControllerParams
+
+        # The runtime parameters too: each field's bounds, unit and changeable_while_armed.
+        for model in (*MESSAGE_MODELS, ControllerParams):
             path = out_dir / f"{model.__name__}.schema.json"
             path.write_text(json.dumps(model.model_json_schema(), indent=2) + "\n")
             typer.echo(str(path))
@@ -136,6 +140,41 @@ def param_set(
     guarded(main)
 
 
+def param_list(
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+    offline: Annotated[bool, typer.Option("--offline", help="Print the defaults; ask no controller.")] = False,
+) -> None:
+    """Print every parameter: name, value, unit, bounds, may it change while armed, meaning.
+
+    Values from the running controller (of the blimp sim session, or --connect); with no
+    session, or with --offline, the defaults, and the first line says which."""
+
+    def main() -> int:
+        from services.param_client import ParamRefused, default_values, param_table, query_params
+        from services.session import find_session
+
+        check_vehicle_id(vehicle_id)
+        if offline:
+            origin, values = "# defaults (--offline: no controller asked)", default_values()
+        elif not connect and find_session(vehicle_id) is None:
+            origin = (f"# defaults: no running session of vehicle {vehicle_id!r} "
+                      "(start `blimp sim`, or pass --connect to reach a controller)")
+            values = default_values()
+        else:
+            settings = zenoh_settings("peer", connect, None, None, attach=(vehicle_id,))
+            try:
+                values = query_params(vehicle_id, settings, {"op": "get"})
+            except ParamRefused as exc:
+                raise CliError(str(exc)) from None
+            origin = f"# values of the running controller of vehicle {vehicle_id!r}"
+        typer.echo(origin)
+        typer.echo("# armed = may change while the vehicle is armed (no: disarm first)")
+        typer.echo(param_table(values))
+        return 0
+
+    guarded(main)
+
+
 def bench(
     group: Annotated[str, typer.Argument(
         help="latency, loop, sim, telemetry, soak or all.")] = "all",
@@ -148,8 +187,8 @@ def bench(
     """Measure every speed figure with its target: a table, and JSON with the machine and load."""
 
     def main() -> int:
-        from services.bench import BenchArgumentError
-        from services.bench import main as bench_main
+        from lab.bench import BenchArgumentError
+        from lab.bench import main as bench_main
 
         try:
             return bench_main(group, quick, json_file, minutes, echo=typer.echo)
@@ -163,7 +202,7 @@ def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.
     """Plot a free swing and a forward-thrust step (pitch versus time) of the sim."""
 
     def main() -> int:
-        from services.driver.physics.plots import make_physics_plots
+        from lab.physics.plots import make_physics_plots
 
         for path in make_physics_plots(out_dir):
             typer.echo(str(path))
