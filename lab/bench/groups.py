@@ -286,7 +286,7 @@ def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[
     if start is None or end is None:
         raise RuntimeError("soak: never saw all four services running after the warm-up")
     for name in ("driver", "controller", "pilot", "telemetry"):
-        figs.add(f"{name}_rss_start_mb", f"{name} RSS after {warmup:.0f} s of flight",
+        figs.add(f"{name}_rss_start_mb", f"{name} RSS after {warmup:.0f} s warm-up",
                  start[name].rss_bytes / MB, "MB")
         figs.add(f"{name}_rss_end_mb", f"{name} RSS at the end", end[name].rss_bytes / MB, "MB")
         figs.add(f"{name}_rss_growth_mb", f"{name} RSS growth", (end[name].rss_bytes

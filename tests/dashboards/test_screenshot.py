@@ -71,7 +71,7 @@ def _lane_recording(path, phases):  # noqa: ANN001
 def test_the_picture_of_a_session_that_ends_idle_stands_after_its_last_window(tmp_path):
     """The close-up lane shows the last seconds before the cursor: a recording that ends with a
     long idle stretch (disarmed, script over) is shown just after its last window closed."""
-    from dashboards.screenshot import ACTIVE_TAIL_S, last_active_s
+    from lab.screenshot import ACTIVE_TAIL_S, last_active_s
 
     ends_idle = _lane_recording(tmp_path / "idle.rrd", [
         (0.0, "idle"), (1.0, "balancing"), (1.1, "stabilising"), (1.2, "idle"),

@@ -104,16 +104,26 @@ def alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
+def _names(cmdline: str, word: str) -> bool:
+    """`python -m services.cli WORD ...` is the service WORD (a driver's `--wait-for pilot` is
+    not the pilot); any other program names WORD if it has it as an argument."""
+    argv = cmdline.split()
+    if "services.cli" in argv:
+        i = argv.index("services.cli")
+        return i + 1 < len(argv) and argv[i + 1] == word
+    return word in argv
+
+
 def wait_descendants(proc: subprocess.Popen[str], *words: str,
                      timeout_s: float = 60.0) -> dict[str, int]:
-    """Until `proc` has, for each of `words`, a descendant whose command line has that word as
-    an argument; returns word -> pid. Fails at once if `proc` exits first."""
+    """Until `proc` has, for each of `words`, a descendant it names (`_names`); returns word ->
+    pid. Fails at once if `proc` exits first."""
     deadline = time.monotonic() + timeout_s
     while True:
         assert proc.poll() is None, f"exited {proc.returncode} before its children appeared"
         tree = descendants(proc.pid)
         pids = {word: pid for word in words for pid, cmdline in sorted(tree.items())
-                if word in cmdline.split()}
+                if _names(cmdline, word)}
         if len(pids) == len(words):
             return pids
         assert time.monotonic() < deadline, (

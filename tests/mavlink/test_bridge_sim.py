@@ -28,6 +28,13 @@ def disarmed(session: Session) -> None:
     wait_status(session, lambda s: not s.armed)
 
 
+def _until(what: str, condition, timeout_s: float = 15.0) -> None:  # noqa: ANN001
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"{what}: not within {timeout_s:g} s"
+        time.sleep(0.02)
+
+
 def _bridge_beats(session: Session) -> list:
     return [b for b in session.rec.get("heartbeat") if b.service == "mavlink"]
 
@@ -50,8 +57,15 @@ def _wait_bridge_beat(session: Session, predicate, timeout_s: float = 10.0):  # 
 
 def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session: Session):
     t0 = time.monotonic()
-    time.sleep(3.5)
-    beats = [(t, m) for t, m in session.gcs.timed("HEARTBEAT", t0) if m.get_srcSystem() == 7]
+
+    def beats_of_7() -> list:
+        return [(t, m) for t, m in session.gcs.timed("HEARTBEAT", t0) if m.get_srcSystem() == 7]
+
+    # Enough of each stream to measure its rate (4 beats: 3 gaps), counted, not slept for.
+    _until("4 HEARTBEATs, 3 SYS_STATUS, 30 ATTITUDE", lambda: len(beats_of_7()) >= 4
+           and len(session.gcs.get("SYS_STATUS", t0)) >= 3
+           and len(session.gcs.get("ATTITUDE", t0)) >= 30)
+    beats = beats_of_7()
     assert len(beats) >= 3
     gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:], strict=False)]
     assert 0.8 <= statistics.median(gaps) <= 1.2, gaps  # 1 Hz
@@ -65,7 +79,7 @@ def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session:
     stamps = [a.time_boot_ms for a in attitudes]
     # 10 Hz on the vehicle clock (the IMU stamps the bridge forwards)
     spacing = statistics.median([b - a for a, b in zip(stamps, stamps[1:], strict=False)])
-    print(f"ATTITUDE: {len(attitudes)} in 3.5 s, median spacing {spacing} ms (vehicle clock)")
+    print(f"ATTITUDE: {len(attitudes)}, median spacing {spacing} ms (vehicle clock)")
     assert 80 <= spacing <= 120
     imus = {round(m.header.stamp_s * 1000): m for m in session.rec.get("imu")}
     matched = 0
@@ -215,25 +229,35 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
         wait_status(session, lambda s: s.armed and s.mode is Mode.MANUAL, timeout_s=2)
         start = session.rec.get("sim_truth")[-1]
+        heading = start.yaw_rad
+
+        def along_m(truth) -> float:  # noqa: ANN001
+            dx = truth.position_m[0] - start.position_m[0]
+            dy = truth.position_m[1] - start.position_m[1]
+            return dx * math.cos(heading) + dy * math.sin(heading)
+
         pushed = time.monotonic()
-        sticks.axes = (800, 0, 0, 0)  # forward
-        time.sleep(4.0)
+        sticks.axes = (800, 0, 0, 0)  # forward: until the blimp moves ahead (or 15 s)
+        _until("the blimp moves ahead", lambda: (
+            (t := session.rec.get("sim_truth")[-1]).velocity_body_m_s[0] > 0.05
+            and along_m(t) > 0.1), 15.0)
         ahead = session.rec.get("sim_truth")[-1]
-        sticks.axes = (0, 0, 0, 800)  # yaw right
-        time.sleep(2.5)
+        sticks.axes = (0, 0, 0, 800)  # yaw right: until it turns nose right (or 15 s)
+        _until("the blimp turns right",
+               lambda: session.rec.get("sim_truth")[-1].rate_body_rad_s[2] > 0.05, 15.0)
         turning = session.rec.get("sim_truth")[-1]
         recent = session.rec.get("controller_status")[-150:]
         assert all(s.failsafe is FailsafeState.OK for s in recent)
+        centred_at = time.monotonic()
         sticks.axes = (0, 0, 0, 0)
-        time.sleep(0.3)
+        _until("a centred PilotCommand from the bridge", lambda: any(
+            a >= centred_at and p.header.source == "mavlink" and abs(p.surge_norm) < 1e-6
+            and abs(p.yaw_norm) < 1e-6 for a, p in session.arrivals.get("pilot")), 5.0)
     # the stream stopped when the with-block ended: the bridge falls silent, the controller
     # goes FAILSAFE on its own pilot timeout (0.5 s)
     last_sent = sticks.last_sent
     wait_status(session, lambda s: s.failsafe is FailsafeState.PILOT_LOST, timeout_s=5)
-    heading = start.yaw_rad
-    dx = ahead.position_m[0] - start.position_m[0]
-    dy = ahead.position_m[1] - start.position_m[1]
-    along = dx * math.cos(heading) + dy * math.sin(heading)
+    along = along_m(ahead)
     assert ahead.velocity_body_m_s[0] > 0.05 and along > 0.1, (ahead.velocity_body_m_s, along)
     assert turning.rate_body_rad_s[2] > 0.05, turning.rate_body_rad_s  # nose right
     pilots = [(t, p) for t, p in session.arrivals.get("pilot") if p.header.source == "mavlink"]
