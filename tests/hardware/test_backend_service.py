@@ -156,7 +156,9 @@ def test_i2c_error_mid_flight_neutral_reported_retried():
               3, "the error reported in the heartbeat")
         degraded = seen.last_beat()
         stalled = seen.imu_count()
-        time.sleep(0.3)
+        # A later heartbeat is the marker, on the driver's own clock: a whole heartbeat period
+        # with the IMU gone (its sampling runs at 100 Hz: dozens of samples would have come).
+        _wait(lambda: seen.last_beat().header.seq > degraded.header.seq, 3, "a later heartbeat")
         assert seen.imu_count() == stalled  # no samples while the IMU is gone: no stale attitude
         assert _is_neutral(gondola)  # and the commands still arriving do not reach the motors
         gondola.bus.unplug(gondola.hw.bno055_address, False)

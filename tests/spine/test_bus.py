@@ -102,7 +102,11 @@ def test_real_zenoh_across_processes_counts_bad_payloads():
                    str(count)) as proc:
             assert done.wait(30), f"received {len(got)} of {count}"
             proc.wait(20)
-            time.sleep(0.2)
+            # The rejected payloads are interleaved: the last may come after the last good one.
+            deadline = time.monotonic() + 10
+            while bus.stats.topics["imu"].rejected < count // 5:
+                assert time.monotonic() < deadline, bus.stats.topics["imu"]
+                time.sleep(0.01)
         stats = bus.stats.topics["imu"]
         assert got == list(range(count))
         assert stats.rejected == count // 5
