@@ -44,8 +44,10 @@ def _build() -> str:
                   PYTHON=sys.executable)
     if wheels.returncode != 0:
         raise SystemExit(wheels.stderr[-2000:])
+    # The offline build (the wheelhouse just made), as before the image learnt to install
+    # from the package index: this measurement needs no network in the build.
     build = _run(["podman", "build", "-q", "-f", "deploy/Dockerfile", "--build-arg",
-                  f"BASE_IMAGE={base}", "-t", IMAGE, "."], 900)
+                  f"BASE_IMAGE={base}", "--build-arg", "WHEELHOUSE=1", "-t", IMAGE, "."], 900)
     if build.returncode != 0:
         raise SystemExit(build.stderr[-3000:])
     return base
