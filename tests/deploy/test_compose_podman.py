@@ -241,6 +241,7 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
     # `up` builds only an image it does not find: untag an earlier run's (its layers stay, so
     # the dependency layer is reused while pyproject.toml does not change) so this run builds
     # from this clone, as a user's first `docker compose up` does.
+    earlier = _run(["podman", "image", "inspect", "--format", "{{.Id}}", IMAGE], 60).stdout.strip()
     _run(["podman", "untag", IMAGE], 60)
 
     def names() -> dict[str, str]:
@@ -261,6 +262,8 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
         up = _run([*compose, "up", "-d"], 900, cwd=clone, **compose_env)
         built = _run(["podman", "image", "exists", IMAGE], 30).returncode == 0
         assert built, f"`up` built no image {IMAGE}:\n{up.stdout[-3000:]}{up.stderr[-3000:]}"
+        if earlier:  # the previous run's image, untagged above: only its unshared layers go
+            _run(["podman", "rmi", earlier], 120)
         # podman-compose 1.0.3 exits 0 even when a container fails: check the containers.
         running = names()
         assert set(running) == set(SERVICES), f"{up.stderr[-2000:]}\n{logs()}"
