@@ -262,8 +262,9 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
         up = _run([*compose, "up", "-d"], 900, cwd=clone, **compose_env)
         built = _run(["podman", "image", "exists", IMAGE], 30).returncode == 0
         assert built, f"`up` built no image {IMAGE}:\n{up.stdout[-3000:]}{up.stderr[-3000:]}"
-        if earlier:  # the previous run's image, untagged above: only its unshared layers go
-            _run(["podman", "rmi", earlier], 120)
+        now = _run(["podman", "image", "inspect", "--format", "{{.Id}}", IMAGE], 60).stdout
+        if earlier and earlier != now.strip():  # the previous run's image, untagged above:
+            _run(["podman", "rmi", earlier], 120)  # only its unshared layers go
         # podman-compose 1.0.3 exits 0 even when a container fails: check the containers.
         running = names()
         assert set(running) == set(SERVICES), f"{up.stderr[-2000:]}\n{logs()}"
