@@ -40,7 +40,6 @@ COPY pyproject.toml README.md /opt/blimp/src/
 COPY schemas /opt/blimp/src/schemas
 COPY services /opt/blimp/src/services
 COPY dashboards /opt/blimp/src/dashboards
-COPY lab /opt/blimp/src/lab
 # Run-time files the services read by path (maneuvers, vehicles, zenoh configs); the package's
 # maneuver link (services/pilot/maneuvers -> deploy/maneuvers) resolves inside src/ too.
 COPY deploy /opt/blimp/deploy

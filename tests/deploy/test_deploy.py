@@ -137,13 +137,14 @@ def test_dockerfile_builds_from_the_context_offline_only_on_request_and_runs_as_
     assert "FROM ${BASE_IMAGE}" in dockerfile
     # The project's own sources come from the build context; the wheelhouse is optional (a
     # pattern COPY: a fresh clone has none) and used only with WHEELHOUSE=1.
-    for source in ("schemas", "services", "dashboards", "lab", "deploy"):
+    for source in ("schemas", "services", "dashboards", "deploy"):
         assert f"COPY {source} " in dockerfile, source
     assert "COPY pyproject.toml build/wheelhouse/dep[s] " in dockerfile
     assert "USER blimp" in dockerfile
     ignore = (REPO / ".dockerignore").read_text().split()
     kept = {line[1:] for line in ignore if line.startswith("!")}
-    assert {"pyproject.toml", "schemas", "services", "dashboards", "lab", "deploy"} <= kept
+    assert {"pyproject.toml", "schemas", "services", "dashboards", "deploy"} <= kept
+    assert "lab" not in kept  # the lab is a distribution of its own, not in the product image
     assert "deploy/certs" in ignore  # never keys or certificates in an image
     compose = yaml.safe_load((REPO / "docker-compose.yml").read_text())
     args = compose["x-blimp"]["build"]["args"]
