@@ -213,6 +213,27 @@ def _watch(router_port: int) -> Iterator[Watcher]:
                     sub.undeclare()
 
 
+def _wait_router(port: int, up: subprocess.Popen[str], timeout_s: float) -> None:
+    """Until the router's published port accepts connections; fails at once if `up` failed."""
+    import socket
+
+    deadline = time.monotonic() + timeout_s
+    up_done_s: float | None = None
+    while True:
+        code = up.poll()
+        if code not in (None, 0):
+            out, err = up.communicate(timeout=30)
+            raise AssertionError(f"`up` failed ({code}):\n{out[-2000:]}{err[-2000:]}")
+        with suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=1.0):
+            return
+        if code == 0:
+            up_done_s = up_done_s or time.monotonic()
+            # `up` is done (podman-compose exits 0 even when a container failed to start)
+            assert time.monotonic() - up_done_s < 60, f"`up` ended; nothing listens on {port}"
+        assert time.monotonic() < deadline, f"no router on {port} within {timeout_s:.0f} s"
+        time.sleep(0.2)
+
+
 def _wait(what: str, condition, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
@@ -259,20 +280,25 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
 
     try:
         started = time.monotonic()
-        up = _run([*compose, "up", "-d"], 900, cwd=clone, **compose_env)
-        built = _run(["podman", "image", "exists", IMAGE], 30).returncode == 0
-        assert built, f"`up` built no image {IMAGE}:\n{up.stdout[-3000:]}{up.stderr[-3000:]}"
-        now = _run(["podman", "image", "inspect", "--format", "{{.Id}}", IMAGE], 60).stdout
-        if earlier and earlier != now.strip():  # the previous run's image, untagged above:
-            _run(["podman", "rmi", earlier], 120)  # only its unshared layers go
-        # podman-compose 1.0.3 exits 0 even when a container fails: check the containers.
-        running = names()
-        assert set(running) == set(SERVICES), f"{up.stderr[-2000:]}\n{logs()}"
-        _say(capsys, f"`podman-compose up -d` in a fresh clone: image built from the clone and "
-                     f"five containers started in {time.monotonic() - started:.0f} s")
-        # The status is published at 100 Hz while armed (the script flies ~19 s armed), so a
-        # watcher that connects a few seconds after `up` misses nothing it checks.
+        # `up` runs in the background and the host's watcher joins as soon as the router
+        # listens: the flight (~19 s armed) starts only once the four other containers are up,
+        # after the router, so the watcher sees it from its start however slow `up` is.
+        up_proc = subprocess.Popen([*compose, "up", "-d"], cwd=clone, env=_env(**compose_env),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   stdin=subprocess.DEVNULL)
+        _wait_router(ports["BLIMP_ROUTER_PORT"], up_proc, 900)
         with _watch(ports["BLIMP_ROUTER_PORT"]) as watcher:
+            up_out, up_err = up_proc.communicate(timeout=600)
+            built = _run(["podman", "image", "exists", IMAGE], 30).returncode == 0
+            assert built, f"`up` built no image {IMAGE}:\n{up_out[-3000:]}{up_err[-3000:]}"
+            now = _run(["podman", "image", "inspect", "--format", "{{.Id}}", IMAGE], 60).stdout
+            if earlier and earlier != now.strip():  # the previous run's image, untagged above:
+                _run(["podman", "rmi", earlier], 120)  # only its unshared layers go
+            # podman-compose 1.0.3 exits 0 even when a container fails: check the containers.
+            running = names()
+            assert set(running) == set(SERVICES), f"{up_err[-2000:]}\n{logs()}"
+            _say(capsys, f"`podman-compose up -d` in a fresh clone: image built from the clone "
+                         f"and five containers started in {time.monotonic() - started:.0f} s")
             _wait("the vehicle arms (ControllerStatus.armed seen from the host)",
                   lambda: watcher.armed_seen, 120)
             for service, name in names().items():
@@ -305,6 +331,9 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
         for service in ("router", "driver", "controller", "pilot"):
             assert codes[service] == "0", f"{service} exit code {codes[service]}\n{logs()}"
     finally:
+        if "up_proc" in locals() and up_proc.poll() is None:
+            up_proc.kill()
+            up_proc.communicate(timeout=30)
         _run([*compose, "down"], 300, cwd=clone, **compose_env)
         # podman-compose 1.0.3's `down` leaves the network it made: remove it too.
         _run(["podman", "network", "rm", "-f", f"{project}_default"], 60)
