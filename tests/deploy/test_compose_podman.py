@@ -299,8 +299,11 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
             assert set(running) == set(SERVICES), f"{up_err[-2000:]}\n{logs()}"
             _say(capsys, f"`podman-compose up -d` in a fresh clone: image built from the clone "
                          f"and five containers started in {time.monotonic() - started:.0f} s")
-            _wait("the vehicle arms (ControllerStatus.armed seen from the host)",
-                  lambda: watcher.armed_seen, 120)
+            try:
+                _wait("the vehicle arms (ControllerStatus.armed seen from the host)",
+                      lambda: watcher.armed_seen, 120)
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}\n{logs()}") from None  # what each service said
             for service, name in names().items():
                 check = _run(["podman", "healthcheck", "run", name], 60)
                 assert check.returncode == 0, f"{service} unhealthy: {check.stdout}{logs()}"
