@@ -92,7 +92,8 @@ _COUNTERS = (
     "lockstep_pilot_waits", "imu_lost_events", "imu_foreign", "imu_implausible",
     "imu_new_sessions", "imu_stale", "imu_discontinuities", "pilot_gaps", "pilot_not_allowed",
     "pilot_foreign", "pilot_duplicate", "pilot_seq_backwards", "pilot_stale", "pilot_takeovers",
-    "pilot_takeover_refused",
+    "pilot_takeover_refused", "imu_stamp_ahead", "imu_seq_jump", "pilot_seq_jump",
+    "pilot_stamp_ahead", "pilot_resyncs",
 )
 
 
@@ -125,7 +126,7 @@ class ControllerNode:
             PILOT_COMMAND.allowed_sources or frozenset(), params.safety.pilot_timeout_s,
             check_delay=not config.lockstep)
         self.guard = ImuGuard(IMU.allowed_sources or frozenset(), config.imu_timeout_s,
-                              config.imu_timeout_s)
+                              config.imu_timeout_s, clock_bounds=not config.lockstep)
         self._reported: tuple[Any, ...] = ()
         runtime.counters.update(dict.fromkeys(_COUNTERS, 0))
         runtime.stamp_source = lambda: max(self.last_stamp_s, 0.0)
@@ -155,8 +156,8 @@ class ControllerNode:
             if verdict is ImuVerdict.IMPLAUSIBLE:
                 self._count("imu_implausible")
                 return
-            if verdict is ImuVerdict.STALE:
-                self._count("imu_stale")
+            if verdict in (ImuVerdict.STALE, ImuVerdict.STAMP_AHEAD, ImuVerdict.SEQ_JUMP):
+                self._count(f"imu_{verdict.value}")
                 return
             if verdict is ImuVerdict.REPEAT:
                 # A repeated sample (lockstep retry): answer again with the same command.
@@ -235,6 +236,11 @@ class ControllerNode:
                 self._count("pilot_takeovers")
                 log.warning("pilot takeover: now following %s session %s",
                             message.header.source, message.header.session)
+            elif verdict is PilotVerdict.RESYNC:
+                self._count("pilot_resyncs")
+                log.warning("pilot session %s followed again from seq %d (its commands broke "
+                            "the stream bounds for %.2fs)", message.header.session,
+                            message.header.seq, arrival - self.pilot_arrival_s)
             previous = self.pilot
             gap = arrival - self.pilot_arrival_s
             if (not self.config.lockstep and previous is not None and not self.imu_lost
@@ -382,10 +388,18 @@ def _strict_check(values: dict[str, Any], prefix: str = "") -> None:
                              f"{json.dumps(value)}")
 
 
+def _session_of(followed: tuple[str, str] | None) -> str | None:
+    return None if followed is None else followed[1]
+
+
 def run(config: ControllerConfig, bus: Bus, runtime: ServiceRuntime) -> int:
     node = ControllerNode(config, bus, runtime)
-    bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH)
-    bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH)
+    # Each input's followed session gets its own mailbox lane: no other peer's payloads, junk or
+    # a flood, can overwrite the bound pilot's commands or the live driver's samples.
+    bus.subscribe(PILOT_COMMAND, node.on_pilot, depth=CONTROL_DEPTH,
+                  follow=lambda: _session_of(node.binding.followed))
+    bus.subscribe(IMU, node.on_imu, depth=CONTROL_DEPTH,
+                  follow=lambda: _session_of(node.guard.followed))
     bus.declare_queryable(CONTROLLER_PARAMS.key(config.vehicle_id), node.handle_param_query,
                           CONTROLLER_PARAMS.max_payload_bytes)
     runtime.start()

@@ -247,7 +247,9 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
                lambda: session.rec.get("sim_truth")[-1].rate_body_rad_s[2] > 0.05, 15.0)
         turning = session.rec.get("sim_truth")[-1]
         recent = session.rec.get("controller_status")[-150:]
-        assert all(s.failsafe is FailsafeState.OK for s in recent)
+        assert all(s.failsafe is FailsafeState.OK for s in recent), \
+            [(s.header.stamp_s, s.failsafe.value, s.pilot_age_s) for s in recent
+             if s.failsafe is not FailsafeState.OK][:3]
         centred_at = time.monotonic()
         sticks.axes = (0, 0, 0, 0)
         _until("a centred PilotCommand from the bridge", lambda: any(
