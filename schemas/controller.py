@@ -13,6 +13,7 @@ from schemas.common import (
     Mode,
     NonNegative,
     Norm,
+    SessionId,
     WindowPhase,
 )
 
@@ -55,6 +56,9 @@ class ControllerStatus(Frozen):
     step_latency_s: NonNegative | None = Field(
         None, description="Host time from the input's arrival to this output, s."
     )
+    pilot_session: SessionId | None = Field(
+        None, description="The pilot session (its Header.session) the controller is bound to "
+        "while armed: commands of any other session are ignored. None: no pilot holds it.")
 
     @property
     def armed(self) -> bool:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import typer
 
 from services.cli import keys_commands, service_commands, sim_command, tool_commands
+from services.cli.common import plain_help
 from services.plugins import register_commands
 
 __all__ = ["app", "main"]
@@ -49,6 +50,8 @@ param_app.command("set")(tool_commands.param_set)
 param_app.command("list")(tool_commands.param_list)
 
 register_commands(app)  # after the table: a plugin cannot take a product command's name
+
+plain_help(app)
 
 
 def main() -> None:

@@ -347,6 +347,7 @@ class ControllerNode:
                 throttle_norm=tuple(step.throttle_norm),
                 pilot_age_s=pilot_age_s,
                 step_latency_s=latency,
+                pilot_session=self._holder(),
                 **step.status_fields(),
             )
         except ValueError as exc:  # the core guards its values; this is the last line of defence
@@ -357,6 +358,11 @@ class ControllerNode:
             self.motor_pub.put(self.last_motor)
             return
         self.status_pub.put(self.last_status)
+
+    def _holder(self) -> str | None:
+        """The session the vehicle is bound to (shown to pilots whose commands it ignores)."""
+        followed = self.binding.followed
+        return followed[1] if self.binding.bound and followed is not None else None
 
     # --- parameters --------------------------------------------------------------------------
     def vehicle_armed(self) -> bool:

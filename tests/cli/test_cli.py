@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 import time
 
 import pytest
@@ -40,6 +39,7 @@ def _one_line_error(result) -> str:
         (["sim", "--duration", "-1"], "--duration"),
         (["sim", "--vehicle-id", "Bad Id"], "vehicle id"),
         (["sim", "--pilot", "script:/nonexistent/maneuver.txt"], "nonexistent"),
+        (["sim", "--pilot", "script:/nonexistent"], "/nonexistent:"),  # as given, no .txt added
         (["driver", "--connect", "127.0.0.1:7447"], "tcp/HOST:PORT"),
         (["driver", "--zenoh-mode", "satellite"], "zenoh mode"),
         (["driver", "--imu-rate", "-5"], "imu_rate_hz"),
@@ -74,8 +74,7 @@ def test_bad_config_files_give_one_line(tmp_path):
 
 
 @pytest.mark.timeout(30)
-def test_help_and_topics():
-    assert run_blimp("--help").returncode == 0
+def test_topics_lists_the_topic_table():
     result = run_blimp("topics")
     assert result.returncode == 0 and "blimp/<vehicle_id>/imu" in result.stdout
 
@@ -110,4 +109,3 @@ def test_param_get_and_set_over_zenoh():
         assert "no_such_gain" in _one_line_error(unknown)
         after = json.loads(run_blimp("param", "get", *connect, timeout_s=30).stdout)
         assert after["window.balancing_s"] == pytest.approx(0.12)  # refused sets changed nothing
-    assert sys is not None

@@ -73,7 +73,8 @@ def test_status_fields_build_a_valid_controller_status():
         )
         assert (status.flight_mode, status.arming, status.failsafe) == (
             s.flight_mode, s.arming, s.failsafe)
-    assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s"} == set(
+    assert set(STATUS_FIELDS) | {"header", "throttle_norm", "pilot_age_s", "step_latency_s",
+                                 "pilot_session"} == set(
         ControllerStatus.model_fields
     )
 

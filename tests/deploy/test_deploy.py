@@ -41,8 +41,23 @@ def _compose_commands() -> list[tuple[str, list[str]]]:
     "name,command", _compose_commands(), ids=lambda x: x if isinstance(x, str) else ""
 )
 def test_compose_commands_parse(name, command):
+    # `--help` is eager: it does not check values, but an unknown option fails before it; and
+    # every option the compose file gives must be one the command lists.
     result = run_blimp(*command, "--help", timeout_s=30)
     assert result.returncode == 0, f"{name}: {result.stderr}"
+    for option in (word for word in command if word.startswith("--")):
+        assert option in result.stdout, f"{name}: {option} is not an option of {command[0]}"
+
+
+@pytest.mark.parametrize("name", ["docker-compose.yml", "deploy/Dockerfile", ".dockerignore"])
+def test_the_files_the_container_recipes_name_exist(name):
+    import re
+
+    text = (REPO / name).read_text()
+    named = {m.rstrip(".,:;)`'\"") for m in re.findall(r"\bdeploy/[\w./-]+", text)}
+    assert named, name
+    missing = sorted(p for p in named if not (REPO / p).exists())
+    assert not missing, f"{name} names {missing}, which do not exist"
 
 
 @pytest.mark.parametrize(
@@ -116,15 +131,24 @@ def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
             result.stderr)
 
 
-def test_dockerfile_installs_from_the_wheelhouse_as_non_root():
+def test_dockerfile_builds_from_the_context_offline_only_on_request_and_runs_as_non_root():
     dockerfile = (REPO / "deploy" / "Dockerfile").read_text()
     assert "ARG BASE_IMAGE=docker.io/library/python:3.11-slim" in dockerfile
     assert "FROM ${BASE_IMAGE}" in dockerfile
-    installs = [line for line in dockerfile.splitlines() if "pip install" in line]
-    assert installs and all("--no-index" in line for line in installs)  # no network in the build
-    assert "USER blimp" in dockerfile and "COPY deploy " in dockerfile
+    # The project's own sources come from the build context; the wheelhouse is optional (a
+    # pattern COPY: a fresh clone has none) and used only with WHEELHOUSE=1.
+    for source in ("schemas", "services", "dashboards", "deploy"):
+        assert f"COPY {source} " in dockerfile, source
+    assert "COPY pyproject.toml build/wheelhouse/dep[s] " in dockerfile
+    assert "USER blimp" in dockerfile
     ignore = (REPO / ".dockerignore").read_text().split()
-    assert ignore[ignore.index("*"):] == ["*", "!build/wheelhouse", "!deploy", "deploy/certs"]
+    kept = {line[1:] for line in ignore if line.startswith("!")}
+    assert {"pyproject.toml", "schemas", "services", "dashboards", "deploy"} <= kept
+    assert "lab" not in kept  # the lab is a distribution of its own, not in the product image
+    assert "deploy/certs" in ignore  # never keys or certificates in an image
+    compose = yaml.safe_load((REPO / "docker-compose.yml").read_text())
+    args = compose["x-blimp"]["build"]["args"]
+    assert args["WHEELHOUSE"] == "${BLIMP_WHEELHOUSE:-0}"
 
 
 def test_every_compose_service_has_a_heartbeat_health_check_and_a_restart_policy():

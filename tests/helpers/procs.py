@@ -36,7 +36,8 @@ def run_blimp(
 
 
 @contextmanager
-def spawn(*argv: str, cwd: Path | None = None) -> Iterator[subprocess.Popen[str]]:
+def spawn(*argv: str, cwd: Path | None = None,
+          extra_env: dict[str, str] | None = None) -> Iterator[subprocess.Popen[str]]:
     """Start a process in its own session; on exit it and its children are killed."""
     proc = subprocess.Popen(
         list(argv),
@@ -44,7 +45,7 @@ def spawn(*argv: str, cwd: Path | None = None) -> Iterator[subprocess.Popen[str]
         stderr=subprocess.STDOUT,
         text=True,
         cwd=cwd or REPO,
-        env=env(),
+        env={**env(), **(extra_env or {})},
         start_new_session=True,
         stdin=subprocess.DEVNULL,
     )
@@ -74,4 +75,58 @@ def wait_listening(port: int, host: str = "127.0.0.1", proc: subprocess.Popen[st
         with suppress(OSError), socket.create_connection((host, port), timeout=0.5):
             return
         assert time.monotonic() < deadline, f"nothing listens on {host}:{port} after {timeout_s} s"
+        time.sleep(0.05)
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """Every live descendant of `pid` (children, theirs, ...) with its command line, read from
+    /proc/PID/task/*/children: the processes this test started, never others of the machine."""
+    found: dict[int, str] = {}
+    todo = [pid]
+    while todo:
+        parent = todo.pop()
+        for children in Path(f"/proc/{parent}/task").glob("*/children"):
+            with suppress(OSError):
+                for child in map(int, children.read_text().split()):
+                    with suppress(OSError):
+                        cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+                        found[child] = cmdline.replace(b"\0", b" ").decode(errors="replace")
+                        todo.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    """True while `pid` runs (a zombie, exited but not yet reaped, counts as gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def _names(cmdline: str, word: str) -> bool:
+    """`python -m services.cli WORD ...` is the service WORD (a driver's `--wait-for pilot` is
+    not the pilot); any other program names WORD if it has it as an argument."""
+    argv = cmdline.split()
+    if "services.cli" in argv:
+        i = argv.index("services.cli")
+        return i + 1 < len(argv) and argv[i + 1] == word
+    return word in argv
+
+
+def wait_descendants(proc: subprocess.Popen[str], *words: str,
+                     timeout_s: float = 60.0) -> dict[str, int]:
+    """Until `proc` has, for each of `words`, a descendant it names (`_names`); returns word ->
+    pid. Fails at once if `proc` exits first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert proc.poll() is None, f"exited {proc.returncode} before its children appeared"
+        tree = descendants(proc.pid)
+        pids = {word: pid for word in words for pid, cmdline in sorted(tree.items())
+                if _names(cmdline, word)}
+        if len(pids) == len(words):
+            return pids
+        assert time.monotonic() < deadline, (
+            f"no child {sorted(set(words) - set(pids))} of pid {proc.pid} after {timeout_s} s: "
+            f"{sorted(tree.values())}")
         time.sleep(0.05)
