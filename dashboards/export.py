@@ -296,9 +296,10 @@ def group_table(store: ChunkStore, index: dict[str, EntityInfo], parent: str,
     for name, column in sorted(columns, key=lambda item: _axis_rank(item[0])):
         if name in states:
             column = pc.fill_null_forward(column)
-        if name == "armed" and pa.types.is_string(column.type):
-            column = pc.equal(column, "armed")  # the lane's names as the boolean they are
         out[with_unit(name, parent)] = column
+        if name == "arming" and pa.types.is_string(column.type):
+            # the arming lane's names beside, as the boolean a table of flight data wants
+            out["armed"] = pc.equal(column, "armed")
     return pa.table(out)
 
 
