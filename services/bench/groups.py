@@ -299,3 +299,64 @@ def group_soak(quick: bool, figs: Figures, details: dict[str, Any], notes: list[
                  "allocations), end is the last reading with all four services up; counters "
                  "from each service's last heartbeat; the pilot flies a repeating 20 s pattern.")
 
+
+
+def group_rt(quick: bool, figs: Figures, details: dict[str, Any], notes: list[str],
+             hogs: int, seconds: float) -> None:
+    from services.bench.rt import CONDITIONS, RATES_HZ, latency_ratio, run_rt
+
+    r = run_rt(hogs, seconds)
+    details.update(r)
+    figs.add("hogs", "busy-looping processes beside the services (default scheduling)", hogs, "")
+    for rate in RATES_HZ:
+        for condition in CONDITIONS:
+            run = r["runs"][f"{condition}_{rate}hz"]
+            c, judged = condition, condition == "units"
+            what = ("with the units' settings" if judged
+                    else "default scheduling, --realtime off")
+            figs.load_1min = run["load_start"][0]
+            loop_target = le(0.5, "issue 24") if judged else None
+            for stat in ("p50", "p99", "max"):
+                figs.add(f"{c}.control_{rate}hz_dev_{stat}_ms",
+                         f"control loop period deviation {stat}, {rate} Hz, {what}",
+                         run["control_deviation"][f"{stat}_ms"], "ms",
+                         loop_target if stat == "p99" else None)
+            for stat in ("p50", "p99", "max"):
+                figs.add(f"{c}.imu_{rate}hz_dev_{stat}_ms",
+                         f"IMU period deviation {stat}, {rate} Hz, {what}",
+                         run["imu_deviation"][f"{stat}_ms"], "ms")
+            lat = run["latency"]
+            for name, label in (("ours", "pilot event -> motor command"),
+                                ("raw_echo", "raw zenoh echo (same router, same hogs)")):
+                for stat in ("p50", "p99"):
+                    figs.add(f"{c}.{name}_{rate}hz_{stat}_ms", f"{label} {stat}, {rate} Hz, {what}",
+                             lat[name][f"{stat}_ms"], "ms")
+            for stat in ("p50", "p99"):
+                figs.add(f"{c}.ratio_{rate}hz_{stat}",
+                         f"pilot -> motor / raw echo, {stat}, {rate} Hz, {what}",
+                         latency_ratio(run, stat), "x",
+                         le(1.5, "issue 24") if judged and stat == "p50" else None, ratio=True)
+            figs.add(f"{c}.events_lost_{rate}hz",
+                     f"pilot events without their command, {rate} Hz, {what}",
+                     int(lat["lost"]["ours"]), "", zero())
+            for service, share in run["cpu_share_of_one_core"].items():
+                figs.add(f"{c}.cpu_{rate}hz_{service}",
+                         f"CPU of {service}, {rate} Hz, {what}, % of one core", 100.0 * share, "%")
+            for kind, label in (("bare_loop", "bare Python loop (the floor in Python)"),
+                                ("compiled_loop",
+                                 "cyclictest, a C loop (the floor on this kernel)")):
+                ref = r[kind].get(f"{condition}_{rate}hz")
+                for stat in ("p50", "p99", "max"):
+                    figs.add(f"{c}.{kind}_{rate}hz_{stat}_ms",
+                             f"{label} {stat}, {rate} Hz, same scheduling",
+                             None if ref is None else ref[f"{stat}_ms"], "ms")
+    notes.append(
+        f"{hogs} busy-looping Python processes beside the router, driver and controller all "
+        "along; each rate runs `default` then `units` in turn (fresh processes each). Settings "
+        "of `units`, read from deploy/systemd/: " + "; ".join(
+            f"{n}: {d}" for n, d in r["units"].items()) + " (applied before exec as systemd "
+        "does; what each process got is in details.runs.*.applied, what it did itself in "
+        "realtime_counters). The driver runs the sim backend without truth in place of the "
+        "I2C hardware. Period deviations from the arrivals at the bench's session, a client of "
+        "the onboard router like the driver (in `units` at the controller's priority); "
+        "cyclictest figures are wake-up latency (n/a when Debian's rt-tests is not installed).")

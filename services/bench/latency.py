@@ -165,79 +165,87 @@ def measure_topology(topology: Topology, samples: int, period_s: float = 0.025,
                              "--flight-mode", "manual", *ends.args("controller"))
         children.start("echo", [sys.executable, "-m", "services.bench.raw_echo",
                                 *ends.args("echo", mode_flag="--mode")])
-        observer = _Observer()
         with ZenohBus(build_config(ends.settings("bench")), VEHICLE) as bus:
-            pilot_pub = bus.publisher(PILOT_COMMAND)
-            ping_pub = bus.session.declare_publisher(raw_echo.PING_KEY, **raw_echo.qos())
-            mailbox_pub = bus.session.declare_publisher(raw_echo.PING_MAILBOX_KEY,
-                                                        **raw_echo.qos())
-            bus.session.declare_subscriber(MOTOR_COMMAND.key(VEHICLE), observer.on_motor)
-            bus.session.declare_subscriber(raw_echo.PONG_KEY, observer.on_pong)
-            bus.session.declare_subscriber(CONTROLLER_STATUS.key(VEHICLE), observer.on_status)
-            seq = 0
-            # Arm: released, then pressed with the sticks centred (a rising edge).
-            deadline = time.monotonic() + 30.0
-            while not observer.armed:
-                children.check_alive()
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f"{topology}: the controller never armed")
-                pilot_pub.put(_pilot(seq, 0.0, arm=seq % 40 >= 5))
-                seq += 1
-                time.sleep(0.02)
-            payload_bytes = len(encode(_pilot(seq, STICK_B, arm=True)))
-            ours: list[int] = []
-            inner: list[int] = []
-            raw: list[int] = []
-            raw_mailbox: list[int] = []
-            lost = {"ours": 0, "raw": 0, "raw_mailbox": 0}
-            stick = STICK_A
-            pings = 0
-            # Slots of `period_s`: every SLOTS_PER_EVENT-th a stick event (-0.5 <-> 0.5, from rest,
-            # so each is a movement onset the controller acts on at once), raw and mailbox pings
-            # taking turns in the slots between.
-            for i in range(SLOTS_PER_EVENT * (samples + warmup)):
-                tick = time.monotonic()
-                counted = i // SLOTS_PER_EVENT >= warmup
-                if i % SLOTS_PER_EVENT == 0:
-                    stick = STICK_B if stick == STICK_A else STICK_A
-                    message = _pilot(seq, stick, arm=True)
-                    seq += 1
-                    with observer.lock:
-                        pending = _Pending(before=observer.last_throttle)
-                        observer.event = pending
-                    pending.sent_ns = time.monotonic_ns()
-                    pilot_pub.put(message)
-                    bucket, kind = ours, "ours"
-                else:
-                    mailbox = pings % 2 == 1
-                    pings += 1
-                    pending = _Pending()
-                    pending.sent_ns = time.monotonic_ns()
-                    with observer.lock:
-                        observer.ping = pending
-                        observer.ping_is_mailbox = mailbox
-                        observer.warming = not counted
-                    (mailbox_pub if mailbox else ping_pub).put(
-                        pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
-                    bucket, kind = (raw_mailbox, "raw_mailbox") if mailbox else (raw, "raw")
-                pending.done.wait(REPLY_TIMEOUT_S)
-                if kind == "ours" and pending.reply_ns is not None:
-                    pending.inner_done.wait(REPLY_TIMEOUT_S)
-                if counted:
-                    if pending.reply_ns is None:
-                        lost[kind] += 1
-                    else:
-                        bucket.append(pending.reply_ns - pending.sent_ns)
-                        if kind == "ours" and pending.inner_s is not None:
-                            inner.append(round(pending.inner_s * 1e9))
-                rest = period_s - (time.monotonic() - tick)
-                if rest > 0:
-                    time.sleep(rest)
-            one_way = observer.one_way_ns
-            mailbox_one_way = observer.mailbox_one_way_ns
-            children.check_alive()
+            return measure_events(bus, children, topology, samples, period_s, warmup)
+
+
+def measure_events(bus: ZenohBus, children: Children, label: str, samples: int,
+                   period_s: float = 0.025, warmup: int = 4,
+                   vehicle: str = VEHICLE) -> dict[str, Any]:
+    """Arm the running controller of `vehicle`, then `samples` pilot events with raw and mailbox
+    pings of the raw echo between them, from this bus's session (the pilot's place)."""
+    observer = _Observer()
+    pilot_pub = bus.publisher(PILOT_COMMAND)
+    ping_pub = bus.session.declare_publisher(raw_echo.PING_KEY, **raw_echo.qos())
+    mailbox_pub = bus.session.declare_publisher(raw_echo.PING_MAILBOX_KEY,
+                                                **raw_echo.qos())
+    bus.session.declare_subscriber(MOTOR_COMMAND.key(vehicle), observer.on_motor)
+    bus.session.declare_subscriber(raw_echo.PONG_KEY, observer.on_pong)
+    bus.session.declare_subscriber(CONTROLLER_STATUS.key(vehicle), observer.on_status)
+    seq = 0
+    # Arm: released, then pressed with the sticks centred (a rising edge).
+    deadline = time.monotonic() + 30.0
+    while not observer.armed:
+        children.check_alive()
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{label}: the controller never armed")
+        pilot_pub.put(_pilot(seq, 0.0, arm=seq % 40 >= 5))
+        seq += 1
+        time.sleep(0.02)
+    payload_bytes = len(encode(_pilot(seq, STICK_B, arm=True)))
+    ours: list[int] = []
+    inner: list[int] = []
+    raw: list[int] = []
+    raw_mailbox: list[int] = []
+    lost = {"ours": 0, "raw": 0, "raw_mailbox": 0}
+    stick = STICK_A
+    pings = 0
+    # Slots of `period_s`: every SLOTS_PER_EVENT-th a stick event (-0.5 <-> 0.5, from rest,
+    # so each is a movement onset the controller acts on at once), raw and mailbox pings
+    # taking turns in the slots between.
+    for i in range(SLOTS_PER_EVENT * (samples + warmup)):
+        tick = time.monotonic()
+        counted = i // SLOTS_PER_EVENT >= warmup
+        if i % SLOTS_PER_EVENT == 0:
+            stick = STICK_B if stick == STICK_A else STICK_A
+            message = _pilot(seq, stick, arm=True)
+            seq += 1
+            with observer.lock:
+                pending = _Pending(before=observer.last_throttle)
+                observer.event = pending
+            pending.sent_ns = time.monotonic_ns()
+            pilot_pub.put(message)
+            bucket, kind = ours, "ours"
+        else:
+            mailbox = pings % 2 == 1
+            pings += 1
+            pending = _Pending()
+            pending.sent_ns = time.monotonic_ns()
+            with observer.lock:
+                observer.ping = pending
+                observer.ping_is_mailbox = mailbox
+                observer.warming = not counted
+            (mailbox_pub if mailbox else ping_pub).put(
+                pending.sent_ns.to_bytes(8, "little") + bytes(payload_bytes - 8))
+            bucket, kind = (raw_mailbox, "raw_mailbox") if mailbox else (raw, "raw")
+        pending.done.wait(REPLY_TIMEOUT_S)
+        if kind == "ours" and pending.reply_ns is not None:
+            pending.inner_done.wait(REPLY_TIMEOUT_S)
+        if counted:
+            if pending.reply_ns is None:
+                lost[kind] += 1
+            else:
+                bucket.append(pending.reply_ns - pending.sent_ns)
+                if kind == "ours" and pending.inner_s is not None:
+                    inner.append(round(pending.inner_s * 1e9))
+        rest = period_s - (time.monotonic() - tick)
+        if rest > 0:
+            time.sleep(rest)
+    one_way = observer.one_way_ns
+    mailbox_one_way = observer.mailbox_one_way_ns
+    children.check_alive()
     ours_s, raw_s, one_s = summary_ms(ours), summary_ms(raw), summary_ms(one_way)
-    return {"topology": topology, "payload_bytes": payload_bytes, "ours": ours_s,
+    return {"topology": label, "payload_bytes": payload_bytes, "ours": ours_s,
             "controller_inner": summary_ms(inner),
             "raw_echo": raw_s, "raw_one_way": one_s, "lost": lost,
             "raw_mailbox_echo": summary_ms(raw_mailbox),

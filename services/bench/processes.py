@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -78,13 +79,15 @@ class Children:
     def __exit__(self, *exc: object) -> None:
         self.stop_all()
 
-    def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
+    def start(self, name: str, argv: list[str],
+              preexec: Callable[[], None] | None = None) -> subprocess.Popen[bytes]:
+        """`preexec` runs in the child before exec (scheduling a unit would give it)."""
         out = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop_all
         self._logs.append(out)
         self._outputs[name] = out
         proc = subprocess.Popen(
             argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,  # type: ignore[arg-type]
-            start_new_session=True, cwd=REPO,
+            start_new_session=True, cwd=REPO, preexec_fn=preexec,
             env={**os.environ, "PYTHONUNBUFFERED": "1", "RERUN_ANALYTICS": "0"})
         self.procs[name] = proc
         return proc

@@ -10,6 +10,9 @@ Targets and where they come from:
   the project promised); lockstep over Zenoh faster than real time (> 1x).
 - telemetry: 0 dropped at the offered rate.
 - soak: RSS growth < 5 MB per service over the session, 0 rejections, 0 drops.
+- rt (issue 24): with the units' real-time settings and two busy processes beside, the control
+  loop's period deviation p99 <= 0.5 ms at 100 and 200 Hz, pilot event -> motor command <= 1.5x
+  the raw echo (p50) under the same hogs; the same without the settings beside it, unjudged.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from services.bench.figures import Figures, format_group
 from services.bench.groups import (
     group_latency,
     group_loop,
+    group_rt,
     group_sim,
     group_soak,
     group_telemetry,
@@ -44,6 +48,8 @@ class BenchArgumentError(ValueError):
     """A bad group, duration or path: one line for the CLI, raised before anything runs."""
 
 
+DEFAULT_HOGS = 2
+"""`rt`: busy processes beside the services (the issue's busy SBC: two busy loops)."""
 NEEDS_MODULE: dict[Group, str] = {"loop": "rerun", "telemetry": "rerun", "soak": "rerun"}
 """What a group needs beyond the core install: `telemetry` logs to Rerun in this process, `loop`
 and `soak` watch a `blimp sim` whose telemetry child does (the 'ground' extra)."""
@@ -60,7 +66,8 @@ def _git_commit() -> str | None:
 
 
 def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | None = None,
-              on_group: Callable[[GroupResult], None] | None = None) -> BenchReport:
+              on_group: Callable[[GroupResult], None] | None = None, hogs: int = DEFAULT_HOGS,
+              seconds: float | None = None) -> BenchReport:
     started = datetime.now(UTC).isoformat(timespec="seconds")
     load_start = load_average()
     soak_minutes = minutes if minutes is not None else (0.1 if quick else 10.0)
@@ -73,6 +80,9 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
         try:
             if group == "soak":
                 group_soak(quick, figs, details, notes, soak_minutes)
+            elif group == "rt":
+                group_rt(quick, figs, details, notes, hogs,
+                         seconds if seconds is not None else (2.0 if quick else 30.0))
             else:
                 {"latency": group_latency, "loop": group_loop, "sim": group_sim,
                  "telemetry": group_telemetry}[group](quick, figs, details, notes, context)
@@ -106,12 +116,17 @@ def _jsonable(value: Any) -> Any:
 
 
 def main(group: str, quick: bool, json_path: Path | None, minutes: float | None,
-         echo: Callable[[str], None] = print) -> int:
+         echo: Callable[[str], None] = print, hogs: int = DEFAULT_HOGS,
+         seconds: float | None = None) -> int:
     """The `blimp bench` command; returns the exit status (1 if any group failed to run)."""
     if group != "all" and group not in GROUPS:
         raise BenchArgumentError(f"bench group {group!r}: use one of {', '.join(GROUPS)} or all")
     if minutes is not None and not (0 < minutes <= 24 * 60):
         raise BenchArgumentError(f"--minutes {minutes:g}: must be > 0 and at most 1440")
+    if not 0 <= hogs <= 64:
+        raise BenchArgumentError(f"--hogs {hogs}: use 0 to 64 busy processes")
+    if seconds is not None and not (0 < seconds <= 3600):
+        raise BenchArgumentError(f"--seconds {seconds:g}: must be > 0 and at most 3600")
     if json_path is not None:
         if json_path.is_dir():
             raise BenchArgumentError(f"--json {json_path}: is a directory")
@@ -126,7 +141,7 @@ def main(group: str, quick: bool, json_path: Path | None, minutes: float | None,
     echo(f"machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} "
          f"{load[2]:.2f} at start")
     report = run_bench(selected, quick=quick, minutes=minutes,
-                       on_group=lambda r: echo(format_group(r)))
+                       on_group=lambda r: echo(format_group(r)), hogs=hogs, seconds=seconds)
     end = report.machine.load_end
     echo(f"load average at end: {end[0]:.2f} {end[1]:.2f} {end[2]:.2f}")
     if json_path is not None:

@@ -14,8 +14,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 SCHEMA_VERSION = 1
-Group = Literal["latency", "loop", "sim", "telemetry", "soak"]
-GROUPS: tuple[Group, ...] = ("latency", "loop", "sim", "telemetry", "soak")
+Group = Literal["latency", "loop", "sim", "telemetry", "soak", "rt"]
+GROUPS: tuple[Group, ...] = ("latency", "loop", "sim", "telemetry", "soak", "rt")
 _OPS = {"<=": operator.le, ">=": operator.ge, "==": operator.eq, "<": operator.lt}
 
 

@@ -30,6 +30,7 @@ ZenohCfgOpt = Annotated[Path | None, typer.Option("--zenoh-config", help="Zenoh 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="Service config file (TOML).")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a config key: KEY=VALUE (repeatable).")]
 VehicleFileOpt = Annotated[Path | None, typer.Option("--vehicle-file", help="Vehicle TOML (deploy/vehicles/).")]
+RealtimeOpt = Annotated[str, typer.Option("--realtime", help="What the process does for its timing: off, or a comma list of gc (collections at safe points), mlock, fifo:PRIO (SCHED_FIFO), cpus:LIST (services.common.realtime). Default gc; the SBC units add mlock, their scheduler comes from the unit.")]
 
 
 class CliError(Exception):
@@ -44,13 +45,14 @@ def fail(message: str, code: int = 2) -> None:
 def _user_errors() -> tuple[type[BaseException], ...]:
     from services.common.config import ConfigError
     from services.common.extras import MissingExtraError
+    from services.common.realtime import RealtimeSpecError
     from services.common.vehicle import VehicleParamsError
     from services.common.zenoh_config import ZenohConfigError
     from services.session import SessionBusyError
 
     errors: list[type[BaseException]] = [CliError, ConfigError, ZenohConfigError,
                                          VehicleParamsError, FileNotFoundError, SessionBusyError,
-                                         MissingExtraError]
+                                         MissingExtraError, RealtimeSpecError]
     from dashboards.screenshot import RendererUnavailable, ScreenshotError
     from services.pilot.keyboard import KeyboardUnavailableError
     from services.pilot.script import ManeuverFileError
@@ -145,19 +147,29 @@ def zenoh_settings(zenoh_mode: str | None, connect: list[str] | None, listen: li
 
 
 def run_service(name: str, vehicle_id: str, settings: ZenohSettings,
-                body: Callable[[Bus, ServiceRuntime], int]) -> int:
-    """Open the bus, build the runtime, install signal handlers, run `body(bus, runtime)`."""
+                body: Callable[[Bus, ServiceRuntime], int], realtime: str | None = None) -> int:
+    """Open the bus, build the runtime, install signal handlers, run `body(bus, runtime)`.
+
+    `realtime` (a `--realtime` value): the scheduler is set before the bus starts its threads
+    (they inherit it); the collector's freeze and the memory lock once the service is up."""
+    from services.common import realtime as rt
     from services.common.bus import ZenohBus
     from services.common.runtime import ServiceRuntime
     from services.common.zenoh_config import build_config
 
     setup_logging()
+    rt_state = rt.prepare(rt.parse_realtime(realtime)) if realtime is not None else None
     config = build_config(settings)
     if settings.connect:
         logging.getLogger(name).info("zenoh: connecting to %s", " ".join(settings.connect))
     with ZenohBus(config, vehicle_id) as bus:
         runtime = ServiceRuntime(bus, name)
         runtime.install_signal_handlers()
+        if rt_state is not None and not rt_state.settings.off:
+            state = rt_state
+            runtime.counter_sources.append(state.counters)
+            runtime.started_hooks.append(lambda: rt.started(state))
+            runtime.safe_point = state.safe_point
         return body(bus, runtime)
 
 

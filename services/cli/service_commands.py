@@ -16,6 +16,7 @@ from services.cli.common import (
     FlightModeOpt,
     ListenOpt,
     OldModeOpt,
+    RealtimeOpt,
     ServiceVehicleOpt,
     SetOpt,
     VehicleFileOpt,
@@ -46,6 +47,7 @@ def driver(
     vehicle_file: VehicleFileOpt = None,
     wait_for: Annotated[list[str] | None, typer.Option(help="Service whose heartbeat must be seen before the first sample (repeatable).")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Hardware: list the I2C devices found and what the driver would do, then exit.")] = False,
+    realtime: RealtimeOpt = "gc",
 ) -> None:
     """Sim-or-hardware driver: publishes IMU (and sim truth), applies motor commands."""
 
@@ -75,7 +77,8 @@ def driver(
         elif dry_run:
             raise CliError("--dry-run checks the hardware: use it with --backend hardware")
         settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config)
-        return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r))
+        return run_service("driver", cfg.vehicle_id, settings, lambda b, r: service.run(cfg, b, r),
+                           realtime=realtime)
 
     guarded(main)
 
@@ -85,7 +88,7 @@ def controller(
     connect: ConnectOpt = None, listen: ListenOpt = None, zenoh_config: ZenohCfgOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None, flight_mode: FlightModeOpt = None,
     lockstep: Annotated[bool, typer.Option(help="Wait for the pilot's command for each sample.")] = False,
-    vehicle_file: VehicleFileOpt = None,
+    vehicle_file: VehicleFileOpt = None, realtime: RealtimeOpt = "gc",
 ) -> None:
     """Onboard hybrid controller: IMU + pilot command in, motor command and status out."""
 
@@ -98,7 +101,7 @@ def controller(
             "lockstep": True if lockstep else None, "vehicle_file": vehicle_file}, set_)
         settings = zenoh_settings(zenoh_mode, connect, listen, zenoh_config)
         return run_service("controller", cfg.vehicle_id, settings,
-                           lambda b, r: service.run(cfg, b, r))
+                           lambda b, r: service.run(cfg, b, r), realtime=realtime)
 
     guarded(main)
 
@@ -174,6 +177,7 @@ def telemetry(
 def router(
     vehicle_id: VehicleOpt = "ground",
     listen: ListenOpt = None, connect: ConnectOpt = None, zenoh_config: ZenohCfgOpt = None,
+    realtime: RealtimeOpt = "gc",
 ) -> None:
     """A Zenoh router for multi-machine sessions (default listen tcp/0.0.0.0:7447 without a config file)."""
 
@@ -186,7 +190,7 @@ def router(
         endpoints = tuple(listen or default)
         settings = zenoh_settings("router", connect, list(endpoints), zenoh_config)
         return run_service("router", vehicle_id, settings,
-                           lambda b, r: service.run(b, r, endpoints))
+                           lambda b, r: service.run(b, r, endpoints), realtime=realtime)
 
     guarded(main)
 

@@ -136,12 +136,15 @@ def param_set(
 
 def bench(
     group: Annotated[str, typer.Argument(
-        help="latency, loop, sim, telemetry, soak or all.")] = "all",
+        help="latency, loop, sim, telemetry, soak, rt or all.")] = "all",
     quick: Annotated[bool, typer.Option(help="Short runs (keeps the command working).")] = False,
     json_file: Annotated[Path | None, typer.Option(
         "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
     minutes: Annotated[float | None, typer.Option(
         help="Soak length, min (default 10; 0.1 with --quick).")] = None,
+    hogs: Annotated[int, typer.Option(help="rt: busy processes beside the services.")] = 2,
+    seconds: Annotated[float | None, typer.Option(
+        help="rt: measured seconds per condition and rate (default 30; 2 with --quick).")] = None,
 ) -> None:
     """Measure every speed figure with its target: a table, and JSON with the machine and load."""
 
@@ -150,7 +153,8 @@ def bench(
         from services.bench import main as bench_main
 
         try:
-            return bench_main(group, quick, json_file, minutes, echo=typer.echo)
+            return bench_main(group, quick, json_file, minutes, echo=typer.echo, hogs=hogs,
+                              seconds=seconds)
         except BenchArgumentError as exc:
             raise CliError(str(exc)) from exc
 

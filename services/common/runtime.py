@@ -35,6 +35,10 @@ class SequenceCounter:
         return value
 
 
+def _nothing() -> None:
+    return None
+
+
 class ServiceRuntime:
     """Heartbeat publishing, a liveliness token and stop handling for one service process.
 
@@ -66,6 +70,10 @@ class ServiceRuntime:
         self.stamp_source: Callable[[], float] | None = (
             None  # vehicle clock, when the service has one
         )
+        self.started_hooks: list[Callable[[], None]] = []
+        """Run at the end of `start` (start-up done): services.common.realtime's freeze and lock."""
+        self.safe_point: Callable[[], None] = _nothing
+        """Called by a loop right after its command is out: where a GC pause may land."""
 
     def install_signal_handlers(self) -> None:
         """SIGTERM and SIGINT set `stop`, so the service's loop ends and its `finally` runs."""
@@ -82,6 +90,8 @@ class ServiceRuntime:
         sd_notify("READY=1")  # systemd Type=notify units: up once the first heartbeat is out
         self._thread = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
         self._thread.start()
+        for hook in self.started_hooks:
+            hook()
 
     def set_state(self, state: ServiceState) -> None:
         self.state = state

@@ -137,6 +137,7 @@ class ControllerNode:
         if self.runtime.stop.is_set():
             return  # after the final neutral command nothing may be published
         self.handle_imu(message, arrival)
+        self.runtime.safe_point()  # the command is out: a collection now waits for no step
 
     def handle_imu(self, message: ImuSample, arrival: float) -> None:
         with self.lock:

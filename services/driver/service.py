@@ -225,6 +225,7 @@ def run(config: DriverConfig, bus: Bus, runtime: ServiceRuntime,
                 log.info("duration %.1fs of vehicle time reached", config.duration_s)
                 break
             stamp = publish_sample()
+            runtime.safe_point()  # the sample is out: a collection now delays no sample
         return 0
     except (LockstepGiveUp, WaitTimeout) as exc:
         log.error("%s", exc)
