@@ -15,6 +15,7 @@
 #   --root DIR              stage everything under DIR instead of / (tests, images): no user is
 #                           created and nothing is started; units are enabled with --root
 #   --no-enable             install, but do not enable the units
+#   --no-realtime           vehicle: the units at default scheduling (a drop-in; see step 4b)
 #
 # What it does: a `blimp` system user (groups i2c on the vehicle, input on the ground), a venv in
 # /opt/blimp/venv with the project and the role's extra, the config in /etc/blimp/ (existing
@@ -23,7 +24,7 @@
 set -euo pipefail
 
 role=vehicle ground_address=192.168.4.1 radio_if=wlan0 vehicle_id=blimp1
-wheelhouse="" root="" enable=1
+wheelhouse="" root="" enable=1 realtime=1
 die() { echo "error: $*" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -34,6 +35,7 @@ while [ $# -gt 0 ]; do
     --wheelhouse) wheelhouse="${2:?}"; shift 2 ;;
     --root) root="${2:?}"; shift 2 ;;
     --no-enable) enable=0; shift ;;
+    --no-realtime) realtime=0; shift ;;
     -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) die "unknown option $1 (see --help)" ;;
   esac
@@ -118,6 +120,26 @@ for unit in "${units[@]}" "$target"; do
   install -m 644 "$repo/deploy/systemd/$unit" "$R/etc/systemd/system/$unit"
 done
 say "units ${units[*]} $target in $R/etc/systemd/system"
+
+# 4b. real time. The vehicle units run SCHED_FIFO with their memory locked (`blimp bench rt`
+# measured what that buys beside busy processes: see the README). systemd refuses to start a unit
+# whose scheduler the kernel refuses (e.g. RT group scheduling with no runtime for services), so
+# where SCHED_FIFO is not allowed, or with --no-realtime, a drop-in puts the units back to the
+# default scheduler: the vehicle still flies, with default scheduling's jitter.
+if [ "$role" = vehicle ]; then
+  if [ "$realtime" -eq 1 ] && [ -z "$R" ] && ! chrt -f 1 true 2>/dev/null; then
+    realtime=0; say "real time: this kernel refuses SCHED_FIFO here"
+  fi
+  for unit in "${units[@]}"; do
+    dropin="$R/etc/systemd/system/$unit.d/default-scheduling.conf"
+    if [ "$realtime" -eq 1 ]; then rm -f "$dropin"; continue; fi
+    install -d "$(dirname "$dropin")"
+    printf '%s\n' "# Written by install.sh: default scheduling (no SCHED_FIFO) for this unit." \
+      "[Service]" "CPUSchedulingPolicy=other" "CPUSchedulingPriority=0" >"$dropin"
+  done
+  if [ "$realtime" -eq 1 ]; then say "real time: SCHED_FIFO units"
+  else say "real time: units at default scheduling (drop-ins UNIT.d/default-scheduling.conf)"; fi
+fi
 
 # 5. enable (start is the operator's call: `systemctl start $target`)
 if [ "$enable" -eq 1 ]; then

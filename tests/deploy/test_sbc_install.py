@@ -79,6 +79,41 @@ def test_ground_units_verify_clean(tmp_path):
     assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
 
 
+REALTIME_LINES = ("CPUSchedulingPolicy=fifo", "LimitMEMLOCK=infinity",
+                  "AmbientCapabilities=CAP_SYS_NICE CAP_IPC_LOCK", "User=blimp")
+ONBOARD = tuple(u for u in VEHICLE_UNITS if u.endswith(".service"))
+
+
+def _assert_real_time(system: Path, unit: str) -> None:
+    """The unit as installed carries what `blimp bench rt` measured (README, Benchmarks)."""
+    from services.bench.units import parse_service
+
+    text = (system / unit).read_text()
+    for line in REALTIME_LINES:
+        assert line in text.splitlines(), f"{unit}: {line}"
+    settings = parse_service(text)
+    assert settings.priority is not None and 1 <= settings.priority <= 99
+    words = list(settings.exec_start)
+    assert words[words.index("--realtime") + 1] == "gc,mlock", unit
+
+
+@pytest.mark.timeout(60)
+def test_vehicle_units_with_their_real_time_settings_verify_clean(tmp_path):
+    _analyzer()
+    system = tmp_path / "etc" / "systemd" / "system"
+    system.mkdir(parents=True)
+    for unit in VEHICLE_UNITS:
+        shutil.copy(UNITS / unit, system / unit)
+    for unit in ONBOARD:
+        _assert_real_time(system, unit)
+    blimp = tmp_path / "opt" / "blimp" / "venv" / "bin" / "blimp"
+    blimp.parent.mkdir(parents=True)
+    blimp.write_text("#!/bin/sh\nexit 0\n")
+    blimp.chmod(0o755)
+    result = _verify(tmp_path, VEHICLE_UNITS)
+    assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_vehicle_install_staged_then_verified(tmp_path):
@@ -110,6 +145,9 @@ def test_vehicle_install_staged_then_verified(tmp_path):
 
     verified = _verify(root, VEHICLE_UNITS)
     assert verified.returncode == 0 and verified.stderr.strip() == "", verified.stderr
+    for unit in ONBOARD:  # installed as measured, no default-scheduling drop-in
+        _assert_real_time(system, unit)
+        assert not (system / f"{unit}.d").exists()
 
     # The installed venv is the vehicle's: the services run, the ground tools say what is missing.
     blimp = root / "opt" / "blimp" / "venv" / "bin" / "blimp"
@@ -125,14 +163,21 @@ def test_vehicle_install_staged_then_verified(tmp_path):
     assert not any((site / m).exists() for m in ("rerun", "pygame", "matplotlib", "datafusion"))
     assert (site / "smbus2").exists()
 
-    # A second run keeps the operator's edited configuration.
+    # A second run keeps the operator's edited configuration; with --no-realtime it adds a
+    # drop-in per onboard unit back to the default scheduler, and the units still verify clean.
     (etc / "blimp.env").write_text("BLIMP_VEHICLE_ID=edited\n")
     again = subprocess.run(
-        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--no-enable"],
-        capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
+        ["bash", str(REPO / "deploy" / "sbc" / "install.sh"), "--root", str(root), "--no-enable",
+         "--no-realtime"], capture_output=True, text=True, timeout=200, stdin=subprocess.DEVNULL)
     assert again.returncode == 0, again.stderr
     assert (etc / "blimp.env").read_text() == "BLIMP_VEHICLE_ID=edited\n"
     assert "kept" in again.stdout
+    assert "units at default scheduling" in again.stdout
+    for unit in ONBOARD:
+        dropin = (system / f"{unit}.d" / "default-scheduling.conf").read_text()
+        assert "CPUSchedulingPolicy=other" in dropin.splitlines()
+    verified = _verify(root, VEHICLE_UNITS)
+    assert verified.returncode == 0 and verified.stderr.strip() == "", verified.stderr
 
 
 @pytest.mark.parametrize("args,reason", [
