@@ -17,10 +17,10 @@ from tests.helpers.procs import run_blimp
 
 @pytest.mark.zenoh
 @pytest.mark.slow
-@pytest.mark.timeout(400)
+@pytest.mark.timeout(600)  # the rt group: 4 short onboard topologies and their references
 def test_bench_all_quick_runs_every_group(tmp_path):
     out = tmp_path / "bench.json"
-    result = run_blimp("bench", "all", "--quick", "--json", str(out), timeout_s=380)
+    result = run_blimp("bench", "all", "--quick", "--json", str(out), timeout_s=580)
     assert result.returncode == 0, result.stdout + result.stderr
     report = BenchReport.model_validate_json(out.read_text())
     assert [g.group for g in report.groups] == list(GROUPS)
@@ -34,7 +34,8 @@ def test_bench_all_quick_runs_every_group(tmp_path):
                 "loop.control_200hz_dev_p99_ms", "loop.cpu_100hz_controller",
                 "sim.one_blimp_rtf", "sim.batch256_rtf", "sim.lockstep_rtf",
                 "telemetry.v8_dropped", "telemetry.v1_imu_lag_p50_ms",
-                "soak.telemetry_rss_growth_mb", "soak.rejected"):
+                "soak.telemetry_rss_growth_mb", "soak.rejected",
+                "rt.units.control_200hz_dev_p99_ms", "rt.default.ratio_100hz_p50"):
         assert key in figures, key
     assert all(f.met is not None for f in figures.values()
                if f.target is not None and f.value is not None)
