@@ -36,6 +36,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND
 from services.bench.latency import measure_events
 from services.bench.machine import load_average, read_proc
 from services.bench.processes import BLIMP, REPO, Children, wait_for_port
@@ -141,7 +142,10 @@ def run_topology(condition: str, rate_hz: int, seconds: float,
         settings = ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",))
         with _scheduled(units["controller"] if with_units else None), \
                 ZenohBus(build_config(settings), vehicle) as bus:
-            bus.session.declare_subscriber(f"blimp/{vehicle}/**", watcher.on_sample)
+            # Only what is timed and the heartbeats: every decode in this process delays the
+            # next arrival's time stamp (one GIL), and status would be one more per step.
+            for key in (IMU.key(vehicle), MOTOR_COMMAND.key(vehicle), HEARTBEAT.wildcard(vehicle)):
+                bus.session.declare_subscriber(key, watcher.on_sample)
             cpu0 = {n: read_proc(p) for n, p in pids.items()}
             t0 = time.monotonic()
             samples = max(4, round(seconds / EVENT_SPACING_S))

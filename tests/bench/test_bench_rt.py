@@ -162,3 +162,15 @@ def test_bench_rt_bad_arguments_are_one_line_errors(args):
     assert result.returncode == 2
     assert result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
     assert "machine:" not in result.stdout
+
+
+def test_readme_rt_table_is_generated_from_the_committed_report():
+    from services.bench.readme import RT_END, RT_START, replace_between_markers, rt_section
+    from tests.helpers.procs import REPO
+
+    report = BenchReport.model_validate_json((REPO / "docs" / "bench" / "rt.json").read_text())
+    assert [g.group for g in report.groups] == ["rt"] and report.groups[0].error is None
+    readme = (REPO / "README.md").read_text()
+    body = rt_section(report, "docs/bench/rt.json")
+    assert replace_between_markers(readme, body, RT_START, RT_END) == readme, (
+        "regenerate: python -m services.bench.readme docs/bench/rt.json README.md")
