@@ -8,7 +8,7 @@ counted, never blocking the logger, and the file keeps every row. The same recor
 for both streams, so a file and a live view are the same recording.
 
 What binds a live viewer is the number of messages, not rows (measured with
-`tests/dashboards/lag_probe.py`; README, "The dashboard"): Rerun's viewer ingests incoming
+`lab/measure/lag_probe.py`; README, "The dashboard"): Rerun's viewer ingests incoming
 messages only inside a frame, for at most ~10 ms per frame, and headless Chromium with software
 WebGL draws the dashboard at ~1-4 frames/s on a loaded 2-core machine, so a browser takes a few
 dozen messages a second. Every `send_columns` call is one message (one chunk of one entity):
@@ -197,19 +197,17 @@ class QueuedSink:
     """The live viewers' sink: a bounded queue, a sender thread, and a `LiveLayout`.
 
     The sender takes everything queued right after a flush of the logger, at most every
-    `send_period_s`, and sends it shaped by the layout (see the module doc; by default
+    `send_period_s`, and sends it shaped by the layout (see the module doc; the telemetry's is
     `dashboards.blueprint.live_layout()`); when the queue is full, sends are dropped and counted,
     never blocking the logger. `thin_period_s`: scalar streams give this sink at most one row per
     this much vehicle time. Static data and blueprints are never dropped (they wait for room, up
     to a second).
     """
 
-    def __init__(self, rec: rr.RecordingStream, *, thin_period_s: float | None = 0.1,
-                 send_period_s: float = 0.4, layout: LiveLayout | None = None,
+    def __init__(self, rec: rr.RecordingStream, *, layout: LiveLayout,
+                 thin_period_s: float | None = 0.1, send_period_s: float = 0.4,
                  max_pending: int = 5000) -> None:
-        if layout is None:
-            from dashboards.blueprint import live_layout
-            layout = live_layout()
+        # The layout is given, not looked up: the blueprint builds it from this module's types.
         self.rec = rec
         self.thin_period_s = thin_period_s
         self.send_period_s = send_period_s

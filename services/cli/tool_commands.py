@@ -1,5 +1,4 @@
-"""The ground tools: `replay`, `export`, `dashboard screenshot`, `schemas export`, `topics`,
-`param get|set`, `bench` and `sim-plots`."""
+"""The ground tools: `replay`, `export`, `schemas export`, `topics`, `param get|set`."""
 
 from __future__ import annotations
 
@@ -55,33 +54,18 @@ def export(
     guarded(main)
 
 
-def dashboard_screenshot(
-    rrd: Annotated[Path, typer.Argument(help="A .rrd recording.")],
-    out_png: Annotated[Path, typer.Argument(help="PNG to write.")],
-    width: int = 1280, height: int = 720,
-) -> None:
-    """Render the dashboard of a recording to a PNG with the headless native viewer."""
-
-    def main() -> int:
-        from dashboards.screenshot import screenshot
-
-        if not rrd.is_file():
-            raise CliError(f"{rrd}: no such recording")
-        screenshot(rrd, out_png, size=(width, height))
-        typer.echo(str(out_png))
-        return 0
-
-    guarded(main)
-
-
 def schemas_export(out_dir: Annotated[Path, typer.Argument(help="Folder for the JSON Schema files.")]) -> None:
-    """Write one JSON Schema per message, so a client in any language can talk to the blimp."""
+    """Write one JSON Schema per message (and the controller's parameters), so a client in any
+    language can talk to the blimp."""
 
     def main() -> int:
         from schemas import MESSAGE_MODELS
 
         out_dir.mkdir(parents=True, exist_ok=True)
-        for model in MESSAGE_MODELS:
+        from services.controller.params import ControllerParams
+
+        # The runtime parameters too: each field's bounds, unit and changeable_while_armed.
+        for model in (*MESSAGE_MODELS, ControllerParams):
             path = out_dir / f"{model.__name__}.schema.json"
             path.write_text(json.dumps(model.model_json_schema(), indent=2) + "\n")
             typer.echo(str(path))
@@ -134,41 +118,37 @@ def param_set(
     guarded(main)
 
 
-def bench(
-    group: Annotated[str, typer.Argument(
-        help="latency, loop, sim, telemetry, soak, rt or all.")] = "all",
-    quick: Annotated[bool, typer.Option(help="Short runs (keeps the command working).")] = False,
-    json_file: Annotated[Path | None, typer.Option(
-        "--json", help="Write the report (schema: docs/bench/bench.schema.json).")] = None,
-    minutes: Annotated[float | None, typer.Option(
-        help="Soak length, min (default 10; 0.1 with --quick).")] = None,
-    hogs: Annotated[int, typer.Option(help="rt: busy processes beside the services.")] = 2,
-    seconds: Annotated[float | None, typer.Option(
-        help="rt: measured seconds per condition and rate (default 30; 2 with --quick).")] = None,
+def param_list(
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+    offline: Annotated[bool, typer.Option("--offline", help="Print the defaults; ask no controller.")] = False,
 ) -> None:
-    """Measure every speed figure with its target: a table, and JSON with the machine and load."""
+    """Print every parameter: name, value, unit, bounds, may it change while armed, meaning.
+
+    Values from the running controller (of the blimp sim session, or --connect); with no
+    session, or with --offline, the defaults, and the first line says which."""
 
     def main() -> int:
-        from services.bench import BenchArgumentError
-        from services.bench import main as bench_main
+        from services.param_client import ParamRefused, default_values, param_table, query_params
+        from services.session import find_session
 
-        try:
-            return bench_main(group, quick, json_file, minutes, echo=typer.echo, hogs=hogs,
-                              seconds=seconds)
-        except BenchArgumentError as exc:
-            raise CliError(str(exc)) from exc
-
-    guarded(main)
-
-
-def sim_plots(out_dir: Annotated[Path, typer.Argument(help="Folder for the PNGs.")] = Path("docs/img")) -> None:
-    """Plot a free swing and a forward-thrust step (pitch versus time) of the sim."""
-
-    def main() -> int:
-        from services.driver.physics.plots import make_physics_plots
-
-        for path in make_physics_plots(out_dir):
-            typer.echo(str(path))
+        check_vehicle_id(vehicle_id)
+        if offline:
+            origin, values = "# defaults (--offline: no controller asked)", default_values()
+        elif not connect and find_session(vehicle_id) is None:
+            origin = (f"# defaults: no running session of vehicle {vehicle_id!r} "
+                      "(start `blimp sim`, or pass --connect to reach a controller)")
+            values = default_values()
+        else:
+            settings = zenoh_settings("peer", connect, None, None, attach=(vehicle_id,))
+            try:
+                values = query_params(vehicle_id, settings, {"op": "get"})
+            except ParamRefused as exc:
+                raise CliError(str(exc)) from None
+            origin = f"# values of the running controller of vehicle {vehicle_id!r}"
+        typer.echo(origin)
+        typer.echo("# armed = may change while the vehicle is armed (no: disarm first)")
+        typer.echo(param_table(values))
         return 0
 
     guarded(main)
+

@@ -36,10 +36,12 @@ from services.pilot.inputs import (
     RawSticks,
     SeesTheVehicle,
     ShowsStatus,
+    Sticks,
 )
-from services.pilot.mapping import MappedSticks, StickMapper, StickMapping
-from services.pilot.scene import TargetRing
+from services.pilot.mapping import StickMapper, StickMapping
+from services.pilot.ring import TargetRing
 from services.pilot.script import SHIPPED_MANEUVERS_DIR
+from services.plugins import input_usage, pilot_inputs
 
 log = logging.getLogger("pilot")
 
@@ -49,7 +51,8 @@ class PilotConfig(BaseModel):
 
     vehicle_id: VehicleId = "blimp1"
     input: str = Field(f"script:{SHIPPED_MANEUVERS_DIR / 'default.txt'}",
-                       description="script:FILE, keyboard, joystick[:DEVICE], synthetic[:N].")
+                       description="script:FILE, keyboard, joystick[:DEVICE], or a plugin's "
+                                   "kind (the lab's synthetic[:N]).")
     rate_hz: float = Field(50.0, ge=10, le=500, description="Fixed publish rate.")
     poll_rate_hz: float = Field(200.0, ge=10, le=1000, description="Input poll rate.")
     lockstep: bool = False
@@ -60,7 +63,8 @@ class PilotConfig(BaseModel):
     ring: TargetRing = Field(
         TargetRing(centre_ned_m=(4.5, 2.5, -1.5), radius_m=0.5,
                    normal_ned=(4.5, 2.5, 0.0)),
-        description="Synthetic pilot's target ring (centre NED, radius, passage direction).")
+        description="The pilot's target ring (centre NED, radius, passage direction): the lab's "
+                    "synthetic pilot flies to it.")
     synthetic_seed: int | None = Field(
         None, description="Synthetic pilot's random seed; None = the participant's own.")
     synthetic_end_after_pass_s: float | None = Field(
@@ -89,15 +93,10 @@ def make_source(config: PilotConfig) -> PilotSource:
         from services.pilot.joystick import JoystickSource
 
         return JoystickSource(device=arg or None)
-    if kind == "synthetic":
-        from services.pilot.synthetic_source import make_synthetic_source
-
-        if config.exit_when_done and config.synthetic_end_after_pass_s is None:
-            # The session ends with the task: a little after the pass, not never.
-            config = config.model_copy(update={"synthetic_end_after_pass_s": 2.0})
-        return make_synthetic_source(arg, config)
-    raise ConfigError(
-        f"--input {config.input!r}: use script:FILE, keyboard, joystick[:DEVICE] or synthetic[:N]")
+    plugin = pilot_inputs().get(kind)
+    if plugin is not None:  # a kind an installed plugin adds (the lab's synthetic pilots)
+        return plugin.make_source(arg, config)
+    raise ConfigError(f"--input {config.input!r}: use {input_usage()}")
 
 
 TASK_DONE = "task done: "
@@ -115,7 +114,7 @@ def task_summary(source: PilotSource, t_s: float) -> str:
     return f"{kind} ended at t={t_s:.1f} s"
 
 
-def to_command(mapped: MappedSticks, seq: int, stamp_s: float) -> PilotCommand:
+def to_command(mapped: Sticks, seq: int, stamp_s: float) -> PilotCommand:
     return PilotCommand(
         header=Header(source="pilot", seq=seq, stamp_s=stamp_s),
         surge_norm=mapped.surge_norm, sway_norm=mapped.sway_norm, heave_norm=mapped.heave_norm,
@@ -133,19 +132,16 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
     lock = threading.Lock()
     last: dict[str, Any] = {"stamp": -1.0, "command": None}
 
-    def publish(mapped: MappedSticks, stamp_s: float) -> PilotCommand:
+    def publish(mapped: Sticks, stamp_s: float) -> PilotCommand:
         command = to_command(mapped, seq(), stamp_s)
         publisher.put(command)
         runtime.counters["published"] += 1
         return command
 
-    give_up_s = config.synthetic_give_up_s if config.input.startswith("synthetic") else None
     done: dict[str, float | str] = {}
 
-    def sample(t_s: float) -> MappedSticks:
+    def sample(t_s: float) -> Sticks:
         raw = None if ended.is_set() else source.poll(t_s)
-        if raw is not None and give_up_s is not None and t_s >= give_up_s:
-            raw = None  # the synthetic pilot has had its chance: the task is over
         if raw is None:
             if not ended.is_set():
                 ended.set()
@@ -207,7 +203,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
             return 0
         poll = DeadlineLoop(1.0 / config.poll_rate_hz)
         publish_period = 1.0 / config.rate_hz
-        previous: MappedSticks | None = None
+        previous: Sticks | None = None
         last_publish = -1.0
         while poll.wait(runtime.stop):
             now = time.monotonic() - start
@@ -226,7 +222,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
                 # Lockstep stamps are sim time: a wall-clock stamp would lie in the sim's future.
                 final_stamp = (max(last["stamp"], 0.0) if config.lockstep
                                else time.monotonic() - start)
-                publish(MappedSticks(), final_stamp)
+                publish(Sticks(), final_stamp)
         finally:
             source.close()
             runtime.shutdown()

@@ -12,9 +12,9 @@ import os
 
 import pytest
 
-from services.bench.rt import CONDITIONS, RATES_HZ, parse_cyclictest
-from services.bench.schema import BenchReport
-from services.bench.units import (
+from lab.bench.rt import CONDITIONS, RATES_HZ, parse_cyclictest
+from lab.bench.schema import BenchReport
+from lab.bench.units import (
     INSTALLED_BLIMP,
     bench_argv,
     parse_service,
@@ -165,7 +165,7 @@ def test_bench_rt_bad_arguments_are_one_line_errors(args):
 
 
 def test_readme_rt_table_is_generated_from_the_committed_report():
-    from services.bench.readme import RT_END, RT_START, replace_between_markers, rt_section
+    from lab.bench.readme import RT_END, RT_START, replace_between_markers, rt_section
     from tests.helpers.procs import REPO
 
     report = BenchReport.model_validate_json((REPO / "docs" / "bench" / "rt.json").read_text())
@@ -173,4 +173,4 @@ def test_readme_rt_table_is_generated_from_the_committed_report():
     readme = (REPO / "README.md").read_text()
     body = rt_section(report, "docs/bench/rt.json")
     assert replace_between_markers(readme, body, RT_START, RT_END) == readme, (
-        "regenerate: python -m services.bench.readme docs/bench/rt.json README.md")
+        "regenerate: python -m lab.bench.readme docs/bench/rt.json README.md")

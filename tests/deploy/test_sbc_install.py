@@ -86,7 +86,7 @@ ONBOARD = tuple(u for u in VEHICLE_UNITS if u.endswith(".service"))
 
 def _assert_real_time(system: Path, unit: str) -> None:
     """The unit as installed carries what `blimp bench rt` measured (README, Benchmarks)."""
-    from services.bench.units import parse_service
+    from lab.bench.units import parse_service
 
     text = (system / unit).read_text()
     for line in REALTIME_LINES:
