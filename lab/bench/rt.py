@@ -36,12 +36,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND
 from lab.bench.latency import measure_events
 from lab.bench.machine import load_average, read_proc
 from lab.bench.processes import BLIMP, REPO, Children, wait_for_port
 from lab.bench.session import _Watcher, deviation_stats_ms
 from lab.bench.units import UnitScheduling, bench_argv, preexec_for, read_onboard_units
+from schemas.topics import HEARTBEAT, IMU, MOTOR_COMMAND
 from services.common.bus import ZenohBus
 from services.common.realtime import set_process_scheduler
 from services.common.zenoh_config import ZenohSettings, build_config
