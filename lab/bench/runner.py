@@ -34,6 +34,7 @@ from lab.bench.figures import Figures, format_group
 from lab.bench.groups import (
     group_latency,
     group_loop,
+    group_mavlink,
     group_rt,
     group_sim,
     group_soak,
@@ -50,7 +51,8 @@ class BenchArgumentError(ValueError):
 
 DEFAULT_HOGS = 2
 """`rt`: busy processes beside the services (the issue's busy SBC: two busy loops)."""
-NEEDS_MODULE: dict[Group, str] = {"loop": "rerun", "telemetry": "rerun", "soak": "rerun"}
+NEEDS_MODULE: dict[Group, str] = {"loop": "rerun", "telemetry": "rerun", "soak": "rerun",
+                                  "mavlink": "pymavlink"}
 """What a group needs beyond the core install: `telemetry` logs to Rerun in this process, `loop`
 and `soak` watch a `blimp sim` whose telemetry child does (the 'ground' extra)."""
 
@@ -85,7 +87,8 @@ def run_bench(groups: Sequence[Group], quick: bool = False, minutes: float | Non
                          seconds if seconds is not None else (2.0 if quick else 30.0))
             else:
                 {"latency": group_latency, "loop": group_loop, "sim": group_sim,
-                 "telemetry": group_telemetry}[group](quick, figs, details, notes, context)
+                 "telemetry": group_telemetry, "mavlink": group_mavlink}[group](
+                    quick, figs, details, notes, context)
         except Exception as exc:  # noqa: BLE001 - one failed group is reported, the rest run
             error = f"{type(exc).__name__}: {exc}"
         result = GroupResult(group=group, wall_s=time.monotonic() - t0, load_start=l0,
