@@ -198,7 +198,12 @@ class ControllerNode:
         self.imu_lost = True
         t_est = max(self.last_stamp_s, 0.0) + max(now_s - self.imu_arrival_s, 0.0)
         step = self.core.imu_lost(t_est, self.pilot, self._pilot_age_s(t_est, now_s))
-        self._publish(step, t_est, self._pilot_age_s(t_est, now_s), None)
+        # The core's clock runs on (its failsafe windows need time), but the motor command answers
+        # the newest sample the driver sent: a stamp extrapolated on the host clock runs ahead of
+        # a starved driver's vehicle clock, is refused there (`motor_stamp_ahead`), and one within
+        # its bound would make the real commands after it look stamped backwards.
+        self._publish(step, t_est, self._pilot_age_s(t_est, now_s), None,
+                      motor_stamp_s=max(self.last_stamp_s, 0.0))
 
     def check_imu_watchdog(self, now_s: float) -> None:
         """No valid IMU sample for imu_timeout_s: FAILSAFE (IMU_LOST), neutral motors, and a
@@ -282,7 +287,7 @@ class ControllerNode:
         self._count("steps")
 
     def _publish(self, step: ControllerStep, stamp: float, pilot_age_s: float | None,
-                 input_arrival_s: float | None) -> None:
+                 input_arrival_s: float | None, *, motor_stamp_s: float | None = None) -> None:
         if (step.mode, step.armed, step.failsafe) != self._reported:
             self._reported = (step.mode, step.armed, step.failsafe)
             log.info("t=%.2fs mode %s, %s, failsafe %s", stamp, step.mode.value,
@@ -291,7 +296,8 @@ class ControllerNode:
             self.binding.bind()
         elif step.mode is Mode.DISARMED:
             self.binding.release()
-        header_m = Header(source="controller", seq=self.motor_seq(), stamp_s=stamp)
+        header_m = Header(source="controller", seq=self.motor_seq(),
+                          stamp_s=stamp if motor_stamp_s is None else motor_stamp_s)
         self.last_motor = MotorCommand(
             header=header_m, armed=step.armed, throttle_norm=tuple(step.throttle_norm)
         )

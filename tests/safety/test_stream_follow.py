@@ -156,3 +156,51 @@ def test_a_late_burst_thinned_by_the_ingress_limit_is_within_the_bounds():
     assert s.follower.check(s.seq, sent_at + 0.42 - OFFSET, s.t) is Advance.OK
     # but a forged jump cannot borrow time from a stamp beyond the bounds
     assert s.forge(s.seq + 1000, s.t - OFFSET + 30.0) is Advance.SEQ_JUMP
+
+
+# A legitimate publisher under CPU starvation: its messages are late (never early, and in order:
+# one link delivers in the order sent), in bursts, from the very first one on. Within the budget
+# none of it is refused: on an ordered link a late first message makes the next ones arrive just
+# after it, so the offset falls by one stamp step (20 ms) per message, within the tolerance.
+
+def test_a_late_first_message_does_not_make_the_prompt_ones_after_it_look_ahead():
+    first_arrival = 100.0 + OFFSET + 0.18  # held back 0.18 s at start-up
+    f = StreamFollower(BOUNDS, 0, 100.0, first_arrival)
+    for k in range(1, 50):  # the ones queued behind it, then on time, every 20 ms
+        stamp = 100.0 + 0.02 * k
+        arrival = max(stamp + OFFSET, first_arrival + 0.0001 * k)
+        assert f.check(k, stamp, arrival) is Advance.OK, k
+
+
+def test_a_burst_after_a_stall_at_the_start_is_within_the_bounds():
+    f = StreamFollower(BOUNDS, 0, 100.0, 100.0 + OFFSET)
+    # A 0.2 s stall of the receiver from the second message on: 10 messages sent 20 ms apart
+    # arrive within 1 ms, then the stream is on time again.
+    for k in range(1, 11):
+        assert f.check(k, 100.0 + 0.02 * k, 100.2 + OFFSET + 0.0001 * k) is Advance.OK, k
+    for k in range(11, 30):
+        stamp = 100.0 + 0.02 * k
+        assert f.check(k, stamp, stamp + OFFSET) is Advance.OK, k
+
+
+def test_steady_jitter_up_to_0_2_s_is_within_the_bounds():
+    # Delays drawn across [0, 0.2] s, the first one the largest and the order shuffled, arrival
+    # order kept (a later message may not overtake: the transport is ordered).
+    delays = [0.2, 0.0, 0.13, 0.05, 0.19, 0.01, 0.17, 0.0, 0.08, 0.2, 0.02, 0.15, 0.0, 0.11]
+    f = StreamFollower(BOUNDS, 0, 100.0, 100.0 + OFFSET + delays[0])
+    last_arrival = 100.0 + OFFSET + delays[0]
+    for k, delay in enumerate(delays[1:] * 4, start=1):
+        stamp = 100.0 + 0.02 * k
+        arrival = max(stamp + OFFSET + delay, last_arrival)
+        assert f.check(k, stamp, arrival) is Advance.OK, (k, delay)
+        last_arrival = arrival
+
+
+def test_after_a_late_first_message_a_forged_lead_beyond_the_budget_is_still_refused():
+    f = StreamFollower(BOUNDS, 0, 100.0, 100.0 + OFFSET + 0.18)
+    for k in range(1, 20):  # the late start caught up: on time from 100.18 on
+        stamp = 100.0 + 0.02 * k
+        assert f.check(k, stamp, max(stamp + OFFSET, 100.18 + OFFSET)) is Advance.OK
+    t = 100.4 + OFFSET
+    assert f.check(20, t - OFFSET + 0.06, t) is Advance.STAMP_AHEAD  # beyond the tolerance
+    assert f.check(20, 100.4, t) is Advance.OK  # the real stream's next message

@@ -66,3 +66,23 @@ def test_the_driver_refuses_a_motor_command_stamped_after_its_own_newest_sample(
         "the real controller's next command is obeyed"
     inbox.on_message(cmd(2, 1.00, 0.9), "")  # the same seq, other content: not a re-send
     assert inbox.counters["motor_duplicate"] == 1 and inbox.command.throttle_norm[0] == 0.5
+
+
+def test_the_imu_lost_failsafe_is_stamped_no_later_than_the_newest_sample():
+    # Under CPU starvation the driver's vehicle clock (a step count) falls behind the host's: the
+    # failsafe's neutral commands must answer the newest sample the driver sent, not an
+    # extrapolation of it on the host clock, or the driver refuses them as `motor_stamp_ahead`
+    # and, once one is within its bound, the real commands after it as stamp_backwards.
+    rig = Rig()
+    rig.fly()
+    newest = rig.motors[-1].header.stamp_s
+    for _ in range(20):  # 1 s without a sample, watched every 50 ms
+        rig.t += 0.05
+        rig.node.check_imu_watchdog(rig.t)
+    assert rig.node.imu_lost and rig.neutral
+    assert max(m.header.stamp_s for m in rig.motors) <= newest
+    inbox = MotorInbox(rebind_after_s=0.25)
+    inbox.own_stamp_s = newest
+    for m in rig.motors[-20:]:
+        inbox.on_message(m, "")
+    assert inbox.counters["motor_stamp_ahead"] == 0
