@@ -204,3 +204,18 @@ def test_after_a_late_first_message_a_forged_lead_beyond_the_budget_is_still_ref
     t = 100.4 + OFFSET
     assert f.check(20, t - OFFSET + 0.06, t) is Advance.STAMP_AHEAD  # beyond the tolerance
     assert f.check(20, 100.4, t) is Advance.OK  # the real stream's next message
+
+
+def test_a_first_message_later_than_the_budget_is_followed_again_at_the_resync():
+    # A lead of x and "the first message was x late" are the same arrivals: beyond the budget the
+    # stream looks ahead (that is the attack bound), and it is followed again once nothing was
+    # accepted for `resync_after_s`, from a consistent run, with its offset as the new first one.
+    first_arrival = 100.0 + OFFSET + 0.3
+    f = StreamFollower(BOUNDS, 0, 100.0, first_arrival)
+    verdicts = []
+    for k in range(1, 60):
+        stamp = 100.0 + 0.02 * k
+        verdicts.append(f.check(k, stamp, max(stamp + OFFSET, first_arrival + 0.0001 * k)))
+    assert Advance.STAMP_AHEAD in verdicts and verdicts.count(Advance.RESYNC) == 1
+    resync = verdicts.index(Advance.RESYNC)
+    assert all(v is Advance.OK for v in verdicts[resync + 1:])
