@@ -17,10 +17,16 @@ controller. A message is judged against the last one accepted:
   publisher cannot have sent more messages than that meanwhile; a forged "higher sequence
   number" can.
 - STAMP_AHEAD: the stamp runs ahead of the receiver's own clock. With `clock_bounds`, the
-  session's clock offset (arrival minus stamp) may fall below the smallest seen by at most
-  `ahead_tolerance_s` per message and by at most `ahead_budget_s` in all below the session's
-  first offset, so accepted messages cannot ratchet the reference forward one tolerance at a
-  time. With `max_stamp_s` given (the driver knows the newest stamp it published itself), the
+  session's clock offset (arrival minus stamp) may fall at most `ahead_budget_s` below the
+  session's first offset, so accepted messages cannot ratchet the reference forward any
+  further. A delay only ever adds to the offset, so the offset of a legitimate stream falls
+  below its first one by exactly how late that first message was: a first message late by up
+  to the budget (a receiver or publisher starved at start-up) is no reason to refuse the prompt
+  ones after it, however sparse the stream (a 10 Hz publisher's next message can be 0.1 s of
+  offset earlier). For the same reason there is no tighter bound per message below the smallest
+  offset seen: a stamp leading by x and a first message late by x are the same arrivals, so the
+  budget is what a forger in the session can lead the real clock by. A first message later
+  than the budget makes the stream look ahead until the resync below. With `max_stamp_s` given (the driver knows the newest stamp it published itself), the
   stamp may not exceed it by more than `own_clock_tolerance_s`. Without `clock_bounds`
   (lockstep: stamps are sim time, which may run faster than the host's), a stamp may advance by
   at most `max_stamp_step_s` from one message to the next.
@@ -79,7 +85,9 @@ class StreamBounds:
     clock_bounds: bool = True
     """Stamps are on a clock that runs with the receiver's (False: lockstep sim time)."""
     ahead_tolerance_s: float = 0.05
+    """In a run towards a resync: how far stamps may outrun arrival from message to message."""
     ahead_budget_s: float = 0.2
+    """How far the session's clock offset may fall below its first one (STAMP_AHEAD)."""
     max_delay_s: float | None = None
     own_clock_tolerance_s: float = 0.25
     max_stamp_step_s: float | None = None
@@ -169,9 +177,9 @@ class StreamFollower:
         if not b.clock_bounds:
             return b.max_stamp_step_s is not None and stamp_s - last.stamp_s > b.max_stamp_step_s
         if reference:
-            floor = max(self._min_offset_s - b.ahead_tolerance_s,
-                        self._first_offset_s - b.ahead_budget_s)
-            return offset < floor
+            return offset < self._first_offset_s - b.ahead_budget_s
+        # Within a run of refused messages: stamps may not outrun arrival by more than the
+        # tolerance (a resync is to a publisher whose clock runs with the receiver's).
         return stamp_s - last.stamp_s > elapsed + b.ahead_tolerance_s
 
     def _adopt(self, seq: int, stamp_s: float, arrival_s: float) -> None:

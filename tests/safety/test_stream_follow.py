@@ -201,8 +201,10 @@ def test_after_a_late_first_message_a_forged_lead_beyond_the_budget_is_still_ref
     for k in range(1, 20):  # the late start caught up: on time from 100.18 on
         stamp = 100.0 + 0.02 * k
         assert f.check(k, stamp, max(stamp + OFFSET, 100.18 + OFFSET)) is Advance.OK
+    # The offset fell 0.18 s of the 0.2 s budget: a forger leads the real clock by 0.02 s at most.
     t = 100.4 + OFFSET
-    assert f.check(20, t - OFFSET + 0.06, t) is Advance.STAMP_AHEAD  # beyond the tolerance
+    assert f.check(20, t - OFFSET + 0.03, t) is Advance.STAMP_AHEAD
+    assert f.check(20, t - OFFSET + 1e6, t) is Advance.STAMP_AHEAD
     assert f.check(20, 100.4, t) is Advance.OK  # the real stream's next message
 
 
@@ -219,3 +221,13 @@ def test_a_first_message_later_than_the_budget_is_followed_again_at_the_resync()
     assert Advance.STAMP_AHEAD in verdicts and verdicts.count(Advance.RESYNC) == 1
     resync = verdicts.index(Advance.RESYNC)
     assert all(v is Advance.OK for v in verdicts[resync + 1:])
+
+
+def test_a_slow_stream_whose_first_message_was_late_is_not_ahead():
+    # A pilot at its slowest configured rate, 10 Hz: its first command reached a starved
+    # receiver 0.15 s late, the next one (sent 0.1 s after it) on time. The offset falls by
+    # 0.15 s in one message: more than any per-message tolerance, within the budget.
+    f = StreamFollower(BOUNDS, 0, 100.0, 100.0 + OFFSET + 0.15)
+    for k in range(1, 20):
+        stamp = 100.0 + 0.1 * k
+        assert f.check(k, stamp, max(stamp + OFFSET, 100.15 + OFFSET)) is Advance.OK, k
