@@ -26,8 +26,9 @@ controller. A message is judged against the last one accepted:
   offset earlier). For the same reason there is no tighter bound per message below the smallest
   offset seen: a stamp leading by x and a first message late by x are the same arrivals, so the
   budget is what a forger in the session can lead the real clock by. A first message later
-  than the budget makes the stream look ahead until the resync below. With `max_stamp_s` given (the driver knows the newest stamp it published itself), the
-  stamp may not exceed it by more than `own_clock_tolerance_s`. Without `clock_bounds`
+  than the budget makes the stream look ahead until the resync below. With `max_stamp_s` given
+  (the driver knows the newest stamp it published itself), the stamp may not exceed it by more
+  than `own_clock_tolerance_s`. Without `clock_bounds`
   (lockstep: stamps are sim time, which may run faster than the host's), a stamp may advance by
   at most `max_stamp_step_s` from one message to the next.
 
