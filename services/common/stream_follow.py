@@ -20,7 +20,7 @@ controller. A message is judged against the last one accepted:
   session's clock offset (arrival minus stamp) may fall at most `ahead_budget_s` below the
   session's first offset, so accepted messages cannot ratchet the reference forward any
   further. A delay only ever adds to the offset, so the offset of a legitimate stream falls
-  below its first one by exactly how late that first message was: a first message late by up
+  below its first one by at most how late that first message was: a first message late by up
   to the budget (a receiver or publisher starved at start-up) is no reason to refuse the prompt
   ones after it, however sparse the stream (a 10 Hz publisher's next message can be 0.1 s of
   offset earlier). For the same reason there is no tighter bound per message below the smallest
