@@ -23,8 +23,8 @@ breaks it must not be stepped as if nothing happened. Verdicts:
   sample stamped 1e6 s, or 0.29 s, ahead is refused), or the sequence number jumped further
   than the elapsed arrival time allows (`services.common.stream_follow`). Counted, not
   stepped, never the new reference: the real driver's next sample is stepped as if the
-  forgery had not been sent. In lockstep (sim time, no relation to the host clock) a stamp may advance by at most `max_jump_s` per sample instead.
-  So one bad stamp neither freezes the controller nor fails it safe; only valid samples count
+  forgery had not been sent. In lockstep (sim time, no relation to the host clock) a stamp
+  may advance by at most `max_jump_s` per sample instead. So one bad stamp neither freezes the controller nor fails it safe; only valid samples count
   as the IMU being present, and only steps taken on them reset the watchdog.
 - DISCONTINUITY: the time base starts again at this sample: either the stamp advanced by more
   than `max_jump_s` in step with the arrival clock (samples were lost: the watchdog has declared
