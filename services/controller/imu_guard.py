@@ -19,13 +19,13 @@ breaks it must not be stepped as if nothing happened. Verdicts:
 - STALE: the followed session's stamp (or sequence number) went backwards: a replay, a late
   sample. Counted, not stepped, and the session's clock is not moved by it.
 - STAMP_AHEAD / SEQ_JUMP: the stamp runs ahead of the session's clock as the controller's own
-  arrival clock measures it (more than 0.2 s below the session's first clock offset: one
-  sample stamped 1e6 s, or 0.29 s, ahead is refused), or the sequence number jumped further
-  than the elapsed arrival time allows (`services.common.stream_follow`). Counted, not
-  stepped, never the new reference: the real driver's next sample is stepped as if the
-  forgery had not been sent. In lockstep (sim time, no relation to the host clock) a stamp
-  may advance by at most `max_jump_s` per sample instead. So one bad stamp neither freezes the controller nor fails it safe; only valid samples count
-  as the IMU being present, and only steps taken on them reset the watchdog.
+  arrival clock measures it (more than 0.2 s below the session's first clock offset: one sample
+  stamped 1e6 s, or 0.29 s, ahead is refused), or the sequence number jumped further than the
+  elapsed arrival time allows (`services.common.stream_follow`). Counted, not stepped, never the
+  new reference: the real driver's next sample is stepped as if the forgery had not been sent. In
+  lockstep (sim time, no relation to the host clock) a stamp may advance by at most `max_jump_s`
+  per sample instead. So one bad stamp neither freezes the controller nor fails it safe; only
+  valid samples count as the IMU being present, and only steps taken on them reset the watchdog.
 - DISCONTINUITY: the time base starts again at this sample: either the stamp advanced by more
   than `max_jump_s` in step with the arrival clock (samples were lost: the watchdog has declared
   the IMU lost meanwhile, and nothing is integrated across the gap), or the followed session's
