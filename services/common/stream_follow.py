@@ -19,14 +19,18 @@ controller. A message is judged against the last one accepted:
 - STAMP_AHEAD: the stamp runs ahead of the receiver's own clock. With `clock_bounds`, the
   session's clock offset (arrival minus stamp) may fall at most `ahead_budget_s` below the
   session's first offset, so accepted messages cannot ratchet the reference forward any
-  further. A delay only ever adds to the offset, so the offset of a legitimate stream falls
-  below its first one by at most how late that first message was: a first message late by up
-  to the budget (a receiver or publisher starved at start-up) is no reason to refuse the prompt
-  ones after it, however sparse the stream (a 10 Hz publisher's next message can be 0.1 s of
-  offset earlier). For the same reason there is no tighter bound per message below the smallest
-  offset seen: a stamp leading by x and a first message late by x are the same arrivals, so the
-  budget is what a forger in the session can lead the real clock by. A first message later
-  than the budget makes the stream look ahead until the resync below. With `max_stamp_s` given
+  further; and once the session is `resync_after_s` old (arrival time), at most
+  `ahead_tolerance_s` below the smallest offset accepted. A delay only ever adds to the offset
+  (the smallest one is the publisher's clock plus its least delay), so a legitimate stream's
+  offset falls below its first one by at most how late that first message was: at the start
+  of a session, a first message late by up to the budget (a receiver or publisher starved at
+  start-up) is no reason to refuse the prompt ones after it, however sparse the stream (a 10 Hz
+  publisher's next message can be 0.1 s of offset earlier; on one link messages arrive in the
+  order sent, so a denser stream's offset falls one stamp step per message). A stamp leading by
+  x and a first message late by x are the same arrivals: in a session's first `resync_after_s`
+  the budget is what a forger copying the session can lead the real clock by, later the
+  tolerance. A first message later than the budget makes the stream look ahead until the
+  resync below. With `max_stamp_s` given
   (the driver knows the newest stamp it published itself), the stamp may not exceed it by more
   than `own_clock_tolerance_s`. Without `clock_bounds`
   (lockstep: stamps are sim time, which may run faster than the host's), a stamp may advance by
@@ -86,7 +90,8 @@ class StreamBounds:
     clock_bounds: bool = True
     """Stamps are on a clock that runs with the receiver's (False: lockstep sim time)."""
     ahead_tolerance_s: float = 0.05
-    """In a run towards a resync: how far stamps may outrun arrival from message to message."""
+    """How far the offset may fall below the smallest accepted once the session has settled, and
+    (in a run towards a resync) how far stamps may outrun arrival from message to message."""
     ahead_budget_s: float = 0.2
     """How far the session's clock offset may fall below its first one (STAMP_AHEAD)."""
     max_delay_s: float | None = None
@@ -113,6 +118,7 @@ class StreamFollower:
     def _start(self, seq: int, stamp_s: float, arrival_s: float) -> None:
         self._last = _Point(seq, stamp_s, arrival_s)
         self._first_offset_s = arrival_s - stamp_s
+        self._first_arrival_s = arrival_s
         self._min_offset_s = self._first_offset_s
         self._run: _Point | None = None
         self._run_length = 0
@@ -157,7 +163,8 @@ class StreamFollower:
                 and offset - self._min_offset_s > b.max_delay_s:
             return Advance.DELAYED
         elapsed = max(arrival_s - last.arrival_s, 0.0)
-        stamp_ahead = self._stamp_ahead(last, stamp_s, offset, elapsed, max_stamp_s, reference)
+        stamp_ahead = self._stamp_ahead(last, stamp_s, offset, arrival_s, elapsed, max_stamp_s,
+                                        reference)
         if not stamp_ahead:
             # The stamp is within the bounds, so its progress is the publisher's own elapsed
             # time: a burst that arrived late (its first message was the last one accepted, the
@@ -170,15 +177,20 @@ class StreamFollower:
             return Advance.STAMP_AHEAD
         return Advance.OK
 
-    def _stamp_ahead(self, last: _Point, stamp_s: float, offset: float, elapsed: float,
-                     max_stamp_s: float | None, reference: bool) -> bool:
+    def _stamp_ahead(self, last: _Point, stamp_s: float, offset: float, arrival_s: float,
+                     elapsed: float, max_stamp_s: float | None, reference: bool) -> bool:
         b = self.bounds
         if max_stamp_s is not None and stamp_s > max_stamp_s + b.own_clock_tolerance_s:
             return True
         if not b.clock_bounds:
             return b.max_stamp_step_s is not None and stamp_s - last.stamp_s > b.max_stamp_step_s
         if reference:
-            return offset < self._first_offset_s - b.ahead_budget_s
+            floor = self._first_offset_s - b.ahead_budget_s
+            if arrival_s - self._first_arrival_s > b.resync_after_s:
+                # Settled: the prompt messages of the session's start have been seen, so the
+                # smallest offset is the publisher's clock plus its least delay.
+                floor = max(floor, self._min_offset_s - b.ahead_tolerance_s)
+            return offset < floor
         # Within a run of refused messages: stamps may not outrun arrival by more than the
         # tolerance (a resync is to a publisher whose clock runs with the receiver's).
         return stamp_s - last.stamp_s > elapsed + b.ahead_tolerance_s

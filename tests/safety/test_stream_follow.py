@@ -231,3 +231,19 @@ def test_a_slow_stream_whose_first_message_was_late_is_not_ahead():
     for k in range(1, 20):
         stamp = 100.0 + 0.1 * k
         assert f.check(k, stamp, max(stamp + OFFSET, 100.15 + OFFSET)) is Advance.OK, k
+
+
+def test_once_settled_a_forged_lead_within_the_budget_but_beyond_the_tolerance_is_refused():
+    # The real-process attack's pattern: a copy of a real stamp plus 0.29 s, sent by an attacker
+    # that heard the real sample 0.1 s late (a loaded machine): 0.19 s ahead of the real clock,
+    # within the budget, beyond the tolerance once the session is older than its start-up.
+    for first_delay in (0.0, 0.15):
+        f = StreamFollower(BOUNDS, 0, 100.0, 100.0 + OFFSET + first_delay)
+        for k in range(1, 50):
+            stamp = 100.0 + 0.02 * k
+            assert f.check(k, stamp, max(stamp + OFFSET, 100.0 + first_delay + OFFSET)) \
+                is Advance.OK
+        t = 100.0 + 0.02 * 50 + OFFSET
+        assert f.check(50, t - OFFSET - 0.1 + 0.29, t) is Advance.STAMP_AHEAD
+        assert f.check(50, t - OFFSET + BOUNDS.ahead_tolerance_s + 0.01, t) is Advance.STAMP_AHEAD
+        assert f.check(50, t - OFFSET, t) is Advance.OK  # the real stream's next message
