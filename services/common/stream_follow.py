@@ -18,23 +18,22 @@ controller. A message is judged against the last one accepted:
   number" can.
 - STAMP_AHEAD: the stamp runs ahead of the receiver's own clock. With `clock_bounds`, the
   session's clock offset (arrival minus stamp) may fall at most `ahead_budget_s` below the
-  session's first offset, so accepted messages cannot ratchet the reference forward any
-  further; and once the session is `resync_after_s` old (arrival time), at most
-  `ahead_tolerance_s` below the smallest offset accepted. A delay only ever adds to the offset
-  (the smallest one is the publisher's clock plus its least delay), so a legitimate stream's
-  offset falls below its first one by at most how late that first message was: at the start
-  of a session, a first message late by up to the budget (a receiver or publisher starved at
-  start-up) is no reason to refuse the prompt ones after it, however sparse the stream (a 10 Hz
-  publisher's next message can be 0.1 s of offset earlier; on one link messages arrive in the
-  order sent, so a denser stream's offset falls one stamp step per message). A stamp leading by
-  x and a first message late by x are the same arrivals: in a session's first `resync_after_s`
-  the budget is what a forger copying the session can lead the real clock by, later the
-  tolerance. A first message later than the budget makes the stream look ahead until the
-  resync below. With `max_stamp_s` given
-  (the driver knows the newest stamp it published itself), the stamp may not exceed it by more
-  than `own_clock_tolerance_s`. Without `clock_bounds`
-  (lockstep: stamps are sim time, which may run faster than the host's), a stamp may advance by
-  at most `max_stamp_step_s` from one message to the next.
+  session's first offset, so accepted messages cannot ratchet the reference forward any further;
+  and once the session is `resync_after_s` old (arrival time), at most `ahead_tolerance_s` below
+  the smallest offset accepted. A delay only ever adds to the offset (the smallest one is the
+  publisher's clock plus its least delay), so a legitimate stream's offset falls below its first
+  one by at most how late that first message was: at the start of a session, a first message late
+  by up to the budget (a receiver or publisher starved at start-up) is no reason to refuse the
+  prompt ones after it, however sparse the stream (a 10 Hz publisher's next message can be 0.1 s
+  of offset earlier; on one link messages arrive in the order sent, so a denser stream's offset
+  falls one stamp step per message). A stamp leading by x and a first message late by x are the
+  same arrivals: in a session's first `resync_after_s` the budget is what a forger copying the
+  session can lead the real clock by, later the tolerance. A first message later than the budget
+  makes the stream look ahead until the resync below. With `max_stamp_s` given (the driver knows
+  the newest stamp it published itself), the stamp may not exceed it by more than
+  `own_clock_tolerance_s`. Without `clock_bounds` (lockstep: stamps are sim time, which may run
+  faster than the host's), a stamp may advance by at most `max_stamp_step_s` from one message to
+  the next.
 
 A refused message is never adopted: the legitimate stream's next message is judged against the
 last accepted one, as if the forgery had not been sent.

@@ -19,7 +19,8 @@ breaks it must not be stepped as if nothing happened. Verdicts:
 - STALE: the followed session's stamp (or sequence number) went backwards: a replay, a late
   sample. Counted, not stepped, and the session's clock is not moved by it.
 - STAMP_AHEAD / SEQ_JUMP: the stamp runs ahead of the session's clock as the controller's own
-  arrival clock measures it (more than 0.2 s below the session's first clock offset: one sample
+  arrival clock measures it (its clock offset more than 0.2 s below the session's first one, or,
+  once the session is older than the IMU timeout, 50 ms below the smallest accepted: one sample
   stamped 1e6 s, or 0.29 s, ahead is refused), or the sequence number jumped further than the
   elapsed arrival time allows (`services.common.stream_follow`). Counted, not stepped, never the
   new reference: the real driver's next sample is stepped as if the forgery had not been sent. In
