@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import typer
 
-from services.cli import experiment_commands, service_commands, sim_command, tool_commands
+from lab.cli import experiment_commands
+from services.cli import service_commands, sim_command, tool_commands
 from services.cli.common import setup_logging as _setup_logging  # services/mavlink/cli.py's
 
 __all__ = ["app", "main", "_setup_logging"]
@@ -50,6 +51,7 @@ app.command()(tool_commands.topics)
 app.command()(tool_commands.stop)
 param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
+param_app.command("list")(tool_commands.param_list)
 app.command()(tool_commands.bench)
 app.command("sim-plots")(tool_commands.sim_plots)
 
