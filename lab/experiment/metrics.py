@@ -60,6 +60,7 @@ from lab.experiment.signals import (  # noqa: F401  (re-exported: the measures' 
     trailing_mean,
     wrap_pi,
 )
+from lab.experiment.hand_measures import idle_while_steady_share, opposing_torque_share
 from lab.experiment.variants import VARIANTS
 from lab.experiment.window_measures import (  # noqa: F401  (re-exported)
     AUTO_ACTION_TOL,
@@ -179,6 +180,16 @@ class RunMetrics:
     mean_surge_norm: float
     yaw_limit_zero_surge_rad_s: float
     yaw_limit_mean_surge_rad_s: float
+    # the hand's view, from the motor commands alone (hand_measures.py)
+    opposing_torque_share: float | None = None
+    """Piloted span: share of the clearly deflected yaw-stick samples whose commanded yaw torque
+    (motor commands through the thruster geometry) points against the stick."""
+    idle_while_steady_share: float | None = None
+    """Whole span: share of the steady-stick, calm-vehicle samples whose motor commands equal
+    MANUAL's mixing of the same sticks."""
+    idle_while_steady_own_map_share: float | None = None
+    """The same against the variant's own stick map at rest (the rest shadow), for reference."""
+    steady_calm_samples: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -232,6 +243,13 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
     swing, release_wz = release_measures(t, log.pitch, wz_all, log.release_t_s)
     pilot_events_in_span = int(np.sum((pilot_ev >= t[span][0] - 1e-9)
                                       & (pilot_ev <= t[span][-1] + 1e-9))) if n else 0
+    opposing = opposing_torque_share(vehicle, log.throttle[span], log.sticks[span, 3],
+                                     armed[span])
+    idle_manual, steady_n = idle_while_steady_share(t[whole], log.sticks[whole], log.rate[whole],
+                                                    armed[whole], log.throttle[whole],
+                                                    log.manual_throttle[whole])
+    idle_own, _ = idle_while_steady_share(t[whole], log.sticks[whole], log.rate[whole],
+                                          armed[whole], log.throttle[whole], rest[whole])
     return RunMetrics(
         participant=log.participant,
         participant_name=participant_name(log.participant),
@@ -293,4 +311,8 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         yaw_limit_zero_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, 0.0, log.mode),
         yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge,
                                                              log.mode),
+        opposing_torque_share=opposing,
+        idle_while_steady_share=idle_manual,
+        idle_while_steady_own_map_share=idle_own,
+        steady_calm_samples=steady_n,
     )

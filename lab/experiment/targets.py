@@ -109,7 +109,8 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
         "auto_outside_stick_window_steps_share",
         "differs_from_manual_outside_stick_window_steps_share",
         "self_reported_auto_outside_pilot_window_share", "yaw_limit_zero_surge_rad_s",
-        "yaw_limit_mean_surge_rad_s")}
+        "yaw_limit_mean_surge_rad_s", "opposing_torque_share", "idle_while_steady_share",
+        "idle_while_steady_own_map_share")}
     duration = sum(r.flight_time_s for r in rs)
     return {
         "runs": len(rs),
@@ -136,7 +137,84 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
         "stick_events_per_s": sum(r.stick_events for r in rs) / duration if duration else None,
         "max_stabiliser_delivered_outside_stabilising_share": _max(
             [r.stabiliser_delivered_outside_stabilising_share for r in rs]),
+        "max_opposing_torque_share": _max([r.opposing_torque_share for r in rs]),
+        "min_idle_while_steady_share": _min([r.idle_while_steady_share for r in rs]),
+        "participants": participant_summary(rs),
     }
+
+
+PARTICIPANT_FIELDS = ("time_to_pass_s", "rms_omega_y_rad_s", "release_pitch_swing_deg",
+                      "opposing_torque_share", "idle_while_steady_share")
+
+
+def _min(values: list[float | None]) -> float | None:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return min(values) if values else None
+
+
+def participant_summary(rs: list[RunMetrics]) -> dict[str, dict[str, Any]]:
+    """Per participant (of one variant and pilot kind): rings passed and the medians over its
+    flights (time over the passed ones)."""
+    out: dict[str, dict[str, Any]] = {}
+    for p in sorted({r.participant for r in rs}):
+        mine = [r for r in rs if r.participant == p]
+        row: dict[str, Any] = {"runs": len(mine), "passes": sum(r.passed for r in mine)}
+        for f in PARTICIPANT_FIELDS:
+            row[f"median_{f}"] = _median([getattr(r, f) for r in mine
+                                          if f != "time_to_pass_s" or r.passed])
+        out[str(p)] = row
+    return out
+
+
+def _worst(s: dict[str, Any], field: str, high_is_bad: bool = True) -> float | None:
+    """The worst participant's median of `field` in a mode summary."""
+    values = [row[f"median_{field}"] for row in s["participants"].values()]
+    return (_max if high_is_bad else _min)(values)
+
+
+def hand_goals(runs: list[RunMetrics], kind: str, candidate: str) -> list[Target]:
+    """The goals of the pilot-first issue (numbered as there), for `candidate` under `kind`:
+    MANUAL's task performance, CONTINUOUS's damping, the hand's two measures."""
+    out: list[Target] = []
+    name = candidate.upper()
+    modes = {r.mode for r in _select(runs, kind)}
+    s = mode_summary(runs, candidate, kind)
+
+    def add(label: str, value: float | None, goal: str, ok: bool | None, note: str = "") -> None:
+        out.append(Target(label, value, goal, ok, note, kind))
+
+    if "manual" in modes and candidate != "manual":
+        m = mode_summary(runs, "manual", kind)
+        add(f"1. {name}: rings passed minus MANUAL's", float(s["passes"] - m["passes"]), ">= 0",
+            s["passes"] >= m["passes"], f"{s['passes']}/{s['runs']} vs {m['passes']}/{m['runs']}")
+        r = _ratio(s["median_time_to_pass_s"], m["median_time_to_pass_s"])
+        vm = comparison(runs, candidate, "manual", kind)
+        worst = [(_ratio(row["median_time_to_pass_s"],
+                         m["participants"].get(p, {}).get("median_time_to_pass_s")))
+                 for p, row in s["participants"].items()]
+        add(f"1. {name} / MANUAL: median time to pass", r, "<= 1.0", _le(r, 1.0),
+            f"paired median {_fmt3(vm['median_time_ratio'])} over {vm['timed_pairs']} pairs; "
+            f"worst participant {_fmt3(_max(worst))}")
+    if "continuous" in modes and candidate != "continuous":
+        c = mode_summary(runs, "continuous", kind)
+        r = _ratio(s["median_rms_omega_y_rad_s"], c["median_rms_omega_y_rad_s"])
+        add(f"2. {name} / CONTINUOUS: RMS omega_y (medians)", r, "<= 1.05", _le(r, 1.05),
+            f"{_fmt3(s['median_rms_omega_y_rad_s'])} vs {_fmt3(c['median_rms_omega_y_rad_s'])}")
+        r = _ratio(s["median_release_pitch_swing_deg"], c["median_release_pitch_swing_deg"])
+        add(f"2. {name} / CONTINUOUS: swing {RELEASE_SETTLE_S:g} s after release (medians)", r,
+            "<= 1.0", _le(r, 1.0), f"{_fmt3(s['median_release_pitch_swing_deg'])} vs "
+            f"{_fmt3(c['median_release_pitch_swing_deg'])} deg; worst participant "
+            f"{_fmt3(_worst(s, 'release_pitch_swing_deg'))} deg")
+    o = s["median_opposing_torque_share"]
+    add(f"3. {name}: yaw torque against a deflected yaw stick (median)", o, "<= 0.10",
+        _le(o, 0.10), f"worst participant {_pct(_worst(s, 'opposing_torque_share'), 1)}; "
+        f"worst flight {_pct(s['max_opposing_torque_share'], 1)}")
+    i = s["median_idle_while_steady_share"]
+    add(f"4. {name}: no action beyond MANUAL's mixing while steady and calm (median)", i,
+        ">= 0.50", None if i is None else i >= 0.5,
+        f"worst participant {_pct(_worst(s, 'idle_while_steady_share', high_is_bad=False), 1)}; "
+        f"against its own stick map {_pct(s['median_idle_while_steady_own_map_share'], 1)}")
+    return out
 
 
 def _pct(x: float | None, digits: int = 0) -> str:
@@ -266,6 +344,9 @@ def aggregate(runs: list[RunMetrics], candidate: str | None = None, paper: str =
         out["kinds"][kind] = {
             "modes": {m: mode_summary(runs, m, kind) for m in present},
             "comparisons": comps,
+            "goals": [{**asdict(t), "status": t.status}
+                      for t in hand_goals(runs, kind, candidate)]
+            if candidate is not None and candidate in present else [],
             "targets": [{**asdict(t), "status": t.status}
                         for t in targets(runs, kind, candidate, paper, turns)]
             if candidate is not None and candidate in present else [],
