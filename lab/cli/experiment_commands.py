@@ -64,6 +64,7 @@ def experiment_crossing(
     transport: Annotated[str, typer.Option(help="inprocess (fast) or zenoh (blimp sim --lockstep per flight).")] = "inprocess",
     rerun: Annotated[bool, typer.Option("--rerun/--no-rerun", help="Write runs/<name>.rrd per flight.")] = False,
     duration_max: Annotated[float, typer.Option(help="Longest flight, s (sim time).")] = 60.0,
+    rings: Annotated[str, typer.Option(help="single (one ring, 29 deg of turn) or hard (seed s flies ring s % 6: 35-120 deg of turn at 4-8 m).")] = "single",
     param: Annotated[list[str] | None, typer.Option("--param", help="Controller parameter KEY=VALUE (JSON value), repeatable; default: the defaults.")] = None,
     manoeuvres: Annotated[bool, typer.Option("--manoeuvres/--no-manoeuvres", help="Also fly the turn-authority and stick-sweep scripts.")] = True,
     manoeuvre_seeds: Annotated[int, typer.Option(help="Plant seeds per scripted manoeuvre.")] = 2,
@@ -84,6 +85,8 @@ def experiment_crossing(
         if transport not in ("inprocess", "zenoh"):
             raise CliError(f"--transport {transport!r}: use inprocess or zenoh")
         check_run_size(seeds, jobs, duration_max)
+        if rings not in ("single", "hard"):
+            raise CliError(f"--rings {rings!r}: use single or hard")
         if manoeuvre_seeds < 1:
             raise CliError("--manoeuvre-seeds must be at least 1")
         mode_list = _name_list(modes, "--modes")
@@ -99,7 +102,7 @@ def experiment_crossing(
         try:
             cfg = CrossingConfig(participants=_int_list(participants, "--participants"),
                                  modes=mode_list, pilot_kinds=_name_list(pilots, "--pilots"),
-                                 seeds=seeds, max_flight_s=duration_max,
+                                 seeds=seeds, max_flight_s=duration_max, ring_set=rings,
                                  controller_params=_param_dict(param))
             for label in cfg.modes:
                 cfg.controller_params_obj(label)
@@ -110,6 +113,7 @@ def experiment_crossing(
         argv = ("--out", str(out), "--seeds", str(seeds), "--participants", participants,
                 "--modes", modes, "--pilots", pilots, "--transport", transport,
                 "--rerun" if rerun else "--no-rerun", "--duration-max", f"{duration_max:g}",
+                "--rings", rings,
                 *(a for item in param or [] for a in ("--param", item)),
                 "--manoeuvres" if manoeuvres else "--no-manoeuvres",
                 *(("--manoeuvre-seeds", str(manoeuvre_seeds)) if manoeuvres else ()),

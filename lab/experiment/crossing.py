@@ -38,7 +38,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+import math
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -67,6 +68,23 @@ from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+HARD_RINGS: tuple[tuple[float, float], ...] = (
+    (4.0, 35.0), (5.5, -60.0), (7.0, 90.0), (4.5, -110.0), (6.0, 120.0), (8.0, -45.0))
+"""The harder ring set: (distance from the start m, bearing from the start heading deg). Each
+asks for 35-120 deg of heading change within 4-8 m, both ways, where the single ring asks 29 deg
+at 5.1 m; a short ring far to the side is where a capped turn rate lines up late. Flight `seed`
+flies ring `seed % 6`, so 6 seeds fly every ring once and 12 fly each twice with other noise."""
+
+
+def hard_ring(index: int, start_ned_m: tuple[float, float, float], start_yaw_rad: float,
+              radius_m: float) -> TargetRing:
+    """Ring `index % 6` of HARD_RINGS, at the start's altitude, passed away from the start."""
+    distance_m, bearing_deg = HARD_RINGS[index % len(HARD_RINGS)]
+    b = start_yaw_rad + math.radians(bearing_deg)
+    north, east = distance_m * math.cos(b), distance_m * math.sin(b)
+    return TargetRing(centre_ned_m=(start_ned_m[0] + north, start_ned_m[1] + east,
+                                    start_ned_m[2]),
+                      radius_m=radius_m, normal_ned=(north, east, 0.0))
 FLIGHT_MODES: tuple[str, ...] = DEFAULT_VARIANTS
 """The default variants of the experiment (the paper's comparison plus the peer)."""
 
@@ -80,6 +98,10 @@ class CrossingConfig(BaseModel):
         (4.5, 2.5, -1.5), description="Ring centre, world NED, m: bearing ~29 deg from the start."
     )
     ring_radius_m: float = Field(0.5, gt=0)
+    ring_set: Literal["single", "hard"] = Field(
+        "single", description="'single': the ring above in every flight; 'hard': flight seed s "
+        "flies ring s % 6 of HARD_RINGS (35-120 deg of turn from start_yaw_rad at 4-8 m, "
+        "ring_radius_m).")
     ring_normal_ned: Vec3 = Field(
         (4.5, 2.5, 0.0), description="Passage direction (start -> ring), normalised by the ring."
     )
@@ -131,14 +153,18 @@ class CrossingConfig(BaseModel):
             raise ValueError("a pilot kind is listed twice")
         return v
 
-    def ring(self) -> TargetRing:
+    def ring(self, seed: int = 0) -> TargetRing:
+        """The ring flight `seed` flies (the same for every seed with ring_set 'single')."""
+        if self.ring_set == "hard":
+            return hard_ring(seed, tuple(self.start_ned_m), self.start_yaw_rad,
+                             self.ring_radius_m)
         return TargetRing(centre_ned_m=self.ring_centre_ned_m, radius_m=self.ring_radius_m,
                           normal_ned=self.ring_normal_ned)
 
     def pilot_config(self, participant: int, seed: int, *, lockstep: bool = True,
                      pilot_kind: str = DEFAULT_PILOT_KIND) -> PilotConfig:
         return PilotConfig(input=synthetic_input(participant, pilot_kind), lockstep=lockstep,
-                           ring=self.ring(), synthetic_seed=pilot_seed(participant, seed))
+                           ring=self.ring(seed), synthetic_seed=pilot_seed(participant, seed))
 
     def plant_config(self, seed: int) -> PlantConfig:
         return PlantConfig(imu_rate_hz=self.imu_rate_hz, physics_rate_hz=self.physics_rate_hz,
@@ -216,7 +242,7 @@ def _assemble(config: CrossingConfig, participant: int, label: str, seed: int, t
               truths: list[VehicleTruth], imus: list[ImuSample], pilots: list[PilotCommand],
               statuses: list[Any], vehicle: VehicleParams, pilot_kind: str,
               pilot_events_t_s: list[float], release_t_s: float | None) -> FlightLog:
-    ring = config.ring()
+    ring = config.ring(seed)
     mode = VARIANTS[label].mode
     t = np.array([x.header.stamp_s for x in truths])
     position = np.array([x.position_m for x in truths])
@@ -334,7 +360,7 @@ def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode |
     vehicle = VehicleParams()
     pilot_cfg = config.pilot_config(participant, seed, pilot_kind=pilot_kind)
     source = make_synthetic_source(pilot_cfg.input.partition(":")[2], pilot_cfg)
-    ring = config.ring()
+    ring = config.ring(seed)
     passed: list[float] = []
 
     def sticks(t: float, truth: VehicleTruth) -> RawSticks | None:

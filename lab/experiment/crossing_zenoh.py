@@ -67,7 +67,7 @@ def sim_argv(config: CrossingConfig, participant: int, mode: Mode | str, seed: i
     """`blimp sim --lockstep` for one flight (pilot ring, seed and controller params via --set)."""
     label = mode.value if isinstance(mode, Mode) else mode
     variant = VARIANTS[label]
-    ring = config.ring()
+    ring = config.ring(seed)
     pilot_sets = [
         f"ring.centre_ned_m={json.dumps(list(ring.centre_ned_m))}",
         f"ring.radius_m={json.dumps(ring.radius_m)}",

@@ -205,7 +205,8 @@ class ReuseError(ValueError):
     """A results file given to reuse does not hold the same flights."""
 
 
-FLIGHT_DEFINING = ("ring_centre_ned_m", "ring_radius_m", "ring_normal_ned", "start_ned_m",
+FLIGHT_DEFINING = ("ring_centre_ned_m", "ring_radius_m", "ring_set", "ring_normal_ned",
+                   "start_ned_m",
                    "start_yaw_rad", "max_flight_s", "stop_after_pass_s", "imu_rate_hz",
                    "physics_rate_hz", "controller_params")
 """The config fields that, with (pilot kind, participant, seed, variant), decide a flight."""

@@ -16,7 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from lab.experiment.crossing import PHASE_NAMES, CrossingConfig, FlightLog, participant_name
+from lab.experiment.crossing import (
+    HARD_RINGS,
+    PHASE_NAMES,
+    CrossingConfig,
+    FlightLog,
+    participant_name,
+)
 from lab.experiment.metrics import RunMetrics
 from lab.experiment.rules import RULES
 from lab.experiment.tables import (  # noqa: F401  (_json_safe: the cache writes with it)
@@ -71,7 +77,10 @@ def write_tables(out: Path, config: CrossingConfig, runs: list[RunMetrics], tran
         + (f"; wall time {wall_s:.0f} s" if wall_s is not None else "")
         + (f" (load: {load})" if load else "") + ".  ",
         f"Variants: {variants}.  ",
-        f"Ring: centre {tuple(config.ring_centre_ned_m)} m NED, radius {config.ring_radius_m} m; "
+        (f"Rings: the hard set (flight seed s flies ring s % 6 of (distance m, bearing deg) "
+         f"{list(HARD_RINGS)}), radius {config.ring_radius_m} m; " if config.ring_set == "hard"
+         else f"Ring: centre {tuple(config.ring_centre_ned_m)} m NED, radius "
+         f"{config.ring_radius_m} m; ") +
         f"start {tuple(config.start_ned_m)}, yaw {config.start_yaw_rad}; max flight "
         f"{config.max_flight_s:.0f} s, stop {config.stop_after_pass_s:g} s after the pass.  ",
         "Pilots: lab/pilots/kinds.py (`discrete`, `analog`, `analog-no-persistence`), the "
