@@ -51,6 +51,10 @@ class ControllerStatus(Frozen):
         description="The six motor outputs sent with this step."
     )
     saturated: bool = Field(description="The mixer could not meet the demand exactly.")
+    param_preset: str = Field(
+        "paper", max_length=32,
+        description="The parameter preset the window settings match ('paper': ASSIST as the "
+        "paper states it; 'custom': none), set by `blimp param preset NAME`.")
     pilot_age_s: NonNegative | None = Field(None, description="Age of the latest pilot command, s.")
     step_latency_s: NonNegative | None = Field(
         None, description="Host time from the input's arrival to this output, s."

@@ -52,6 +52,7 @@ app.command()(tool_commands.stop)
 param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
 param_app.command("list")(tool_commands.param_list)
+param_app.command("preset")(tool_commands.param_preset)
 app.command()(tool_commands.bench)
 app.command("sim-plots")(tool_commands.sim_plots)
 

@@ -138,6 +138,27 @@ def param_set(
     guarded(main)
 
 
+def param_preset(
+    name: Annotated[str, typer.Argument(help="A preset: paper (the defaults), held-repeat, pid-through.")],
+    vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
+) -> None:
+    """Set a named preset of parameters (a departure from the paper has a name; the status
+    reports the preset the values match as param_preset)."""
+
+    def main() -> int:
+        from services.controller.presets import preset_values
+
+        check_vehicle_id(vehicle_id)
+        try:
+            values = preset_values(name)
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
+        return _param_query(vehicle_id, connect, {"op": "set", "source": "ground",
+                                                 "values": values})
+
+    guarded(main)
+
+
 def param_list(
     vehicle_id: VehicleOpt = "blimp1", connect: ConnectOpt = None,
     offline: Annotated[bool, typer.Option("--offline", help="Print the defaults; ask no controller.")] = False,

@@ -58,6 +58,7 @@ from services.controller.laws import Demand, EntryState, FlightMode, LawContext
 from services.controller.mixer import Mixer
 from services.controller.modes import DEFAULT_FLIGHT_MODE, ModeMachine, ModeState
 from services.controller.params import ControllerParams
+from services.controller.presets import active_preset
 from services.controller.stabiliser import YawLagModel
 from services.controller.step import NEUTRAL_THROTTLE, STATUS_FIELDS, ControllerStep, Throttle6
 
@@ -217,6 +218,7 @@ class HybridController:
             self._window.configure(params.window, params.events)
 
     def _configure(self, p: ControllerParams, first: bool = False) -> None:
+        self._preset = active_preset(p)
         m = self._modes
         m.pilot_timeout_s = p.safety.pilot_timeout_s
         m.failsafe_disarm_s = p.safety.failsafe_disarm_s
@@ -319,7 +321,8 @@ class HybridController:
         law = self._laws[ms.flight_mode]
         window = IDLE_STATE
         if law.windowed:
-            self._window.set_law_policy(law.release_tail_s, law.tail_fade_s, law.protect_window)
+            self._window.set_law_policy(law.release_tail_s, law.tail_fade_s, law.protect_window,
+                                        law.hand_back, law.pid_in_stabilising)
             window = self._window.update(t_s, sticks, forced=forced)
         lagging = self._lag.torque_n_m
         ctx = LawContext(
@@ -354,6 +357,7 @@ class HybridController:
         ref = window.reference if law.windowed else sticks
         return ControllerStep(
             arming=ms.arming,
+            param_preset=self._preset,
             flight_mode=ms.flight_mode,
             throttle_norm=mix.throttle_norm,
             window_phase=window.phase,
@@ -523,6 +527,7 @@ class HybridController:
         self._delivered, self._feedback = (0.0, 0.0, 0.0), (0.0, 0.0)
         return ControllerStep(
             arming=ms.arming,
+            param_preset=self._preset,
             flight_mode=ms.flight_mode,
             throttle_norm=NEUTRAL_THROTTLE,
             window_phase=WindowPhase.IDLE,

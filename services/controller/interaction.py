@@ -6,8 +6,9 @@ it says whether this sample is a command event, which window phase runs, and wha
 - STABILISING: the stabiliser (`stabilising_active`, false in the last
   `stabiliser_release_before_end_s` of the phase), and the PID if `pid_in_stabilising_phase`.
 - IDLE: nothing automatic; the sticks alone, through the law's fixed stick map.
-When control is handed back (`window.hand_back`): 'repeat' runs windows back to back while any
-stick is held; 'literal' runs one window per event. A law may ask for a release tail
+When control is handed back (`window.hand_back`, or the law's own declared policy): 'repeat'
+runs windows back to back while any stick is held; 'literal' (the paper, the default) runs one
+window per event. A law may ask for a release tail
 (`tail_s`): after the sticks centre, windows continue for `tail_s` in either reading, and
 `fade` (1 inside windows) falls linearly to 0 over the tail's last `tail_fade_s`, so the
 automatic action fades out instead of stopping at once. Pure; time is the sample time passed in.
@@ -64,6 +65,8 @@ class InteractionWindow:
         "_tail_fade_s",
         "_centred_at_s",
         "_was_active",
+        "_hand_back",
+        "_pid_in_stabilising",
     )
 
     def __init__(
@@ -77,6 +80,8 @@ class InteractionWindow:
         self._scheduler = WindowScheduler(window.window_s, window.balancing_s)
         self._events = CommandEventDetector()
         self._window = window
+        self._hand_back: str | None = None
+        self._pid_in_stabilising: bool | None = None
         self.configure(window, events or EventParams())
         self.set_law_policy(tail_s, tail_fade_s)
 
@@ -105,11 +110,15 @@ class InteractionWindow:
         self._was_active = False
 
     def set_law_policy(
-        self, tail_s: float = 0.0, tail_fade_s: float = 0.0, protect_window: bool = False
+        self, tail_s: float = 0.0, tail_fade_s: float = 0.0, protect_window: bool = False,
+        hand_back: str | None = None, pid_in_stabilising: bool | None = None,
     ) -> None:
-        """What the law now flying asks of the window: a release tail (0: none, the paper) and
+        """What the law now flying asks of the window: a release tail (0: none, the paper),
         whether events may cut its windows short (`protect_window`: never; else the first
-        `window.protected_s` of each window is protected)."""
+        `window.protected_s` of each window is protected), and its own hand-back reading and PID
+        policy (None: the `window` section's, which is the paper's by default)."""
+        self._hand_back = hand_back
+        self._pid_in_stabilising = pid_in_stabilising
         self._tail_s = tail_s
         self._tail_fade_s = min(tail_fade_s, tail_s)
         w = self._window
@@ -138,12 +147,15 @@ class InteractionWindow:
         in_tail = (
             self._centred_at_s is not None and t_s - self._centred_at_s + TIME_EPS_S < self._tail_s
         )
-        repeat = (active and self._window.hand_back == "repeat") or in_tail
+        hand_back = self._window.hand_back if self._hand_back is None else self._hand_back
+        repeat = (active and hand_back == "repeat") or in_tail
         s = self._scheduler.update(t_s, event, repeat)
         phase = s.phase
         w = self._window
+        pid_through = (w.pid_in_stabilising_phase if self._pid_in_stabilising is None
+                       else self._pid_in_stabilising)
         balancing = phase is WindowPhase.BALANCING or (
-            phase is WindowPhase.STABILISING and w.pid_in_stabilising_phase
+            phase is WindowPhase.STABILISING and pid_through
         )
         stabilising = phase is WindowPhase.STABILISING and (
             s.time_in_window_s + TIME_EPS_S < w.window_s - w.stabiliser_release_before_end_s

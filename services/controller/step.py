@@ -43,6 +43,7 @@ class ControllerStep:
     balance_force_n: float
     saturated: bool
     failsafe: FailsafeState
+    param_preset: str = "paper"
     stop: str | None = None
     internal_faults: int = 0
     # Diagnostics beyond ControllerStatus (for experiments and tests).

@@ -14,13 +14,21 @@ import pytest
 
 from schemas.common import Mode, WindowPhase
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.presets import preset_values
 from services.driver.physics.state import BlimpState
 from tests.controller.harness import LoopResult, constant, run_closed_loop, swing_amplitude_rad
 
 SURGE = 0.5
 
 
+HELD_REPEAT = apply_param_update(ControllerParams(), preset_values("held-repeat"))
+"""ASSIST with windows back to back while a stick is held: the reading that damps a held
+stick (the paper's literal reading hands the vehicle back after one window; test_windows)."""
+
+
 def forward_step(mode: Mode, noisy: bool = False, **kw: object) -> LoopResult:
+    if mode is Mode.ASSIST:
+        kw.setdefault("params", HELD_REPEAT)
     return run_closed_loop(
         constant((SURGE, 0.0, 0.0, 0.0), 0.5), 10.0, mode=mode, noisy_imu=noisy, seed=3, **kw
     )
@@ -49,9 +57,7 @@ def test_assist_holds_the_balanced_pitch_with_far_less_swing_than_manual(noisy):
 
 @pytest.mark.parametrize("pid_in_stab", [True, False])
 def test_pid_in_stabilising_phase_both_ways_damp(pid_in_stab):
-    params = apply_param_update(
-        ControllerParams(), {"window.pid_in_stabilising_phase": pid_in_stab}
-    )
+    params = apply_param_update(HELD_REPEAT, {"window.pid_in_stabilising_phase": pid_in_stab})
     r = forward_step(Mode.ASSIST, params=params)
     amp = swing_amplitude_rad(r, 3.0, 10.0)
     print(f"\npid_in_stabilising_phase={pid_in_stab}: swing {math.degrees(amp):.3f} deg")
@@ -97,7 +103,8 @@ def test_initial_yaw_spin_is_brought_under_the_deadband(surge):
 
 def test_held_yaw_stick_turns_in_steps_instead_of_spinning_up():
     duration = 10.0
-    assist = run_closed_loop(constant((0.0, 0.0, 0.0, 1.0), 0.5), duration, mode=Mode.ASSIST)
+    assist = run_closed_loop(constant((0.0, 0.0, 0.0, 1.0), 0.5), duration, mode=Mode.ASSIST,
+                             params=HELD_REPEAT)
     manual = run_closed_loop(constant((0.0, 0.0, 0.0, 1.0), 0.5), duration, mode=Mode.MANUAL)
     k0 = 50
     windows = assist.steps[-1].window_count - assist.steps[k0].window_count + 1

@@ -17,6 +17,7 @@ from services.common.vehicle import VehicleParams
 from services.controller.core import HybridController
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.presets import preset_values
 from services.controller.step import STATUS_FIELDS, ControllerStep
 from tests.controller.samples import imu
 
@@ -94,7 +95,8 @@ def test_assist_window_phases_at_100_hz():
     fly(c, 0.01, 99)  # the arming window has long ended
     steps = fly(c, 1.0, 30, surge_norm=0.5) + fly(c, 1.3, 30)
     phases = [s.window_phase for s in steps]
-    assert phases[:30] == [B] * 10 + [S] * 10 + [B] * 10  # held: back to back
+    # The paper: one window per event, then the stick alone although it is still held.
+    assert phases[:30] == [B] * 10 + [S] * 10 + [ID] * 10
     # Release at 1.30 is an event: a window from 1.30 to 1.50, then idle.
     assert phases[30:] == [B] * 10 + [S] * 10 + [ID] * 10
     assert steps[0].command_event and steps[0].command_surge_norm == 0.5
@@ -333,7 +335,9 @@ def _tilted_assist(params: ControllerParams, pitch_rad: float) -> HybridControll
 
 
 def test_only_a_surge_event_resets_the_pitch_integrator():
-    c = _tilted_assist(ControllerParams(), 0.1)  # a small error: the PID is not at its limit
+    # Windows back to back while the surge is held (preset held-repeat), so the integrator
+    # builds up; a small error: the PID is not at its limit.
+    c = _tilted_assist(apply_param_update(ControllerParams(), preset_values("held-repeat")), 0.1)
     ki = c.params.balancing.ki_n_per_rad_s
     t = 1.0
     for _ in range(40):  # surge held: windows back to back, the pitch integrator builds up

@@ -19,7 +19,10 @@ def test_defaults_are_the_papers_window():
     p = ControllerParams()
     assert (p.window.window_s, p.window.balancing_s, p.window.stabilising_s) == (0.2, 0.1, 0.1)
     assert p.safety.pilot_timeout_s == 0.5
-    assert p.window.hand_back == "repeat"
+    # ASSIST is the paper, literally: one window per event, the PID in the balancing phase.
+    assert p.window.hand_back == "literal"
+    assert p.window.pid_in_stabilising_phase is False
+    assert p.window.protected_s == p.window.balancing_s  # preempts outside the balancing phase
 
 
 def test_every_field_has_a_description():

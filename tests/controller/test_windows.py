@@ -125,14 +125,14 @@ def _phases(w: InteractionWindow, sticks_at, t0: float, n: int) -> list[WindowPh
 
 
 def test_repeat_runs_windows_back_to_back_while_a_stick_is_held():
-    p = ControllerParams()
+    p = apply_param_update(ControllerParams(), {"window.hand_back": "repeat"})
     w = InteractionWindow(p.window, p.events)
     phases = _phases(w, lambda t: (0.5, 0.0, 0.0, 0.0), 0.0, 100)
     assert WindowPhase.IDLE not in phases
 
 
 def test_literal_hands_back_after_each_window_even_while_held():
-    p = apply_param_update(ControllerParams(), {"window.hand_back": "literal"})
+    p = ControllerParams()  # the default: the paper's reading
     w = InteractionWindow(p.window, p.events)
     phases = _phases(w, lambda t: (0.5, 0.0, 0.0, 0.0), 0.0, 100)
     assert phases[:20] == [B] * 10 + [S] * 10 and set(phases[20:]) == {ID}

@@ -23,12 +23,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
+from schemas.common import WindowPhase
+from services.controller.balancing import BalanceOutput
 from services.controller.events import Sticks
 from services.controller.interaction import WindowState
 
 if TYPE_CHECKING:
     from services.common.vehicle import VehicleParams
-    from services.controller.balancing import BalanceOutput, BalancingController
+    from services.controller.balancing import BalancingController
     from services.controller.mixer import Mixer
     from services.controller.params import ControllerParams
 
@@ -130,7 +132,14 @@ def windowed_balance(pid: BalancingController, ctx: LawContext, window: WindowSt
         pid.roll.reset()
     if window.balancing_active:
         return balance_step(pid, ctx, surge, sway)
-    return pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+    idle = pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+    if window.phase is WindowPhase.STABILISING:
+        # The paper's PID runs in the balancing phase only; through the stabilising phase its
+        # trim (the integral, in force units) is held, so the planar force does not step down
+        # at 100 ms (a seeded trim carries a mode switch's force; dropping it was a bump).
+        return BalanceOutput(pid.pitch.integral, pid.roll.integral, idle.pitch_target_rad,
+                             idle.pitch_error_rad, idle.roll_target_rad, idle.roll_error_rad)
+    return idle
 
 
 class FlightMode(Protocol):
@@ -142,6 +151,10 @@ class FlightMode(Protocol):
     tail_fade_s: float
     protect_window: bool
     """No event cuts this law's windows short (its stick map runs in every phase)."""
+    hand_back: str | None
+    """The law's own hand-back reading ('repeat' | 'literal'; None: the `window` section's)."""
+    pid_in_stabilising: bool | None
+    """The balancing PID through the stabilising phase (None: the `window` section's)."""
 
     def __init__(self, params: ControllerParams, mixer: Mixer,
                  vehicle: VehicleParams) -> None: ...

@@ -32,6 +32,10 @@ class AssistLaw:
     release_tail_s = 0.0
     tail_fade_s = 0.0
     protect_window = False
+    # The paper's window, read from the `window` section (its defaults are the paper's; every
+    # departure is a named preset, services/controller/presets.py).
+    hand_back: str | None = None
+    pid_in_stabilising: bool | None = None
 
     def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._mixer = mixer

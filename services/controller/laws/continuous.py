@@ -24,6 +24,8 @@ class ContinuousLaw:
     release_tail_s = 0.0
     tail_fade_s = 0.0
     protect_window = False
+    hand_back = None
+    pid_in_stabilising = None
 
     def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._mixer = mixer

@@ -17,6 +17,8 @@ class ManualLaw:
     release_tail_s = 0.0
     tail_fade_s = 0.0
     protect_window = False
+    hand_back = None
+    pid_in_stabilising = None
 
     def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._fx_n, self._fy_n, self._mz_n_m = mixer.fx_max_n, mixer.fy_max_n, mixer.mz_max_n_m
