@@ -44,15 +44,32 @@ def _v(label: str, mode: Mode, description: str, params: dict[str, Any] | None =
 VARIANTS: dict[str, Variant] = {
     v.label: v for v in (
         _v("manual", Mode.MANUAL, "sticks straight to the motors (the paper's baseline)"),
-        _v("assist", Mode.ASSIST, "the paper's hybrid controller, windows repeat while a "
-           "stick is held ('handed back' only with the sticks centred)"),
+        _v("assist", Mode.ASSIST, "the paper's hybrid controller as the paper states it (the "
+           "defaults, preset 'paper'): one window per command event, then the sticks alone"),
+        _v("assist-repeat", Mode.ASSIST, "the paper's hybrid controller under preset "
+           "held-repeat: windows back to back while a stick is held, PID through the "
+           "stabilising phase", {"window.hand_back": "repeat",
+                                 "window.pid_in_stabilising_phase": True}),
         _v("assist-literal", Mode.ASSIST, "the paper's hybrid controller, one window per "
-           "command event, then the sticks alone (the paper's words)",
+           "command event, then the sticks alone (the paper's words; the defaults now)",
            {"window.hand_back": "literal"}),
         _v("assist_rate", Mode.ASSIST_RATE, "yaw stick as a turn-rate request in the window",
            rate_param="assist_rate.max_yaw_rate_rad_s"),
         _v("assist_turn", Mode.ASSIST_TURN, "the default: a turn-rate stick map the pilot owns, "
            "feedback in the window and a fading tail after the sticks centre",
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-classic", Mode.ASSIST_TURN, "ASSIST_TURN as issue 22 measured it "
+           "(0.4 rad/s at full stick, linear, 0.85 planar authority, windows back to back "
+           "while a stick is held)",
+           {"turn.max_yaw_rate_rad_s": 0.4, "turn.expo": 0.0, "turn.shaping": "none",
+            "turn.planar_authority_fraction": 0.85, "turn.hand_back": "repeat"},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-shaped", Mode.ASSIST_TURN, "ASSIST_TURN with the turn authority "
+           "measured on the vehicle (1.2 rad/s at full stick, expo keeping 0.4 rad/s per unit "
+           "near centre), the pilot's commands ZV-shaped against the swing, MANUAL's planar "
+           "authority, one window per command event plus the release tail",
+           {"turn.max_yaw_rate_rad_s": 1.2, "turn.expo": 2.0 / 3.0, "turn.shaping": "zv",
+            "turn.planar_authority_fraction": 1.0, "turn.hand_back": "literal"},
            rate_param="turn.max_yaw_rate_rad_s"),
         _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)",
            rate_param="continuous.max_yaw_rate_rad_s"),

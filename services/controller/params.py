@@ -71,11 +71,12 @@ class WindowParams(_Section):
         json_schema_extra=meta("s"),
     )
     hand_back: Literal["repeat", "literal"] = Field(
-        "repeat",
+        "literal",
         description="When control is handed back: 'repeat' runs windows back to back while any "
         "stick is held (the human has the vehicle alone only with the sticks centred); "
         "'literal' (the paper's words) runs one window per command event, then the sticks alone "
-        "until the next event, even while a stick is held.",
+        "until the next event, even while a stick is held (the default: ASSIST is the paper; "
+        "'repeat' is the preset held-repeat).",
         json_schema_extra=meta(""),
     )
     protected_s: float = Field(
@@ -90,9 +91,10 @@ class WindowParams(_Section):
         json_schema_extra=meta("s"),
     )
     pid_in_stabilising_phase: bool = Field(
-        True,
+        False,
         description="Keep the pitch PID running through the stabilising phase (it damps the "
-        "swing further); false runs it in the balancing phase only, as the paper states.",
+        "swing further: the presets held-repeat and pid-through); false (the default) runs it in "
+        "the balancing phase only, as the paper states.",
         json_schema_extra=meta(""),
     )
     stabiliser_release_before_end_s: float = Field(
@@ -324,7 +326,7 @@ class TurnParams(_Section):
     max_yaw_rate_rad_s: float = Field(
         0.4,
         gt=0.0,
-        le=1.0,
+        le=2.0,
         description="Turn rate requested at full yaw stick, rad/s (ArduPilot Blimp: 0.5; 0.4 "
         "keeps the stop after a release within ~0.6 s at the 0.71 rad/s^2 of surge 0.4).",
         json_schema_extra=meta("rad/s"),
@@ -359,6 +361,36 @@ class TurnParams(_Section):
         le=1.0,
         description="Balancing-phase yaw torque per rad/s of (reference - omega_z), N m s/rad.",
         json_schema_extra=meta("N m s/rad"),
+    )
+    expo: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="Stick-to-rate curve: r = max_yaw_rate ((1 - expo) y + expo y^3); 0 is "
+        "linear, larger keeps small sticks fine while full stick reaches max_yaw_rate.",
+        json_schema_extra=meta("fraction"),
+    )
+    shaping: Literal["none", "zv"] = Field(
+        "none",
+        description="'zv' shapes the pilot's surge, sway and turn-rate commands with a "
+        "zero-vibration shaper on the vehicle's swing (two steps half a period apart), so the "
+        "pilot's own commands do not ring the pendulum; 'none' passes them straight.",
+        json_schema_extra=meta(""),
+    )
+    planar_authority_fraction: float = Field(
+        0.85,
+        gt=0.0,
+        le=1.0,
+        description="Full surge/sway stick commands this fraction of the full planar force in "
+        "ASSIST_TURN (MANUAL: 1; the rest is yaw and PID headroom).",
+        json_schema_extra=meta("fraction"),
+    )
+    hand_back: Literal["repeat", "literal"] = Field(
+        "repeat",
+        description="ASSIST_TURN's own window policy: 'repeat' runs windows back to back while a "
+        "stick is held; 'literal' one window per command event (then the stick map alone), "
+        "plus the release tail.",
+        json_schema_extra=meta(""),
     )
     protect_window: bool = Field(
         True,
@@ -403,12 +435,14 @@ class TransferParams(_Section):
         description="A rate mode entered mid-turn (ASSIST_RATE, ASSIST_TURN, CONTINUOUS) starts "
         "its rate reference at the measured yaw rate and joins the stick's rate at most this "
         "fast, rad/s^2; 0.1 asks Iz a = 0.0006 N m, a tenth of the yaw authority.",
+        json_schema_extra=meta("rad/s^2"),
     )
     feedback_blend_s: float = Field(
         0.5, ge=0.0, le=2.0,
         description="After a mode is entered its planar feedback (the balancing PID's force) "
         "is blended in from what the previous mode's was over this time, s: the new PID acts "
         "on a swing the old mode left without a step in force (0: at once).",
+        json_schema_extra=meta("s"),
     )
 
 

@@ -31,6 +31,7 @@ from services.controller.balancing import BalancingController
 from services.controller.laws import Demand, EntryState, LawContext, windowed_balance
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams
+from services.controller.shaping import ZvShaper, swing_of
 from services.controller.stabiliser import BangBangStabiliser
 
 JOINED_RAD_S = 0.01
@@ -46,6 +47,11 @@ def yaw_drag_n_m_s(vehicle: VehicleParams) -> float:
 
 class AssistTurnLaw:
     windowed = True
+    # Its declared window policy: `turn.hand_back` (its stick map runs in every phase, so
+    # back-to-back windows cannot be felt as a change of authority), the PID through the
+    # stabilising phase.
+    hand_back = "repeat"
+    pid_in_stabilising = True
 
     def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._mixer = mixer
@@ -58,6 +64,10 @@ class AssistTurnLaw:
         self._accel = 0.0
         self._joining_yaw: float | None = None
         """The yaw stick at `enter` while the reference joins its rate (None: joined)."""
+        period_s, zeta = swing_of(vehicle)
+        self._shapers = (ZvShaper(period_s, zeta), ZvShaper(period_s, zeta),
+                         ZvShaper(period_s, zeta))
+        """Surge, sway and the requested turn rate (turn.shaping = 'zv')."""
         self.configure(params)
 
     def configure(self, params: ControllerParams) -> None:
@@ -66,13 +76,16 @@ class AssistTurnLaw:
         self.release_tail_s = turn.release_tail_s
         self.tail_fade_s = turn.tail_fade_s
         self.protect_window = turn.protect_window
+        self.hand_back = turn.hand_back
+        self._expo = turn.expo
+        self._shaping = turn.shaping == "zv"
         self._pid.retune(balancing)
         self._bang.deadband_rad_s = stabiliser.deadband_rad_s
         self._bang.hysteresis_rad_s = stabiliser.hysteresis_rad_s
         self._u_fraction = stabiliser.u_fraction
         self._lag_s = stabiliser.motor_lag_anticipation_s
-        self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
-        self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
+        self._fx_n = turn.planar_authority_fraction * mixer.fx_max_n
+        self._fy_n = turn.planar_authority_fraction * mixer.fy_max_n
         self._drag = turn.yaw_drag_fraction * yaw_drag_n_m_s(self._vehicle)
         self._max_rate = turn.max_yaw_rate_rad_s
         self._accel_max = turn.yaw_accel_rad_s2
@@ -92,7 +105,15 @@ class AssistTurnLaw:
         self._r_ref = 0.0 if entry.from_neutral else measured  # never beyond the stick's range
         self._accel = 0.0
         self._joining_yaw = entry.sticks[3]
+        # The shapers start as if the current sticks had always been held (no step at entry).
+        self._shapers[0].reset(surge)
+        self._shapers[1].reset(sway)
+        self._shapers[2].reset(self._rate_request(entry.sticks[3]))
         return None
+
+    def _rate_request(self, yaw_norm: float) -> float:
+        """The stick-to-rate curve (expo): fine near centre, max_yaw_rate at full stick."""
+        return self._max_rate * ((1.0 - self._expo) * yaw_norm + self._expo * yaw_norm ** 3)
 
     def exit(self) -> None:
         self._bang.reset()
@@ -105,10 +126,10 @@ class AssistTurnLaw:
             "rate_reference": self._r_ref,
         }
 
-    def _stick_map_mz(self, yaw_norm: float, dt: float) -> float:
-        """Advance the rate reference and return the map's torque (sticks only, no state)."""
+    def _stick_map_mz(self, yaw_norm: float, r_cmd: float, dt: float) -> float:
+        """Advance the rate reference towards `r_cmd` (the shaped request) and return the
+        map's torque (sticks only, no state)."""
         if dt > 0.0:
-            r_cmd = yaw_norm * self._max_rate
             limit = self._accel_max
             if self._joining_yaw is not None:
                 # After `enter`: join the stick's rate gently, until reached or the stick moves
@@ -127,11 +148,18 @@ class AssistTurnLaw:
     def demand(self, ctx: LawContext) -> Demand:
         w = ctx.window
         surge, sway, _, yaw = ctx.sticks
-        mz_map = self._stick_map_mz(yaw, ctx.dt_s)
-        fx_map, fy_map = surge * self._fx_n, sway * self._fy_n
+        r_cmd = self._rate_request(yaw)
+        if self._shaping:
+            shaped_surge = self._shapers[0].update(ctx.t_s, surge)
+            shaped_sway = self._shapers[1].update(ctx.t_s, sway)
+            r_cmd = self._shapers[2].update(ctx.t_s, r_cmd)
+        else:
+            shaped_surge, shaped_sway = surge, sway
+        mz_map = self._stick_map_mz(yaw, r_cmd, ctx.dt_s)
+        fx_map, fy_map = shaped_surge * self._fx_n, shaped_sway * self._fy_n
         if w.phase is WindowPhase.IDLE:
             self._bang.reset()
-            bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+            bal = self._pid.idle_output(shaped_surge, shaped_sway, ctx.pitch_rad, ctx.roll_rad)
             return Demand(
                 fx_map,
                 fy_map,
@@ -141,7 +169,7 @@ class AssistTurnLaw:
                 bal.pitch_error_rad,
                 rate_setpoint_rad_s=self._r_ref,
             )
-        bal = windowed_balance(self._pid, ctx, w, surge, sway)
+        bal = windowed_balance(self._pid, ctx, w, shaped_surge, shaped_sway)
         fade = w.fade
         dfx, dfy = fade * bal.delta_fx_n, fade * bal.delta_fy_n
         fx, fy = fx_map + dfx, fy_map + dfy
