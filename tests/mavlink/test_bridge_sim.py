@@ -153,7 +153,7 @@ def statustext(session: Session, containing: str, since: float, timeout_s: float
 def test_a_safety_parameter_is_locked_while_armed_and_set_once_disarmed(session: Session):
     gcs, sysid = session.gcs, session.sysid
     disarmed(session)
-    wait_status(session, lambda s: s.mode is Mode.DISARMED, timeout_s=10)  # FAILSAFE is armed
+    wait_status(session, lambda s: not s.armed, timeout_s=10)  # a failsafe is armed
     with Sticks(gcs, sysid):
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
@@ -170,7 +170,7 @@ def test_a_safety_parameter_is_locked_while_armed_and_set_once_disarmed(session:
                             since=t).param_value == pytest.approx(0.31)
         t = gcs.command(sysid, ARM, 0)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
-        wait_status(session, lambda s: s.mode is Mode.DISARMED, timeout_s=2)
+        wait_status(session, lambda s: not s.armed, timeout_s=2)
     t = gcs.param_set(sysid, "FS_PILOT_T", 0.6)
     assert gcs.wait_for("PARAM_VALUE", lambda m: m.param_id == "FS_PILOT_T",
                         since=t).param_value == pytest.approx(0.6)

@@ -7,7 +7,7 @@ from schemas.imu import ImuSample
 from schemas.motors import MotorCommand
 from schemas.pilot import PilotCommand
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
-from services.common.bus import MemoryBus
+from services.common.memory_bus import MemoryBus
 from services.common.runtime import DeadlineLoop, ServiceRuntime
 from services.controller.service import ControllerConfig, ControllerNode
 
@@ -77,7 +77,9 @@ def test_imu_watchdog_neutralises_armed_motors():
         imu_pub.put(_imu(k))
     assert motors[-1].armed, "armed and flying before the IMU stops"
     node.check_imu_watchdog(node.imu_arrival_s + 1.0)
-    assert not motors[-1].armed and sum(motors[-1].throttle_norm) == 0.0
+    # Failsafe: still armed (reported as it is), every motor at zero.
+    assert sum(motors[-1].throttle_norm) == 0.0
+    assert node.last_status is not None and node.last_status.failsafe.value == "imu_lost"
 
 
 def test_deadline_loop_counts_overruns_without_bursting():

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from schemas.common import WindowPhase
 from services.controller.balancing import BalanceOutput
-from services.controller.events import Sticks
+from services.controller.events import StickAxes
 from services.controller.interaction import WindowState
 
 if TYPE_CHECKING:
@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 class EntryState:
     """What a mode is entered from: the measured state and what the motors were getting."""
 
-    sticks: Sticks
+    sticks: StickAxes
     roll_rad: float
     pitch_rad: float
     roll_rate_rad_s: float
@@ -72,7 +72,7 @@ class LawContext:
     t_s: float
     dt_s: float
     """Interval to integrate over, s (0 for a repeated stamp or after a gap)."""
-    sticks: Sticks
+    sticks: StickAxes
     """The raw sticks (surge, sway, heave, yaw): the thrust follows them at once."""
     roll_rad: float
     pitch_rad: float

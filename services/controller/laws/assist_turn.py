@@ -101,8 +101,7 @@ class AssistTurnLaw:
         # From another mode: continue its turn. From neutral motors (sticks centred, nothing
         # delivered): start at rest, so the stick map keeps depending on the sticks alone and the
         # windows' feedback stops a residual rotation, as at any other time.
-        measured = max(-self._max_rate, min(self._max_rate, entry.yaw_rate_rad_s))
-        self._r_ref = 0.0 if entry.from_neutral else measured  # never beyond the stick's range
+        self._r_ref = 0.0 if entry.from_neutral else entry.yaw_rate_rad_s
         self._accel = 0.0
         self._joining_yaw = entry.sticks[3]
         # The shapers start as if the current sticks had always been held (no step at entry).
@@ -141,6 +140,11 @@ class AssistTurnLaw:
                     limit = self._join_accel
             want = (r_cmd - self._r_ref) / max(self._tau, dt)
             accel = max(-limit, min(limit, want))
+            if self._joining_yaw is not None and accel * self._r_ref < 0.0:
+                # Slowing the turn it took over: no faster than the yaw drag alone slows it, so
+                # the join never pushes against the turn (the map's torque keeps its sign).
+                coast = self._drag * abs(self._r_ref) / self._iz
+                accel = max(-coast, min(coast, accel))
             self._r_ref += accel * dt
             self._accel = accel
         return self._iz * self._accel + self._drag * self._r_ref
