@@ -35,10 +35,10 @@ on the recorded truth and checks that it gives the recorded sticks.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-import math
 from typing import Any, Literal
 
 import numpy as np

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from lab.experiment.flightlog import FlightLog, participant_name
+from lab.experiment.hand_measures import idle_while_steady_share, opposing_torque_share
 from lab.experiment.signals import (  # noqa: F401  (re-exported: the measures' one entry)
     DISTINCT_PEAK_RATIO,
     PEAK_BAND_HZ,
@@ -60,7 +61,6 @@ from lab.experiment.signals import (  # noqa: F401  (re-exported: the measures' 
     trailing_mean,
     wrap_pi,
 )
-from lab.experiment.hand_measures import idle_while_steady_share, opposing_torque_share
 from lab.experiment.variants import VARIANTS
 from lab.experiment.window_measures import (  # noqa: F401  (re-exported)
     AUTO_ACTION_TOL,

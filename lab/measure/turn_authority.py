@@ -4,16 +4,16 @@ Measured on the project's physics model with the motors' lag (not a test: prints
     .venv/bin/python -m lab.measure.turn_authority [--swing-rms-rad-s 0.03] [--hold-s 6]
 
 Yaw: for each surge stick (0, 0.4, 0.8 of the full planar force, reached through a ZV shaper and
-held SETTLE_S first) and each requested rate r, the turn law's own stick map, open loop: a rate reference that follows r with
-`turn.rate_time_constant_s` at most `turn.yaw_accel_rad_s2`, and the torque that turns the
-modelled blimp along it (Iz dr/dt + D_z r, the mixer giving what is left after the surge), held
-`--hold-s`. Over the hold's last half: the mean yaw rate reached, and the RMS of the swing rates
-(omega_x, omega_y with their slow part removed over one swing period: the oscillation the turn
-excites, not the steady bank). The largest rate held, per surge: the largest r reached within
-10 % whose swing RMS stays at or below `--swing-rms-rad-s` (the damping goal: CONTINUOUS's RMS
-omega_y in the crossing flights is about 0.03 rad/s, so a turn that excites more than that
-alone cannot meet it) and whose stop leaves at most `--release-swing-deg` of roll swing 3 s
-after the stick is centred (the bank of a turn, asin(u r / g), unwinds into the pendulum).
+held SETTLE_S first) and each requested rate r, the turn law's own stick map, open loop: a rate
+reference that follows r with `turn.rate_time_constant_s` at most `turn.yaw_accel_rad_s2`, and the
+torque that turns the modelled blimp along it (Iz dr/dt + D_z r, the mixer giving what is left
+after the surge), held `--hold-s`. Over the hold's last half: the mean yaw rate reached, and the
+RMS of the swing rates (omega_x, omega_y with their slow part removed over one swing period: the
+oscillation the turn excites, not the steady bank). The largest rate held, per surge: the largest r
+reached within 10 % whose swing RMS stays at or below `--swing-rms-rad-s` (the damping goal:
+CONTINUOUS's RMS omega_y in the crossing flights is about 0.03 rad/s, so a turn that excites more
+than that alone cannot meet it) and whose stop leaves at most `--release-swing-deg` of roll swing 3
+s after the stick is centred (the bank of a turn, asin(u r / g), unwinds into the pendulum).
 Surge: for each surge stick, a step of force from rest, raw and through a zero-vibration input
 shaper on the 1.43 s swing (two steps, T/2 apart, weighted by the damping ratio): the steady
 speed, and the pitch swing (half peak-to-peak of pitch minus its moving average) after the step.

@@ -22,7 +22,9 @@ def test_default_variants_are_every_mode_and_the_candidate_is_the_default_mode()
         Mode.MANUAL, Mode.ASSIST, Mode.ASSIST_RATE, Mode.ASSIST_TURN, Mode.CONTINUOUS}
     assert VARIANTS[CANDIDATE].mode is DEFAULT_FLIGHT_MODE
     # the paper's ASSIST under both readings of "handed back"
-    assert CrossingConfig().controller_params_obj("assist").window.hand_back == "repeat"
+    # ASSIST is the paper by default; the held-stick reading is the preset's variant.
+    assert CrossingConfig().controller_params_obj("assist").window.hand_back == "literal"
+    assert CrossingConfig().controller_params_obj("assist-repeat").window.hand_back == "repeat"
     assert CrossingConfig().controller_params_obj("assist-literal").window.hand_back == "literal"
     assert CrossingConfig(modes=(Mode.ASSIST_RATE,)).modes == ("assist_rate",)
 

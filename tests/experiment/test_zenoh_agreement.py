@@ -64,3 +64,21 @@ def test_zenoh_flight_with_a_ring_pass_is_cut_identically_and_checked():
     assert remote.extra["kept_samples"] == len(local)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
+
+
+@pytest.mark.timeout(120)
+def test_zenoh_flight_of_the_shaped_turn_law_on_a_hard_ring_is_bit_identical():
+    # the shaped ASSIST_TURN (its turn.* settings travel by --set), a hard ring (seed 4: 120 deg
+    # of turn) and the hand's measures from the motor commands agree as well
+    cfg = CrossingConfig(participants=(1,), seeds=1, max_flight_s=4.0, zenoh_timeout_s=90.0,
+                         ring_set="hard")
+    local = run_flight_in_process(cfg, 1, "assist_turn-shaped", 4, "analog")
+    remote = run_flight_zenoh(cfg, 1, "assist_turn-shaped", 4, pilot_kind="analog")
+    assert local.ring == remote.ring == cfg.ring(4) and len(remote) == len(local) == 401
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
+    params = cfg.controller_params_obj("assist_turn-shaped")
+    a = run_metrics(local, params=params)
+    b = run_metrics(remote, params=params)
+    assert (a.opposing_torque_share, a.idle_while_steady_share) == (
+        b.opposing_torque_share, b.idle_while_steady_share)
