@@ -17,6 +17,7 @@ from services.controller.laws.assist_rate import balancing_yaw_torque_n_m, rate_
 from services.controller.mixer import Mixer
 from services.controller.modes import FLIGHT_MODES
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.presets import preset_values
 from services.driver.physics.state import BlimpState
 from services.pilot.inputs import PILOT_MODES
 from services.pilot.script import parse_maneuver
@@ -71,7 +72,9 @@ def test_balancing_torque_is_clamped_to_the_stick_torque():
 
 
 def test_windows_and_events_are_those_of_assist():
-    a = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST)
+    # ASSIST under its held-repeat preset: ASSIST_RATE declares that window policy
+    held = apply_param_update(ControllerParams(), preset_values("held-repeat"))
+    a = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST, params=held)
     r = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST_RATE)
     assert [s.window_phase for s in r.steps] == [s.window_phase for s in a.steps]
     assert [s.window_count for s in r.steps] == [s.window_count for s in a.steps]

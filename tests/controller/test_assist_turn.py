@@ -15,6 +15,7 @@ from schemas.common import Mode, WindowPhase
 from services.common.vehicle import VehicleParams
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.presets import preset_values
 from services.driver.physics.state import BlimpState
 
 P = ControllerParams()
@@ -107,9 +108,13 @@ def test_the_tail_continues_windows_after_the_sticks_centre_and_fades_out():
 
 def test_turn_authority_beats_the_papers_assist():
     def held(mode: Mode) -> float:
-        r = run_closed_loop(held_then_released(0.4, 0.6, 4.5), 4.5, mode=mode)
+        # The paper's literal ASSIST hands a held stick back after one window (it then turns
+        # as MANUAL does); the stepped turn this compares with is its held-repeat reading.
+        params = (apply_param_update(ControllerParams(), preset_values("held-repeat"))
+                  if mode is Mode.ASSIST else None)
+        r = run_closed_loop(held_then_released(0.4, 0.6, 4.5), 4.5, mode=mode, params=params)
         return math.degrees(r.yaw_rad[-1] - r.yaw_rad[50])
 
-    turn, assist = held(TURN), held(Mode.ASSIST)
+    turn, assist = held(TURN), held(Mode.ASSIST)  # ASSIST: the held-repeat preset (held())
     print(f"\nyaw 0.6 held 4 s at surge 0.4: ASSIST_TURN {turn:.0f} deg, ASSIST {assist:.0f} deg")
     assert turn > 3.0 * assist

@@ -42,6 +42,8 @@ class AssistLaw:
         self._pid = BalancingController.from_params(params.balancing)
         self._bang = BangBangStabiliser(params.stabiliser.deadband_rad_s,
                                         params.stabiliser.hysteresis_rad_s)
+        self._planar_command = True
+        """The running window executes a planar command (False: a button or mode window)."""
         self.configure(params)
 
     def configure(self, params: ControllerParams) -> None:
@@ -50,8 +52,14 @@ class AssistLaw:
         self._bang.deadband_rad_s = stabiliser.deadband_rad_s
         self._bang.hysteresis_rad_s = stabiliser.hysteresis_rad_s
         self._u_fraction = stabiliser.u_fraction
-        self._fx_n = balancing.planar_authority_fraction * mixer.fx_max_n
-        self._fy_n = balancing.planar_authority_fraction * mixer.fy_max_n
+        # One window per event (the paper): the window drives the thrust around the stick's own
+        # force, the one the pilot has after it, so the hand-back is not a step in authority.
+        # Windows back to back: `planar_authority_fraction`, headroom for the PID.
+        literal = (self.hand_back or params.window.hand_back) == "literal"
+        self._literal = literal
+        fraction = 1.0 if literal else balancing.planar_authority_fraction
+        self._fx_n = fraction * mixer.fx_max_n
+        self._fy_n = fraction * mixer.fy_max_n
 
     def enter(self, entry: EntryState) -> str | None:
         surge, sway, _, _ = entry.sticks
@@ -82,7 +90,20 @@ class AssistLaw:
             bal = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
             fx, fy = surge * mixer.fx_max_n, sway * mixer.fy_max_n
             return self._out(ctx, fx, fy, yaw * mixer.mz_max_n_m, bal, 0.0, 0.0, 0.0)
-        bal = windowed_balance(self._pid, ctx, w, surge, sway)
+        if w.opened_now:
+            # A window a button or a mode change opened (no stick moved) has no new planar
+            # command for the balancing controller to execute: under the paper's reading its
+            # PID keeps its trim (a mode switch is then not a push on the swing the old mode
+            # left). Windows back to back (the held-repeat reading) keep balancing.
+            self._planar_command = (not self._literal or any(w.event_axes)
+                                    or not w.event)
+        if self._planar_command:
+            bal = windowed_balance(self._pid, ctx, w, surge, sway)
+        else:
+            idle = self._pid.idle_output(surge, sway, ctx.pitch_rad, ctx.roll_rad)
+            bal = BalanceOutput(self._pid.pitch.integral, self._pid.roll.integral,
+                                idle.pitch_target_rad, idle.pitch_error_rad,
+                                idle.roll_target_rad, idle.roll_error_rad)
         fx = surge * self._fx_n + bal.delta_fx_n
         fy = sway * self._fy_n + bal.delta_fy_n
         r_cmd = self.rate_request_rad_s(yaw)

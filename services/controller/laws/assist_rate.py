@@ -37,6 +37,11 @@ def balancing_yaw_torque_n_m(
 
 
 class AssistRateLaw(AssistLaw):
+    # Its declared window policy (as flown and measured before ASSIST's window section became
+    # the paper's literal reading): windows back to back while a stick is held, PID through.
+    hand_back = "repeat"
+    pid_in_stabilising = True
+
     def __init__(self, params: ControllerParams, mixer: Mixer, vehicle: VehicleParams) -> None:
         self._joining: float | None = None
         """The rate request while it joins the stick's after `enter` (None: joined)."""
