@@ -28,6 +28,11 @@ R_MAX = P.assist_rate.max_yaw_rate_rad_s
 MIXER = Mixer(VehicleParams())
 
 
+HELD = apply_param_update(ControllerParams(), preset_values("held-repeat"))
+"""ASSIST under the held-repeat preset: the window policy ASSIST_RATE declares (the paper's
+literal ASSIST hands a held stick back after one window), so the two compare like for like."""
+
+
 def pilot_schedule(t: float) -> StickAxes:
     """A busy pilot: surge steps, held and reversed yaw, neutral spells (events and repeats)."""
     if t < 0.5:
@@ -72,9 +77,7 @@ def test_balancing_torque_is_clamped_to_the_stick_torque():
 
 
 def test_windows_and_events_are_those_of_assist():
-    # ASSIST under its held-repeat preset: ASSIST_RATE declares that window policy
-    held = apply_param_update(ControllerParams(), preset_values("held-repeat"))
-    a = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST, params=held)
+    a = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST, params=HELD)
     r = run_closed_loop(pilot_schedule, 7.0, mode=Mode.ASSIST_RATE)
     assert [s.window_phase for s in r.steps] == [s.window_phase for s in a.steps]
     assert [s.window_count for s in r.steps] == [s.window_count for s in a.steps]
@@ -126,7 +129,8 @@ def test_held_full_yaw_stick_gives_a_bounded_turn_rate(yaw, surge, noisy):
     assert abs(late.mean()) > 0.5 * R_MAX  # and it really turns at about that rate
     # ASSIST at the same stick turns far more slowly (steps under 1 degree per window).
     if surge == 0.0 and not noisy:
-        a = run_closed_loop(constant((0.0, 0.0, 0.0, yaw), 0.5), 10.0, mode=Mode.ASSIST)
+        a = run_closed_loop(constant((0.0, 0.0, 0.0, yaw), 0.5), 10.0, mode=Mode.ASSIST,
+                            params=HELD)
         assert abs(heading) > 2.0 * abs(a.yaw_rad[-1] - a.yaw_rad[50])
 
 
@@ -145,7 +149,7 @@ def test_sticks_with_yaw_centred_behave_exactly_like_assist():
         return (0.6 if 1.0 <= t < 4.0 else 0.0, 0.0, 0.0, 0.0)
 
     state0 = BlimpState.make(w_rad_s=(0.0, 0.0, 0.1))
-    a = run_closed_loop(f, 5.0, mode=Mode.ASSIST, state0=state0, noisy_imu=True)
+    a = run_closed_loop(f, 5.0, mode=Mode.ASSIST, state0=state0, noisy_imu=True, params=HELD)
     r = run_closed_loop(f, 5.0, mode=Mode.ASSIST_RATE, state0=state0, noisy_imu=True)
     assert [s.throttle_norm for s in r.steps] == [s.throttle_norm for s in a.steps]
     band = P.stabiliser.deadband_rad_s + P.stabiliser.hysteresis_rad_s
