@@ -172,7 +172,8 @@ def test_report_files(tmp_path, small_runs):
     with pytest.raises(ReuseError, match="max_flight_s"):
         reusable_runs(SMALL.model_copy(update={"max_flight_s": 11.0}),
                       (tmp_path / "metrics.json",))
-    assert (tmp_path / "summary.md").read_text().count("| manual |") == 1
+    # one row in the per-variant table, one in the per-participant table (one participant)
+    assert (tmp_path / "summary.md").read_text().count("| manual |") == 2
 
 
 @pytest.mark.parametrize("args,needle", [

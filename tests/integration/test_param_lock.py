@@ -60,7 +60,7 @@ def test_safety_is_locked_while_armed_and_the_window_rule_holds_over_processes(t
         rows = listed(f)
         assert rows["safety.pilot_timeout_s"][:4] == ["0.5", "s", "(0, 5]", "no"]
         assert rows["balancing.kp_n_per_rad"][:4] == ["0.6", "N/rad", "[0, 10]", "yes"]
-        assert rows["window.hand_back"][:4] == ["repeat", "-", "repeat|literal", "yes"]
+        assert rows["window.hand_back"][:4] == ["literal", "-", "repeat|literal", "yes"]
 
         # disarmed: a safety set is taken (a short disarm time, for the end of this test)
         ok = blimp_param(f, "set", "safety.failsafe_disarm_s=3")
@@ -79,6 +79,15 @@ def test_safety_is_locked_while_armed_and_the_window_rule_holds_over_processes(t
         assert direct.ok, direct.error
         assert (direct.values["window.balancing_s"], direct.values["window.stabilising_s"]) == \
             (0.15, 0.05)
+
+        # a named preset: its values set as one, and the status says which preset holds
+        preset = blimp_param(f, "preset", "held-repeat")
+        assert preset.returncode == 0, preset.stderr
+        assert json.loads(preset.stdout)["window.hand_back"] == "repeat"
+        f.ground.wait_for("controller_status", lambda s: s.param_preset == "held-repeat",
+                          0.0, 10.0)
+        unknown = blimp_param(f, "preset", "fast")
+        assert unknown.returncode == 2 and "held-repeat" in unknown.stderr, unknown.stderr
 
         f.ground.arm_and_fly()
         refused = blimp_param(f, "set", "safety.pilot_timeout_s=0.6")
