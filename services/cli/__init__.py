@@ -48,6 +48,7 @@ app.command()(tool_commands.stop)
 param_app.command("get")(tool_commands.param_get)
 param_app.command("set")(tool_commands.param_set)
 param_app.command("list")(tool_commands.param_list)
+param_app.command("preset")(tool_commands.param_preset)
 
 register_commands(app)  # after the table: a plugin cannot take a product command's name
 
