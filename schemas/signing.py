@@ -40,11 +40,12 @@ ROLES = ("ground", "controller", "driver", "telemetry")
 """The roles of a deployment, one secret key each."""
 ROLE_CODE = {"ground": 1, "controller": 2, "driver": 3, "telemetry": 4}
 CODE_ROLE = {code: role for role, code in ROLE_CODE.items()}
-SOURCE_ROLE = {"pilot": "ground", "mavlink": "ground", "ground": "ground",
+SOURCE_ROLE = {"pilot": "ground", "mavlink": "ground", "ground": "ground", "stop": "ground",
                "controller": "controller", "driver": "driver"}
 """`header.source` (or a parameter request's `source`) -> the role whose key must sign it."""
 SERVICE_ROLE = {"pilot": "ground", "mavlink": "ground", "param": "ground", "ground": "ground",
-                "controller": "controller", "driver": "driver", "telemetry": "telemetry"}
+                "stop": "ground", "controller": "controller", "driver": "driver",
+                "telemetry": "telemetry"}
 """The role whose key a service signs with."""
 
 KEY_BYTES = 32

@@ -25,11 +25,14 @@ class StopStation:
 
     def __init__(self, vehicle_id: str, settings: Any) -> None:
         from schemas.topics import CONTROLLER_STATUS, STOP
+        from services.cli.common import service_signing
         from services.common.bus import ZenohBus
         from services.common.zenoh_config import build_config
 
         self.vehicle_id = vehicle_id
+        signing = service_signing(STOP_SOURCE)  # a signed deployment refuses unsigned stops
         self._bus = ZenohBus(build_config(settings), vehicle_id).__enter__()
+        self._bus.signing = signing
         self._pub = self._bus.publisher(STOP)
         self._seq = 0
         self._cond = threading.Condition()

@@ -18,7 +18,7 @@ def test_a_secured_session_arms_and_flies_the_script(tmp_path):
                        "--vehicle-id", "secsim", timeout_s=100, cwd=tmp_path)
     out = result.stdout + result.stderr
     assert result.returncode == 0, out[-2000:]
-    assert "[router    ]" in out and re.search(r"mode [a-z_]+, armed", out), out[-2000:]
+    assert "[router    ]" in out and re.search(r"armed, flight mode [a-z_]+", out), out[-2000:]
     north = [float(m) for m in re.findall(r"pos N ([+-][0-9.]+)", out)]
     assert north and max(north) > 0.3, out[-2000:]  # the script's surge moved it forward
     assert (tmp_path / "runs" / "secure" / "certs" / "ca.crt").is_file()

@@ -23,7 +23,8 @@ import pytest
 
 from schemas.common import Header
 from schemas.pilot import PilotCommand
-from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, HEARTBEAT, PILOT_COMMAND
+from schemas.stop import StopAction, StopCommand
+from schemas.topics import CONTROLLER_PARAMS, CONTROLLER_STATUS, HEARTBEAT, PILOT_COMMAND, STOP
 from services.common.bus import ZenohBus
 from services.common.bus_signing import BusSigning
 from services.common.keys import init_keys, load_keys
@@ -66,6 +67,7 @@ class Watch:
         self.counters: dict[str, int] = {}
         self.max_throttle = 0.0
         self.armed = False
+        self.armed_now = False
 
     def beat(self, message, key: str) -> None:
         if key.endswith("/controller"):
@@ -75,6 +77,7 @@ class Watch:
     def status(self, message, _key: str) -> None:
         with self.lock:
             self.armed = self.armed or message.armed
+            self.armed_now = message.armed
             self.max_throttle = max(self.max_throttle, *message.throttle_norm)
 
 
@@ -165,6 +168,20 @@ def test_a_secure_sim_is_reachable_and_unsigned_or_wrongly_signed_commands_are_r
                 return c if done else None
 
             counters = _wait(refused_all, 30, "every forged takeover counted", proc)
+
+            # A stop with the ground certificate and no key is refused and counted; the
+            # `blimp stop` tool, signed with the ground key from the session, is obeyed.
+            forged_stop = StopCommand(
+                header=Header(source="stop", seq=1, stamp_s=time.monotonic()),
+                action=StopAction.DISARM, reason="forged")
+            attacker.put_raw(STOP.key(VID), forged_stop.model_dump_json().encode(), None)
+            _wait(lambda: watch.counters.get("stop.rejected.unsigned", 0) >= 1, 20,
+                  "the unsigned stop counted", proc)
+            assert watch.armed_now, "an unsigned stop disarmed the vehicle"
+            stopped = _blimp(tmp_path, runtime, "stop", "--vehicle-id", VID,
+                             "--reason", "signed-test")
+            assert stopped.returncode == 0, stopped.stderr[-1500:]
+            _wait(lambda: not watch.armed_now, 10, "disarmed by the signed stop", proc)
         foreign_param = counters.get("controller_params.rejected.unknown_key", 0)
         sys.stderr.write(
             f"\n[signed sim] forged takeovers: {FORGED} unsigned -> "
