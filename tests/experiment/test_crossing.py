@@ -60,13 +60,19 @@ def test_mode_signatures(small_runs):
         assert 0.0 < r.armed_time_in_pilot_window_share < 1.0
         assert 0.0 < r.armed_time_in_stick_window_share < 1.0
     # CONTINUOUS acts on its IMU at every armed step, so its outside share is about the armed
-    # time outside the windows; ASSIST acts in (and, back to back, beyond) the pilot's windows
+    # time outside the windows
     cont_log = logs_by[Mode.CONTINUOUS]
-    assert cont.automatic_action_steps == int(np.sum(cont_log.armed))
+    # (all but the arming step itself: entered from neutral motors, the feedback blends in from
+    # zero, so that step's command is the sticks' own: the bumpless entry)
+    assert cont.automatic_action_steps == int(np.sum(cont_log.armed)) - 1
     assert cont.auto_outside_pilot_window_steps_share == pytest.approx(
         1.0 - cont.armed_time_in_pilot_window_share, abs=0.05)
-    assert 0.0 < assist.auto_outside_pilot_window_share < 1.0
-    assert 0.0 < assist.auto_outside_stick_window_share < 1.0
+    # ASSIST is the paper literally (one window per command event, handed back after it): no
+    # automatic action outside the reaction window after the pilot's own events, measured from
+    # the pilot's event times (and the stick detector) and the motor commands, not the law's
+    # window labels
+    assert assist.auto_outside_pilot_window_share == 0.0
+    assert assist.auto_outside_stick_window_share == 0.0  # nor after the sticks' own changes
     assert assist.windows > 0 and 0.0 < assist.windows_with_stabilising_share <= 1.0
     assert cont.windows == 0 and cont.windows_with_stabilising_share is None
     # the delivered (lagged) stabiliser torque spills out of the STABILISING phase
