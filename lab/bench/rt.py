@@ -90,11 +90,11 @@ def _configs(tmp: Path, port: int) -> dict[str, str]:
     deploy = REPO / "deploy"
     router = (deploy / "zenoh" / "vehicle-router.json5").read_text()
     onboard = (deploy / "zenoh" / "vehicle-onboard.json5").read_text()
-    for text, what in ((router, "tcp/192.168.4.1:7447"), (router, "127.0.0.1:7448"),
+    for text, what in ((router, "tls/192.168.4.1:7447"), (router, "127.0.0.1:7448"),
                        (onboard, "127.0.0.1:7448")):
         if what not in text:
             raise RuntimeError(f"the shipped onboard configs changed: no {what}")
-    router = (router.replace('endpoints: ["tcp/192.168.4.1:7447"]', "endpoints: []")
+    router = (router.replace('endpoints: ["tls/192.168.4.1:7447"]', "endpoints: []")
               .replace("127.0.0.1:7448", f"127.0.0.1:{port}"))
     (tmp / "vehicle-router.json5").write_text(router)
     (tmp / "vehicle-onboard.json5").write_text(onboard.replace("127.0.0.1:7448",
