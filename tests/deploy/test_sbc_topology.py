@@ -132,7 +132,7 @@ class GroundWatcher:
         payload = sample.payload.to_bytes()
         with self.lock:
             self.suffixes[suffix] = self.suffixes.get(suffix, 0) + 1
-            if suffix == "controller/status" and b'"armed":true' in payload:
+            if suffix == "controller/status" and b'"arming":"armed"' in payload:
                 self.armed = True
             if suffix == "health/controller":
                 self.controller_counters = json.loads(payload)["counters"]
