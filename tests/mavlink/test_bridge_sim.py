@@ -135,7 +135,8 @@ def test_parameters_list_read_set_and_a_refusal(session: Session):
     by_name = {v.param_id: v for v in values}
     assert by_name["PIT_KD"].param_value == pytest.approx(0.45)
     assert by_name["WIN_PID_STAB"].param_type == mavlink.MAV_PARAM_TYPE_UINT8
-    assert by_name["WIN_HAND_BACK"].param_value == 0.0  # "repeat", the index of a named value
+    # "literal" (the paper's reading, ASSIST's default), the index of a named value
+    assert by_name["WIN_HAND_BACK"].param_value == 1.0
     t = time.monotonic()
     gcs.conn.mav.param_request_read_send(sysid, 1, b"STB_RELEASE_T", -1)
     read = gcs.wait_for("PARAM_VALUE", since=t)
@@ -302,9 +303,13 @@ def test_garbage_and_out_of_range_input_move_nothing_and_the_bridge_keeps_answer
     handled = _wait_bridge_beat(
         session, lambda b: b.counters.get("mavlink_other_target", 0) >= other_before + 10)
     _wait_bridge_beat(session, lambda b: b.header.seq > handled.header.seq)
-    # refused MANUAL_CONTROL does not count as input: the bridge published nothing at all
-    assert not [p for a, p in session.arrivals.get("pilot")
-                if a >= t and p.header.source == "mavlink"]
+    # refused MANUAL_CONTROL does not count as input: what the bridge published meanwhile is the
+    # centred keep-alive of a station that is alive (its heartbeats) but sends no valid sticks
+    moved = [p for a, p in session.arrivals.get("pilot")
+             if a >= t and p.header.source == "mavlink"
+             and (p.surge_norm, p.sway_norm, p.heave_norm, p.yaw_norm, p.arm)
+             != (0, 0, 0, 0, False)]
+    assert not moved, moved[:3]
     t = time.monotonic()
     gcs.conn.mav.param_request_read_send(sysid, 1, b"FS_PILOT_T", -1)
     assert gcs.wait_for("PARAM_VALUE", since=t).param_value == pytest.approx(0.5)

@@ -148,6 +148,9 @@ def test_signing_set_up_with_mavproxy_and_unsigned_commands_refused(session: Ses
 @pytest.mark.parametrize("identity", ["copter", "blimp"])
 def test_arming_with_the_throttle_down_is_the_copter_identitys_habit_only(
         session: Session, tmp_path: Path, identity: str):
+    # A previous test's lost station leaves the vehicle armed in failsafe (motors neutral)
+    # until failsafe_disarm_s: start from the disarmed vehicle an arm request is meant for.
+    wait_status(session, lambda s: not s.armed, timeout_s=15)
     port = free_port()
     with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}"), "--identity", identity):
         console = mavproxy(port, tmp_path)
