@@ -5,8 +5,6 @@ product through the product's entry-point groups, and the product's commands run
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 import sys
 import tomllib
@@ -19,25 +17,9 @@ import typer
 
 from services import plugins
 from tests.architecture.layers import LAB_PACKAGES, PRODUCT_PACKAGES, scan
-from tests.helpers.procs import REPO, env
+from tests.helpers.procs import REPO, env, tracked_copy
 
 LAB_PYPROJECT = tomllib.loads((REPO / "lab" / "pyproject.toml").read_text())
-
-
-def _tracked_copy(dest: Path) -> Path:
-    """The repository's files as a fresh clone has them, so a build leaves nothing in the tree."""
-    files = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-        capture_output=True, text=True, timeout=30, check=True,
-    ).stdout.split("\0")
-    for name in filter(None, files):
-        target = dest / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if (REPO / name).is_symlink():
-            target.symlink_to(os.readlink(REPO / name))
-        elif (REPO / name).is_file():
-            shutil.copyfile(REPO / name, target)
-    return dest
 
 
 def _wheel(source: Path, out: Path, pattern: str) -> zipfile.ZipFile:
@@ -54,7 +36,7 @@ def _wheel(source: Path, out: Path, pattern: str) -> zipfile.ZipFile:
 @pytest.fixture(scope="module")
 def wheels(tmp_path_factory: pytest.TempPathFactory) -> dict[str, zipfile.ZipFile]:
     tmp = tmp_path_factory.mktemp("wheels")
-    source = _tracked_copy(tmp / "source")
+    source = tracked_copy(tmp / "source")
     return {"product": _wheel(source, tmp, "blimp_assist-*.whl"),
             "lab": _wheel(source / "lab", tmp, "blimp_lab-*.whl")}
 

@@ -39,7 +39,7 @@ from schemas.controller import ControllerStatus
 from schemas.motors import MotorCommand
 from schemas.topics import CONTROLLER_STATUS, MOTOR_COMMAND, SIM_TRUTH
 from schemas.truth import VehicleTruth
-from tests.helpers.procs import REPO, free_port
+from tests.helpers.procs import REPO, free_port, tracked_copy
 
 pytestmark = [pytest.mark.slow, pytest.mark.zenoh]
 
@@ -102,26 +102,6 @@ def _base_image(capsys: pytest.CaptureFixture[str]) -> str:
     _say(capsys, f"base image: SUBSTITUTED {LOCAL_BASE}, built in "
                  f"{time.monotonic() - started:.0f} s (cached for later runs)")
     return LOCAL_BASE
-
-
-def _fresh_clone(into: Path) -> Path:
-    """The repository's files as `git clone` gives them (tracked, not ignored), with the work
-    tree's content (so an edit is tested before it is committed)."""
-    listed = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-        cwd=REPO, capture_output=True, check=True, timeout=60).stdout
-    clone = into / "clone"
-    for name in filter(None, listed.decode().split("\0")):
-        source = REPO / name
-        if not source.is_symlink() and not source.is_file():
-            continue  # deleted in the work tree, not yet in the index
-        target = clone / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if source.is_symlink():
-            target.symlink_to(os.readlink(source))
-        else:
-            shutil.copy2(source, target)
-    return clone
 
 
 def _host_ca_bundle() -> Path | None:
@@ -251,7 +231,7 @@ def test_compose_session_flies_in_podman(capsys, tmp_path):
                  "compose`, CONTAINERS_CONF=deploy/container/containers.conf (nofile/nproc "
                  "limits, runc); health checks run by the test (no systemd timers here)")
     base = _with_host_ca(_base_image(capsys), tmp_path, capsys)
-    clone = _fresh_clone(tmp_path)
+    clone = tracked_copy(tmp_path / "clone")
 
     project = f"blimptest{os.getpid()}"
     ports = {"BLIMP_ROUTER_PORT": free_port(), "BLIMP_WEB_PORT": free_port(),

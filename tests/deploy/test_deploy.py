@@ -15,7 +15,7 @@ import yaml
 
 from services.common.vehicle import VehicleParams, load_vehicle_params
 from services.common.zenoh_config import ZenohSettings, build_config
-from tests.helpers.procs import REPO, run_blimp
+from tests.helpers.procs import REPO, run_blimp, tracked_copy
 
 
 @pytest.mark.timeout(60)
@@ -85,18 +85,7 @@ def test_a_wheel_install_finds_the_maneuvers_it_flies_by_name(tmp_path: Path):
     repository."""
     # From a copy of the files git would clone: an in-tree build would leave build/lib behind
     # in the checkout, and a stale build/lib would hide what the wheel really carries.
-    source = tmp_path / "source"
-    files = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-        capture_output=True, text=True, timeout=30, check=True,
-    ).stdout.split("\0")
-    for name in filter(None, files):
-        target = source / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if (REPO / name).is_symlink():
-            target.symlink_to(os.readlink(REPO / name))
-        elif (REPO / name).is_file():
-            shutil.copyfile(REPO / name, target)
+    source = tracked_copy(tmp_path / "source")
     build = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
          "-w", str(tmp_path), str(source)],

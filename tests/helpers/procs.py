@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -130,3 +131,23 @@ def wait_descendants(proc: subprocess.Popen[str], *words: str,
             f"no child {sorted(set(words) - set(pids))} of pid {proc.pid} after {timeout_s} s: "
             f"{sorted(tree.values())}")
         time.sleep(0.05)
+
+
+def tracked_copy(dest: Path) -> Path:
+    """The repository's files as `git clone` gives them (tracked, or untracked and not ignored),
+    with the work tree's content and modes (so an edit is tested before it is committed, and a
+    build in the copy leaves nothing behind in the checkout). Returns `dest`."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=REPO, capture_output=True, check=True, timeout=60).stdout
+    for name in filter(None, listed.decode().split("\0")):
+        source = REPO / name
+        if not source.is_symlink() and not source.is_file():
+            continue  # deleted in the work tree, not yet in the index
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            target.symlink_to(os.readlink(source))
+        else:
+            shutil.copy2(source, target)
+    return dest
