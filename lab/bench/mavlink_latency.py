@@ -131,11 +131,17 @@ def measure(samples: int, period_s: float = 0.25, warmup: int = 4) -> dict[str, 
                 return kind in seen
 
             _wait(lambda: got("HEARTBEAT"), 60.0, children, "no HEARTBEAT from the bridge")
-            gcs.mav.manual_control_send(SYSID, 0, 0, 0, 0, 0)
-            gcs.mav.command_long_send(SYSID, 1, 176, 0, 1, 1, 0, 0, 0, 0, 0)  # MANUAL
-            gcs.mav.command_long_send(SYSID, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # arm
+            asked_at = [-1.0]
 
             def armed() -> bool:
+                # Ask again each second, as a ground station's operator would: the bridge's
+                # first heartbeat can come before the controller is up (a cold start compiles
+                # every module), and an arm it refuses then is not queued for later.
+                if time.monotonic() - asked_at[0] >= 1.0:
+                    asked_at[0] = time.monotonic()
+                    gcs.mav.manual_control_send(SYSID, 0, 0, 0, 0, 0)
+                    gcs.mav.command_long_send(SYSID, 1, 176, 0, 1, 1, 0, 0, 0, 0, 0)  # MANUAL
+                    gcs.mav.command_long_send(SYSID, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # arm
                 pump()
                 return watch.armed
 

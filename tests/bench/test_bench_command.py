@@ -21,7 +21,10 @@ from tests.helpers.procs import run_blimp
 def test_bench_all_quick_runs_every_group(tmp_path):
     out = tmp_path / "bench.json"
     result = run_blimp("bench", "all", "--quick", "--json", str(out), timeout_s=580)
-    assert result.returncode == 0, result.stdout + result.stderr
+    # The groups' own errors first: CI shows only the head and tail of a long message.
+    errors = [line.strip() for line in result.stdout.splitlines()
+              if line.strip().startswith("error:")]
+    assert result.returncode == 0, "\n".join(errors) + "\n" + result.stdout + result.stderr
     report = BenchReport.model_validate_json(out.read_text())
     assert [g.group for g in report.groups] == list(GROUPS)
     for group in report.groups:
