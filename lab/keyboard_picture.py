@@ -10,7 +10,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.panel import Panel
 
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.keyboard import KEY_HELP
 from services.pilot.tui import render
 
@@ -22,7 +22,7 @@ def demo_panel() -> Panel:
     status = SimpleNamespace(flight_mode=SimpleNamespace(value="assist"), armed=True,
                              failsafe=SimpleNamespace(value="ok"),
                              window_phase=SimpleNamespace(value="balancing"))
-    return render(RawSticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)
+    return render(Sticks(surge_norm=0.5, yaw_norm=-0.25), status, 0.012, KEY_HELP)
 
 
 def main() -> None:

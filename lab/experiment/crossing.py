@@ -64,7 +64,7 @@ from services.controller.core import HybridController
 from services.controller.mixer import Mixer
 from services.controller.params import ControllerParams, apply_param_update
 from services.driver.plant import PlantConfig, SimPlant
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.mapping import StickMapper
 from services.pilot.service import PilotConfig, to_command
 
@@ -298,7 +298,7 @@ class _Status:
     self_reported_auto: float = 0.0
 
 
-SticksFn = Callable[[float, VehicleTruth], RawSticks | None]
+SticksFn = Callable[[float, VehicleTruth], Sticks | None]
 """The pilot of a flight: the raw sticks at t given the truth at t (None: input ended)."""
 
 
@@ -327,7 +327,7 @@ def fly_in_process(vehicle: VehicleParams, plant_config: PlantConfig, params: Co
         raw = None if ended else sticks(t, truth)
         if raw is None:
             ended = True
-            raw = RawSticks.neutral()
+            raw = Sticks.neutral()
         return to_command(mapper.apply(t, raw), k, t)
 
     for sample in closed_loop(SimPlant(vehicle, plant_config), controller, pilot):
@@ -356,7 +356,7 @@ def run_flight_in_process(config: CrossingConfig, participant: int, mode: Mode |
     ring = config.ring(seed)
     passed: list[float] = []
 
-    def sticks(t: float, truth: VehicleTruth) -> RawSticks | None:
+    def sticks(t: float, truth: VehicleTruth) -> Sticks | None:
         source.observe(truth)
         return source.poll(t)
 

@@ -38,7 +38,7 @@ from schemas.pilot import PilotCommand
 from schemas.truth import VehicleTruth
 from services.common.vehicle import VehicleParams
 from services.driver.plant import PlantConfig
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.mapping import StickMapper
 from services.pilot.service import to_command
 
@@ -55,7 +55,7 @@ def replay_pilot(config: CrossingConfig, participant: int, seed: int, pilot_kind
     for k, truth in enumerate(truths):
         t = truth.header.stamp_s
         source.observe(truth)
-        raw = source.poll(t) or RawSticks.neutral()
+        raw = source.poll(t) or Sticks.neutral()
         commands.append(to_command(mapper.apply(t, raw), k, t))
     return commands, list(source.pilot.intention_events_t_s), source.pilot.passed_t_s
 

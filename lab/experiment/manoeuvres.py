@@ -47,7 +47,7 @@ from lab.experiment.variants import VARIANTS
 from lab.pilots.neuromuscular import NeuromuscularParams, NeuromuscularStick
 from schemas.truth import VehicleTruth
 from services.common.vehicle import VehicleParams
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.mapping import StickMapper, StickMapping
 
 ARM_S = 1.0
@@ -97,12 +97,12 @@ class ScriptedSticks:
                                         random.Random(f"script-hand:{seed}"))
                      if stick_kind == "analog" else None)
 
-    def __call__(self, t_s: float, _truth: VehicleTruth) -> RawSticks:
+    def __call__(self, t_s: float, _truth: VehicleTruth) -> Sticks:
         goal = self.targets(t_s)
         if self.hand is not None:
             holding = t_s >= ARM_S and any(goal)
             goal = self.hand.sample(t_s, goal, contact=holding)
-        return RawSticks(surge_norm=goal[0], sway_norm=goal[1], heave_norm=goal[2],
+        return Sticks(surge_norm=goal[0], sway_norm=goal[1], heave_norm=goal[2],
                          yaw_norm=goal[3], arm=t_s < ARM_S)
 
 

@@ -21,7 +21,7 @@ from lab.pilots.perception import PerceptionNoise
 from lab.pilots.scene import PerceivedState, TargetRing
 from lab.pilots.synthetic import SyntheticPilot
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 PILOT_KINDS: tuple[str, ...] = ("discrete", "analog", "analog-no-persistence")
 DEFAULT_PILOT_KIND = "discrete"
@@ -54,11 +54,11 @@ class AnalogPilot:
     def observe(self, t_s: float, state: PerceivedState) -> None:
         self.decider.observe(t_s, state)
 
-    def command(self, t_s: float, observed_state: PerceivedState) -> RawSticks:
+    def command(self, t_s: float, observed_state: PerceivedState) -> Sticks:
         self.observe(t_s, observed_state)
         return self.decide(t_s)
 
-    def decide(self, t_s: float) -> RawSticks:
+    def decide(self, t_s: float) -> Sticks:
         """The stick as the pilot service publishes it at `t_s` (the latest 50 Hz tick)."""
         intent = self.decider.decide(t_s)
         if len(self.decider.decision_times_s) != self._decisions_seen:
@@ -70,7 +70,7 @@ class AnalogPilot:
                 for v in (intent.surge_norm, intent.sway_norm, intent.heave_norm, intent.yaw_norm))
         surge, sway, heave, yaw = self.hand.sample(t_s, self._target,
                                                    contact=self.decider.holding_sticks(t_s))
-        return RawSticks(surge_norm=surge, sway_norm=sway, heave_norm=heave, yaw_norm=yaw,
+        return Sticks(surge_norm=surge, sway_norm=sway, heave_norm=heave, yaw_norm=yaw,
                          arm=intent.arm, disarm=intent.disarm, mode_request=intent.mode_request)
 
 

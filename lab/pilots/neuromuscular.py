@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 AXES = 4
-"""surge, sway, heave, yaw (the order of `RawSticks`' axes)."""
+"""surge, sway, heave, yaw (the order of `Sticks`' axes)."""
 _TICK_EPS_S = 1e-9
 
 

@@ -56,7 +56,7 @@ from lab.pilots.perception import PerceptionNoise, perceive
 from lab.pilots.scene import PerceivedState, TargetRing, Vector
 from schemas.common import Mode
 from schemas.truth import VehicleTruth
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 TURN_PERCEPTION_RAD_S = 0.05
 """Slowest rotation a person reliably notices (the perception threshold of controller.md)."""
@@ -138,7 +138,7 @@ class SyntheticPilot:
         )
         self._start_t_s: float | None = None
         self._next_decision_t_s = 0.0
-        self._sticks = RawSticks()
+        self._sticks = Sticks()
         self._last_perceived: tuple[float, PerceivedState] | None = None
         self._last_decision_t_s: float | None = None
         self._yaw_push_norm = 0.0
@@ -148,7 +148,7 @@ class SyntheticPilot:
         self.decision_times_s: list[float] = []
         self.intention_events_t_s: list[float] = []
         """Decision times of new intentions (see the module docstring), the arm press first."""
-        self._intention: RawSticks | None = None
+        self._intention: Sticks | None = None
 
     @property
     def passed(self) -> bool:
@@ -159,7 +159,7 @@ class SyntheticPilot:
         """Show the pilot the blimp as it is at `t_s`; it will perceive it one delay later."""
         self._observed.push(t_s, state)
 
-    def command(self, t_s: float, observed_state: PerceivedState) -> RawSticks:
+    def command(self, t_s: float, observed_state: PerceivedState) -> Sticks:
         """Observe the state at `t_s`, then return the sticks the pilot holds at `t_s`."""
         self.observe(t_s, observed_state)
         return self.decide(t_s)
@@ -170,7 +170,7 @@ class SyntheticPilot:
         return (self._start_t_s is not None and t_s >= self._start_t_s + self.start_buttons_s
                 and self.passed_t_s is None)
 
-    def decide(self, t_s: float) -> RawSticks:
+    def decide(self, t_s: float) -> Sticks:
         """The sticks at `t_s`; changes only at decision events."""
         if self._start_t_s is None:
             self._start_t_s = t_s
@@ -178,7 +178,7 @@ class SyntheticPilot:
             if self.arm or self.mode is not None:
                 self.intention_events_t_s.append(t_s)  # the button press
         if t_s < self._start_t_s + self.start_buttons_s:
-            return RawSticks(arm=self.arm, mode_request=self.mode)
+            return Sticks(arm=self.arm, mode_request=self.mode)
         if t_s >= self._next_decision_t_s:
             delay_s = self._draw_delay_s()
             self.decision_times_s.append(t_s)
@@ -191,7 +191,7 @@ class SyntheticPilot:
         return self._sticks
 
     def _note_intention(self, t_s: float, released: bool) -> None:
-        s, last = self._sticks, self._intention or RawSticks()
+        s, last = self._sticks, self._intention or Sticks()
         moved = max(abs(a - b) for a, b in zip(
             (s.surge_norm, s.sway_norm, s.heave_norm, s.yaw_norm),
             (last.surge_norm, last.sway_norm, last.heave_norm, last.yaw_norm), strict=True))
@@ -203,7 +203,7 @@ class SyntheticPilot:
         lo, hi = self.traits.delay_bounds_s
         return _clamp(self._rng.gauss(self.traits.delay_mean_s, self.traits.delay_jitter_s), lo, hi)
 
-    def _decide(self, t_s: float, perceived: tuple[float, PerceivedState]) -> RawSticks:
+    def _decide(self, t_s: float, perceived: tuple[float, PerceivedState]) -> Sticks:
         stamp_s, state = perceived
         previous, self._last_perceived = self._last_perceived, perceived
         if (
@@ -214,7 +214,7 @@ class SyntheticPilot:
         ):
             self.passed_t_s = t_s
         if self.passed_t_s is not None:
-            return RawSticks()
+            return Sticks()
         if self.perception is not None:
             state = perceive(state, self.perception, self._perception_rng)
         tr, ring = self.traits, self.ring
@@ -284,7 +284,7 @@ class SyntheticPilot:
             0.5,
         )
 
-        return RawSticks(
+        return Sticks(
             surge_norm=self._shape(surge),
             sway_norm=self._shape(sway),
             heave_norm=self._shape(heave),
@@ -337,7 +337,7 @@ class SyntheticSource:
         else:
             self.pilot.observe(t_s, seen)
 
-    def poll(self, t_s: float) -> RawSticks | None:
+    def poll(self, t_s: float) -> Sticks | None:
         """The pilot's sticks at `t_s`, or None when closed or done."""
         if self._closed:
             return None

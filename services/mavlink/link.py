@@ -51,7 +51,7 @@ from services.mavlink.sticks import (
     override_sticks,
     to_raw_sticks,
 )
-from services.pilot.inputs import RawSticks, Sticks
+from services.pilot.inputs import Sticks
 from services.pilot.mapping import StickMapper, StickMapping
 
 PILOT_SOURCE = "mavlink"
@@ -189,7 +189,7 @@ class VehicleLink:
         self.params = BridgeParams(system_id, self.config.rcmap(),
                                    self.config.rc_override_time_s, self.config.gcs_timeout_s,
                                    signing_required, stream_rates)
-        self.sticks = RawSticks()
+        self.sticks = Sticks()
         self.input_arrival_s = -1e9
         self.input_hold_s = self.config.manual_control_hold_s
         self.pilot_sender: Sender | None = None
@@ -385,7 +385,7 @@ class VehicleLink:
     def _input_fresh(self, now_s: float) -> bool:
         return now_s - self.input_arrival_s <= self.input_hold_s
 
-    def _take(self, sticks: RawSticks, sender: Sender, hold_s: float, now_s: float,
+    def _take(self, sticks: Sticks, sender: Sender, hold_s: float, now_s: float,
               kind: str) -> Outbox:
         """New sticks from `sender`: refused while another station's input is fresh; a
         hand-over needs centred sticks and is announced; taken ones go out at once."""
@@ -467,7 +467,7 @@ class VehicleLink:
         self.button_release_s = now_s + self.config.button_pulse_s
         self.button_until_s = now_s + 2 * self.config.button_pulse_s
 
-    def _neutral(self, sticks: RawSticks) -> bool:
+    def _neutral(self, sticks: Sticks) -> bool:
         shaped = self.mapper.mapping
         probe = Sticks(
             surge_norm=shaped.surge.shape(sticks.surge_norm),
@@ -476,12 +476,12 @@ class VehicleLink:
             yaw_norm=shaped.yaw.shape(sticks.yaw_norm))
         return sticks_neutral(probe, self.config.neutral_tolerance_norm)  # type: ignore[arg-type]
 
-    def _effective_sticks(self, now_s: float) -> RawSticks:
+    def _effective_sticks(self, now_s: float) -> Sticks:
         """What the pilot command carries: the held input, else centred; heave neutral while
         caught after a throttle-down arm."""
-        raw = self.sticks if self._input_fresh(now_s) else RawSticks()
+        raw = self.sticks if self._input_fresh(now_s) else Sticks()
         if self.heave_caught:
-            raw = RawSticks(surge_norm=raw.surge_norm, sway_norm=raw.sway_norm,
+            raw = Sticks(surge_norm=raw.surge_norm, sway_norm=raw.sway_norm,
                             yaw_norm=raw.yaw_norm)
         return raw
 
@@ -503,9 +503,9 @@ class VehicleLink:
         if vehicle_state(self.status)[1]:
             return self._refuse(out, command, target, MAV_RESULT_DENIED,
                                 "already armed: nothing changed")
-        sticks = self.sticks if self._input_fresh(now_s) else RawSticks()
+        sticks = self.sticks if self._input_fresh(now_s) else Sticks()
         throttle_down = sticks.heave_norm <= THROTTLE_DOWN_NORM and self._neutral(
-            RawSticks(surge_norm=sticks.surge_norm, sway_norm=sticks.sway_norm,
+            Sticks(surge_norm=sticks.surge_norm, sway_norm=sticks.sway_norm,
                       yaw_norm=sticks.yaw_norm))
         if throttle_down and self.identity.name == "copter":
             self.heave_caught = True
@@ -598,7 +598,7 @@ class VehicleLink:
         raw = self._effective_sticks(now_s)
         if now_s >= self.button_release_s:
             self.buttons = {}
-        mapped = self.mapper.apply(now_s, RawSticks(
+        mapped = self.mapper.apply(now_s, Sticks(
             surge_norm=raw.surge_norm, sway_norm=raw.sway_norm, heave_norm=raw.heave_norm,
             yaw_norm=raw.yaw_norm, arm=bool(self.buttons.get("arm")),
             disarm=bool(self.buttons.get("disarm")),

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 INT16_MAX = 32767
 AXIS_FULL = 1000
@@ -43,7 +43,7 @@ def _axis(name: str, value: int, lo: int = -AXIS_FULL, hi: int = AXIS_FULL) -> f
     return float(value)
 
 
-def to_raw_sticks(message: ManualControl, z_centre_500: bool = False) -> RawSticks:
+def to_raw_sticks(message: ManualControl, z_centre_500: bool = False) -> Sticks:
     """The raw sticks a MANUAL_CONTROL means; unused axes read neutral.
 
     An axis outside its range is refused as a whole message (a garbled or hostile packet must
@@ -58,7 +58,7 @@ def to_raw_sticks(message: ManualControl, z_centre_500: bool = False) -> RawStic
     else:
         z = _axis("z", message.z)
         heave = 0.0 if z is None else z / AXIS_FULL
-    return RawSticks(
+    return Sticks(
         surge_norm=0.0 if x is None else x / AXIS_FULL,
         sway_norm=0.0 if y is None else y / AXIS_FULL,
         heave_norm=heave,
@@ -141,7 +141,7 @@ def merge_override(previous: tuple[int | None, ...],
     return tuple(state)
 
 
-def override_sticks(state: tuple[int | None, ...], rcmap: RcMap) -> RawSticks:
+def override_sticks(state: tuple[int | None, ...], rcmap: RcMap) -> Sticks:
     """The raw sticks an override state means. The throttle's trim is neutral heave under both
     identities (a blimp floats: up above the trim, down below); the copter identity differs
     only in arming with the throttle stick down (see link.py)."""
@@ -151,5 +151,5 @@ def override_sticks(state: tuple[int | None, ...], rcmap: RcMap) -> RawSticks:
         cal = rcmap.channels[channel - 1]
         return 0.0 if pwm is None else cal.norm(pwm)
 
-    return RawSticks(surge_norm=-axis(rcmap.pitch), sway_norm=axis(rcmap.roll),
+    return Sticks(surge_norm=-axis(rcmap.pitch), sway_norm=axis(rcmap.roll),
                      heave_norm=axis(rcmap.throttle), yaw_norm=axis(rcmap.yaw))

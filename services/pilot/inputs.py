@@ -55,15 +55,11 @@ class Sticks:
         return (self.surge_norm, self.sway_norm, self.heave_norm, self.yaw_norm)
 
 
-RawSticks = Sticks
-"""The name sources and their callers use for a sample before mapping: the same type."""
-
-
 @runtime_checkable
 class PilotSource(Protocol):
     """A pilot input the service polls at its publish rate, on its own (explicit) clock."""
 
-    def poll(self, t_s: float) -> RawSticks | None:
+    def poll(self, t_s: float) -> Sticks | None:
         """The input at time `t_s` (s, the caller's monotonic clock); None once the source ended."""
         ...
 

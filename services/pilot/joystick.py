@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from schemas.common import Mode
 from schemas.flight_modes import FLIGHT_MODE_TABLE
-from services.pilot.inputs import PILOT_MODES, RawSticks
+from services.pilot.inputs import PILOT_MODES, Sticks
 
 if TYPE_CHECKING:
     import pygame._sdl2.controller as sdl_controller
@@ -152,10 +152,10 @@ button wins)."""
 
 
 def read_layout(layout: JoystickLayout | RawLayout, axis: Callable[[Any], float],
-                button: Callable[[Any], bool]) -> RawSticks:
+                button: Callable[[Any], bool]) -> Sticks:
     """The sticks and buttons of `layout` through a device's readers: `axis(binding)` and
     `button(key)` (a standard-mapped controller's names, or a bare joystick's numbers)."""
-    return RawSticks(
+    return Sticks(
         surge_norm=axis(layout.surge),
         sway_norm=axis(layout.sway),
         heave_norm=axis(layout.heave),
@@ -184,7 +184,7 @@ class _Device:
     def instance_id(self) -> int:
         return self.joystick.get_instance_id()
 
-    def read(self, config: JoystickConfig) -> RawSticks:
+    def read(self, config: JoystickConfig) -> Sticks:
         if self.controller is not None:
             c = self.controller
             return read_layout(
@@ -263,7 +263,7 @@ class JoystickSource:
             if self._try_open(index):
                 return
 
-    def poll(self, t_s: float) -> RawSticks | None:
+    def poll(self, t_s: float) -> Sticks | None:
         """Handle hot-plug events, then read the device (neutral if none). Never ends by itself."""
         if self._closed:
             return None
@@ -280,7 +280,7 @@ class JoystickSource:
                 self._device = None
                 self._scan()
         if self._device is None:
-            return RawSticks.neutral()
+            return Sticks.neutral()
         return self._device.read(self.config)
 
     def close(self) -> None:

@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from schemas.common import Mode
 from schemas.flight_modes import FLIGHT_MODE_TABLE
-from services.pilot.inputs import PILOT_MODES, RawSticks
+from services.pilot.inputs import PILOT_MODES, Sticks
 
 KEY_HELP = (
     "w/s surge  a/d yaw  q/e sway  r/f heave: each press steps 0.25 and latches (Shift = full)  "
@@ -95,7 +95,7 @@ class _AxisState:
 
 
 class KeyboardPilot:
-    """Pure state machine: key tokens in at explicit times, `RawSticks` out at explicit times.
+    """Pure state machine: key tokens in at explicit times, `Sticks` out at explicit times.
 
     Tokens are single characters ("w", "W", "1", ...) or the names "space", "enter",
     "backspace", "up", "down", "left", "right", "eof", as `KeyDecoder` produces them.
@@ -155,14 +155,14 @@ class KeyboardPilot:
         for name in _AXES:
             self._axes[name] = _AxisState()
 
-    def sample(self, t_s: float) -> RawSticks:
+    def sample(self, t_s: float) -> Sticks:
         """The input at `t_s`: held keys keep their deflection until their release time."""
 
         def value(name: str) -> float:
             axis = self._axes[name]
             return axis.value_norm if t_s < axis.release_t_s else 0.0
 
-        return RawSticks(
+        return Sticks(
             surge_norm=value("surge"),
             sway_norm=value("sway"),
             heave_norm=value("heave"),
@@ -251,7 +251,7 @@ class KeyboardSource:
         self._status_at: float | None = None
         self._live: Any = None
         self._next_draw = 0.0
-        self._last: RawSticks = RawSticks()
+        self._last: Sticks = Sticks()
         if not os.isatty(self._fd):
             raise KeyboardUnavailableError(
                 "keyboard input needs an interactive terminal (stdin is not a tty)"
@@ -294,7 +294,7 @@ class KeyboardSource:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def poll(self, t_s: float) -> RawSticks | None:
+    def poll(self, t_s: float) -> Sticks | None:
         """Read every key waiting (never blocks), then sample the state machine at `t_s`."""
         if self._saved is None:
             return None

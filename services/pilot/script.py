@@ -33,7 +33,7 @@ from pathlib import Path
 
 from schemas.common import Mode
 from schemas.flight_modes import FLIGHT_MODE_TABLE
-from services.pilot.inputs import PILOT_MODES, RawSticks
+from services.pilot.inputs import PILOT_MODES, Sticks
 
 AXIS_NAMES: tuple[str, ...] = ("surge", "sway", "heave", "yaw")
 _MODE_NAMES = {row.script_token: Mode(row.wire) for row in FLIGHT_MODE_TABLE
@@ -62,7 +62,7 @@ class Keyframe:
     """One line of a maneuver: the input from `t_s` on (or reached at `t_s` when `ramp`)."""
 
     t_s: float
-    sticks: RawSticks
+    sticks: Sticks
     ramp: bool = False
     line_no: int = 0
 
@@ -85,14 +85,14 @@ class Maneuver:
         """Script time at which the maneuver ends, s."""
         return self.end_t_s
 
-    def sample(self, t_s: float) -> RawSticks:
+    def sample(self, t_s: float) -> Sticks:
         """Input at script time `t_s` (s); neutral before the first keyframe and from the end."""
         if t_s >= self.end_t_s:
-            return RawSticks.neutral()
+            return Sticks.neutral()
         times = [k.t_s for k in self.keyframes]
         i = bisect.bisect_right(times, t_s) - 1
         if i < 0:
-            return RawSticks.neutral()
+            return Sticks.neutral()
         current = self.keyframes[i]
         if i + 1 < len(self.keyframes) and self.keyframes[i + 1].ramp:
             nxt = self.keyframes[i + 1]
@@ -210,7 +210,7 @@ def parse_maneuver(text: str, source: str = "<string>") -> Maneuver:
         if ramp and not keyframes:
             raise err("'ramp' on the first line has nothing to ramp from")
         surge, sway, heave, yaw = values
-        sticks = RawSticks(surge, sway, heave, yaw, arm=arm, disarm=disarm, mode_request=mode)
+        sticks = Sticks(surge, sway, heave, yaw, arm=arm, disarm=disarm, mode_request=mode)
         keyframes.append(Keyframe(t_s=t_s, sticks=sticks, ramp=ramp, line_no=line_no))
         last_t_s = t_s
     if end is None:
@@ -249,7 +249,7 @@ class ScriptSource:
         self.maneuver = maneuver
         self._start_t_s = start_t_s
 
-    def poll(self, t_s: float) -> RawSticks | None:
+    def poll(self, t_s: float) -> Sticks | None:
         """The scripted input at `t_s`, or None once the script reached its end line."""
         if self._start_t_s is None:
             self._start_t_s = t_s

@@ -34,7 +34,6 @@ from services.common.runtime import (
 from services.pilot.inputs import (
     FliesThroughARing,
     PilotSource,
-    RawSticks,
     SeesTheVehicle,
     ShowsStatus,
     Sticks,
@@ -159,7 +158,7 @@ def run(config: PilotConfig, bus: Bus, runtime: ServiceRuntime, source: PilotSou
                 runtime.counters["source_ended"] = 1
                 done.update(t_s=t_s, what=task_summary(source, t_s))
                 log.info("input ended; holding neutral")
-            raw = RawSticks.neutral()
+            raw = Sticks.neutral()
         return mapper.apply(t_s, raw)
 
     quits = getattr(source, "quits_when_input_ends", False)

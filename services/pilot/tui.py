@@ -17,7 +17,7 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 BAR_CELLS = 21
 LINK_LOST_S = 0.5
@@ -42,7 +42,7 @@ def _state(status: Any, name: str) -> str:
     return str(getattr(value, "value", value)) if value is not None else "?"
 
 
-def render(sticks: RawSticks, status: Any | None, link_age_s: float | None, key_help: str,
+def render(sticks: Sticks, status: Any | None, link_age_s: float | None, key_help: str,
            *, title: str = "blimp keyboard pilot", own_session: str | None = None) -> Panel:
     """The panel: four stick bars, buttons, the vehicle's state and link, then the key help.
 

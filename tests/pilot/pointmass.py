@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 from lab.pilots.scene import PerceivedState, TargetRing
 from lab.pilots.synthetic import SyntheticPilot
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 
 DT_S = 0.02
 RING_AHEAD = TargetRing(centre_ned_m=(5.0, 0.0, 0.0), radius_m=0.4)
@@ -38,7 +38,7 @@ class PointMass:
         p = self.position_m
         return PerceivedState((p[0], p[1], p[2]), vel, self.yaw_rad, self.r_rad_s)
 
-    def step(self, sticks: RawSticks, dt_s: float) -> None:
+    def step(self, sticks: Sticks, dt_s: float) -> None:
         k = dt_s / self.tau_s
         self.u_m_s += (self.speed_max_m_s * sticks.surge_norm - self.u_m_s) * k
         self.v_m_s += (0.6 * self.speed_max_m_s * sticks.sway_norm - self.v_m_s) * k

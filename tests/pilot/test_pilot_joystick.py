@@ -8,7 +8,7 @@ import pytest
 
 from lab.emulation.virtual_joystick import VirtualGamepad, VirtualJoystickUnavailableError
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.joystick import JoystickConfig, JoystickSource
 from services.pilot.mapping import StickMapper
 
@@ -27,7 +27,7 @@ def source(monkeypatch: pytest.MonkeyPatch) -> Iterator[JoystickSource]:
         src.close()
 
 
-def _poll(source: JoystickSource, t_s: float) -> RawSticks:
+def _poll(source: JoystickSource, t_s: float) -> Sticks:
     out = source.poll(t_s)
     assert out is not None  # a joystick source only ends when closed
     return out
@@ -41,7 +41,7 @@ def _pad() -> VirtualGamepad:
 
 
 def test_sticks_and_buttons_reach_raw_sticks(source: JoystickSource) -> None:
-    assert source.poll(0.0) == RawSticks()  # nothing plugged in: neutral
+    assert source.poll(0.0) == Sticks()  # nothing plugged in: neutral
     with _pad() as pad:
         pad.set_axis("lefty", -1.0)  # SDL: stick pushed up reads negative
         pad.set_axis("leftx", 0.5)
@@ -82,7 +82,7 @@ def test_hot_unplug_sends_neutral_and_replug_resumes(source: JoystickSource) -> 
     pad.set_button("a", True)
     assert _poll(source, 0.0).surge_norm == pytest.approx(0.8, abs=1e-4)
     pad.detach()
-    assert source.poll(0.1) == RawSticks()
+    assert source.poll(0.1) == Sticks()
     assert not source.connected
     with _pad() as again:
         again.set_axis("leftx", 1.0)

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import pytest
 
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.keyboard import (
     KeyboardConfig,
     KeyboardPilot,
@@ -53,7 +53,7 @@ class TestLatching:
         for key in ("w", "d", "e", "r"):
             pilot.press(0.0, key)
         pilot.press(1.0, "space")
-        assert pilot.sample(1.0) == RawSticks()
+        assert pilot.sample(1.0) == Sticks()
 
 
 class TestStateMachine:
@@ -97,7 +97,7 @@ class TestStateMachine:
     def test_axes_combine(self, pilot: KeyboardPilot) -> None:
         pilot.press(0.0, "w")
         pilot.press(0.05, "d")
-        assert pilot.sample(0.1) == RawSticks(surge_norm=0.5, yaw_norm=0.5)
+        assert pilot.sample(0.1) == Sticks(surge_norm=0.5, yaw_norm=0.5)
 
     def test_space_centres_everything(self, pilot: KeyboardPilot) -> None:
         for key in "wdqr":
@@ -174,11 +174,11 @@ class TestTtySource:
             lflag = termios.tcgetattr(slave)[3]
             assert not lflag & termios.ECHO and not lflag & termios.ICANON
             assert lflag & termios.ISIG  # Ctrl-C still interrupts
-            assert source.poll(0.0) == RawSticks()
+            assert source.poll(0.0) == Sticks()
             os.write(master, b"wd2")
             out = source.poll(0.1)
-            assert out == RawSticks(surge_norm=0.5, yaw_norm=0.5, mode_request=Mode.ASSIST)
-            assert source.poll(1.0) == RawSticks()  # decayed: terminals send no key-up
+            assert out == Sticks(surge_norm=0.5, yaw_norm=0.5, mode_request=Mode.ASSIST)
+            assert source.poll(1.0) == Sticks()  # decayed: terminals send no key-up
             os.write(master, b"\x04")
             assert source.poll(1.1) is None
         assert termios.tcgetattr(slave) == before

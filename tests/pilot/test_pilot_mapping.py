@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from schemas.common import Header, Mode
 from schemas.pilot import PilotCommand
-from services.pilot.inputs import RawSticks, Sticks
+from services.pilot.inputs import Sticks
 from services.pilot.mapping import AxisMapping, StickMapper, StickMapping
 
 axis_configs = st.builds(
@@ -95,7 +95,7 @@ def _limited(rate: float = 2.0) -> StickMapper:
 class TestRateLimit:
     def test_step_ramps_at_the_limit(self) -> None:
         mapper = _limited(rate=2.0)
-        outputs = [mapper.apply(k * 0.02, RawSticks(surge_norm=1.0)).surge_norm for k in range(40)]
+        outputs = [mapper.apply(k * 0.02, Sticks(surge_norm=1.0)).surge_norm for k in range(40)]
         assert outputs[0] == 0.0  # starts from neutral: no jump at start-up
         assert outputs[10] == pytest.approx(0.4)
         assert outputs[25] == pytest.approx(1.0)
@@ -103,28 +103,28 @@ class TestRateLimit:
     def test_release_is_immediate(self) -> None:
         mapper = _limited(rate=2.0)
         for k in range(60):
-            mapper.apply(k * 0.02, RawSticks(yaw_norm=-1.0))
-        assert mapper.apply(1.22, RawSticks(yaw_norm=-1.0)).yaw_norm == pytest.approx(-1.0)
-        assert mapper.apply(1.24, RawSticks()).yaw_norm == 0.0
+            mapper.apply(k * 0.02, Sticks(yaw_norm=-1.0))
+        assert mapper.apply(1.22, Sticks(yaw_norm=-1.0)).yaw_norm == pytest.approx(-1.0)
+        assert mapper.apply(1.24, Sticks()).yaw_norm == 0.0
 
     def test_reversal_releases_then_ramps_from_zero(self) -> None:
         mapper = _limited(rate=2.0)
         for k in range(60):
-            mapper.apply(k * 0.02, RawSticks(surge_norm=1.0))
-        assert mapper.apply(1.28, RawSticks(surge_norm=-1.0)).surge_norm == pytest.approx(-0.2)
+            mapper.apply(k * 0.02, Sticks(surge_norm=1.0))
+        assert mapper.apply(1.28, Sticks(surge_norm=-1.0)).surge_norm == pytest.approx(-0.2)
 
     def test_time_going_backwards_is_an_error(self) -> None:
         mapper = _limited()
-        mapper.apply(1.0, RawSticks())
+        mapper.apply(1.0, Sticks())
         with pytest.raises(ValueError, match="backwards"):
-            mapper.apply(0.5, RawSticks())
+            mapper.apply(0.5, Sticks())
 
     def test_reset_restarts_from_neutral(self) -> None:
         mapper = _limited(rate=1.0)
         for k in range(100):
-            mapper.apply(k * 0.02, RawSticks(heave_norm=1.0))
+            mapper.apply(k * 0.02, Sticks(heave_norm=1.0))
         mapper.reset()
-        assert mapper.apply(5.0, RawSticks(heave_norm=1.0)).heave_norm == 0.0
+        assert mapper.apply(5.0, Sticks(heave_norm=1.0)).heave_norm == 0.0
 
     @given(
         st.floats(0.1, 20.0),
@@ -134,10 +134,10 @@ class TestRateLimit:
         self, rate: float, steps: list[tuple[float, float]]
     ) -> None:
         mapper = _limited(rate=rate)
-        t_s, previous = 0.0, mapper.apply(0.0, RawSticks()).surge_norm
+        t_s, previous = 0.0, mapper.apply(0.0, Sticks()).surge_norm
         for dt_s, target in steps:
             t_s += dt_s
-            out = mapper.apply(t_s, RawSticks(surge_norm=target)).surge_norm
+            out = mapper.apply(t_s, Sticks(surge_norm=target)).surge_norm
             assert -1.0 <= out <= 1.0
             if abs(out) > abs(previous) or out * previous < 0:
                 start = previous if out * previous >= 0 else 0.0
@@ -147,18 +147,18 @@ class TestRateLimit:
 
 class TestButtonsAndSchema:
     def test_disarm_wins_over_arm(self) -> None:
-        out = StickMapper().apply(0.0, RawSticks(arm=True, disarm=True))
+        out = StickMapper().apply(0.0, Sticks(arm=True, disarm=True))
         assert out.disarm and not out.arm
 
     def test_buttons_pass_through(self) -> None:
-        out = StickMapper().apply(0.0, RawSticks(arm=True, mode_request=Mode.ASSIST))
+        out = StickMapper().apply(0.0, Sticks(arm=True, mode_request=Mode.ASSIST))
         assert out.arm and out.mode_request is Mode.ASSIST
 
     @given(stick, stick, stick, stick)
     def test_mapped_sticks_build_a_valid_pilot_command(
         self, surge: float, sway: float, heave: float, yaw: float
     ) -> None:
-        mapped = StickMapper().apply(0.0, RawSticks(surge, sway, heave, yaw))
+        mapped = StickMapper().apply(0.0, Sticks(surge, sway, heave, yaw))
         cmd = PilotCommand(
             header=Header(source="pilot", seq=0, stamp_s=0.0), **dataclasses.asdict(mapped)
         )

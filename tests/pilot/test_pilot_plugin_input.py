@@ -10,7 +10,7 @@ import pytest
 
 from lab.pilots.synthetic import SyntheticSource
 from services.common.config import ConfigError
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.service import PilotConfig, make_source
 from services.plugins import pilot_inputs
 from services.sim import SimConfig, child_argv, prepare_pilot
@@ -29,7 +29,7 @@ def test_the_synthetic_kind_comes_from_the_plugin_point():
 
 def test_a_synthetic_source_gives_up_at_its_time():
     source = make_source(PilotConfig(input="synthetic:1", synthetic_give_up_s=0.5))
-    assert isinstance(source.poll(0.49), RawSticks)
+    assert isinstance(source.poll(0.49), Sticks)
     assert source.poll(0.5) is None
 
 

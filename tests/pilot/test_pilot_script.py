@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from schemas.common import Mode
-from services.pilot.inputs import RawSticks
+from services.pilot.inputs import Sticks
 from services.pilot.script import (
     SHIPPED_MANEUVERS_DIR,
     ManeuverFileError,
@@ -32,8 +32,8 @@ EXAMPLE = """\
 class TestSemantics:
     def test_zero_order_hold_between_lines(self) -> None:
         m = parse_maneuver(EXAMPLE)
-        assert m.sample(1.0) == RawSticks(surge_norm=0.6)
-        assert m.sample(4.5) == RawSticks(sway_norm=-0.5, heave_norm=0.2, disarm=True)
+        assert m.sample(1.0) == Sticks(surge_norm=0.6)
+        assert m.sample(4.5) == Sticks(sway_norm=-0.5, heave_norm=0.2, disarm=True)
         assert m.sample(5.999).sway_norm == -0.5
 
     def test_ramp_interpolates_axes_but_not_buttons(self) -> None:
@@ -45,7 +45,7 @@ class TestSemantics:
 
     def test_buttons_hold_until_the_next_line(self) -> None:
         m = parse_maneuver(EXAMPLE)
-        assert m.sample(0.5) == RawSticks(arm=True, mode_request=Mode.ASSIST)
+        assert m.sample(0.5) == Sticks(arm=True, mode_request=Mode.ASSIST)
         assert not m.sample(1.0).arm
 
     def test_neutral_before_first_line_and_from_end(self) -> None:
@@ -56,14 +56,14 @@ class TestSemantics:
 
     def test_source_starts_at_first_poll_and_ends(self) -> None:
         source = ScriptSource(parse_maneuver(EXAMPLE))
-        assert source.poll(100.0) == RawSticks(arm=True, mode_request=Mode.ASSIST)
-        assert source.poll(101.0) == RawSticks(surge_norm=0.6)
+        assert source.poll(100.0) == Sticks(arm=True, mode_request=Mode.ASSIST)
+        assert source.poll(101.0) == Sticks(surge_norm=0.6)
         assert source.poll(105.9) is not None
         assert source.poll(106.0) is None
 
     def test_case_and_whitespace_are_forgiving(self) -> None:
         m = parse_maneuver("  0\t0.1 0 0 0  ARM  Mode=Manual\n 1 END\n")
-        assert m.sample(0.0) == RawSticks(surge_norm=0.1, arm=True, mode_request=Mode.MANUAL)
+        assert m.sample(0.0) == Sticks(surge_norm=0.1, arm=True, mode_request=Mode.MANUAL)
 
 
 @pytest.mark.parametrize(

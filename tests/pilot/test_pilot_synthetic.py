@@ -12,7 +12,7 @@ from lab.pilots.scene import PerceivedState, TargetRing, Vector
 from lab.pilots.synthetic import DelayLine, SyntheticPilot, SyntheticSource
 from schemas.common import Header, Mode
 from schemas.truth import VehicleTruth
-from services.pilot.inputs import PilotSource, RawSticks
+from services.pilot.inputs import PilotSource, Sticks
 from tests.pilot.pointmass import DT_S, RING_AHEAD, PointMass, fly, still
 
 
@@ -115,7 +115,7 @@ class TestSteering:
         assert sum(near) / len(near) < 0.8 * (sum(far) / len(far))
         for _ in range(100):
             t_s += DT_S
-            assert pilot.command(t_s, body.state()) == RawSticks()
+            assert pilot.command(t_s, body.state()) == Sticks()
 
     def test_corrects_height_with_heave(self) -> None:
         ring = TargetRing(centre_ned_m=(10.0, 0.0, -1.0), radius_m=0.4)  # 1 m above
@@ -125,7 +125,7 @@ class TestSteering:
 
 
 class TestFairnessAndDeterminism:
-    def _trace(self, pilot: SyntheticPilot) -> list[RawSticks]:
+    def _trace(self, pilot: SyntheticPilot) -> list[Sticks]:
         body, out = PointMass(), []
         for k in range(1500):
             sticks = pilot.command(k * DT_S, body.state())
@@ -158,7 +158,7 @@ class TestFairnessAndDeterminism:
 
     def test_start_presses_arm_and_mode_then_releases(self) -> None:
         pilot = SyntheticPilot(DEFAULT_PARTICIPANTS[0], RING_AHEAD, mode=Mode.ASSIST)
-        assert pilot.command(5.0, still()) == RawSticks(arm=True, mode_request=Mode.ASSIST)
+        assert pilot.command(5.0, still()) == Sticks(arm=True, mode_request=Mode.ASSIST)
         assert pilot.command(5.99, still()).arm
         assert not pilot.command(6.0, still()).arm
 
@@ -168,7 +168,7 @@ class TestSource:
         ring = TargetRing(centre_ned_m=(1.0, 0.0, 0.0), radius_m=0.5)
         source = SyntheticSource(SyntheticPilot(DEFAULT_PARTICIPANTS[0], ring, arm=False), 0.5)
         assert isinstance(source, PilotSource)
-        assert source.poll(0.0) == RawSticks()  # nothing seen yet: hands off
+        assert source.poll(0.0) == Sticks()  # nothing seen yet: hands off
         t_s, x_m = 0.0, 0.0
         while t_s < 30.0:
             source.observe(still(x_m), t_s)
