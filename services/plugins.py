@@ -8,7 +8,9 @@ declared in lab/pyproject.toml):
   groups to `blimp` (the lab's `experiment`, `bench`, `sim-plots`, `dashboard screenshot`).
   A name the product already has is refused: a plugin cannot replace a product command.
 - `blimp.pilot_inputs`: one entry per `--input NAME[:ARG]` kind beyond the product's own
-  (script, keyboard, joystick), named by the kind, loading a `PilotInputKind`.
+  (script, keyboard, joystick), named by the kind, loading a `PilotInputKind`. A kind's own
+  settings are its table of the pilot's config, named by the kind (`[synthetic]`, `--set
+  synthetic.seed=7`), not keys of the product's `PilotConfig`.
 
 A plugin that fails to load is one `warning:` line on stderr and is skipped; the product's own
 commands and inputs keep working.
@@ -34,7 +36,12 @@ PRODUCT_INPUTS = ("script", "keyboard", "joystick")
 
 @runtime_checkable
 class PilotInputKind(Protocol):
-    """A pilot input kind a plugin adds: `blimp pilot --input NAME[:ARG]`, `blimp sim --pilot`."""
+    """A pilot input kind a plugin adds: `blimp pilot --input NAME[:ARG]`, `blimp sim --pilot`.
+
+    Optionally `settings`, a pydantic model class: the kind's own settings, the `[NAME]` table
+    of the pilot's config (`--set NAME.KEY=VALUE`), validated with the rest of the config; the
+    source reads them as `config.input_settings(NAME)`. A kind without it takes no table.
+    """
 
     usage: str
     """How a user spells it, for the error that lists the kinds (e.g. `synthetic[:N]`)."""
@@ -46,7 +53,8 @@ class PilotInputKind(Protocol):
         """Raise `ConfigError` (one line) for a bad ARG, before any process starts."""
 
     def make_source(self, arg: str, config: Any) -> PilotSource:
-        """The source for ARG with the pilot service's `PilotConfig`."""
+        """The source for ARG with the pilot service's `PilotConfig` (its own settings in
+        `config.input_settings(NAME)`)."""
 
 
 def _warn(entry: EntryPoint, exc: BaseException) -> None:

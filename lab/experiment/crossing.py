@@ -54,7 +54,7 @@ from lab.experiment.flightlog import (  # noqa: F401  (re-exported: the flying c
 from lab.experiment.variants import DEFAULT_VARIANTS, VARIANTS
 from lab.pilots.kinds import DEFAULT_PILOT_KIND, PILOT_KINDS
 from lab.pilots.synthetic import DEFAULT_PARTICIPANTS, TargetRing
-from lab.pilots.synthetic_source import make_synthetic_source
+from lab.pilots.synthetic_source import SyntheticSettings, make_synthetic_source
 from schemas.common import Mode, Vec3, WindowPhase
 from schemas.imu import ImuSample
 from schemas.pilot import PilotCommand
@@ -165,7 +165,8 @@ class CrossingConfig(BaseModel):
     def pilot_config(self, participant: int, seed: int, *, lockstep: bool = True,
                      pilot_kind: str = DEFAULT_PILOT_KIND) -> PilotConfig:
         return PilotConfig(input=synthetic_input(participant, pilot_kind), lockstep=lockstep,
-                           ring=self.ring(seed), synthetic_seed=pilot_seed(participant, seed))
+                           ring=self.ring(seed),
+                           synthetic=SyntheticSettings(seed=pilot_seed(participant, seed)))
 
     def plant_config(self, seed: int) -> PlantConfig:
         return PlantConfig(imu_rate_hz=self.imu_rate_hz, physics_rate_hz=self.physics_rate_hz,

@@ -72,7 +72,7 @@ def sim_argv(config: CrossingConfig, participant: int, mode: Mode | str, seed: i
         f"ring.centre_ned_m={json.dumps(list(ring.centre_ned_m))}",
         f"ring.radius_m={json.dumps(ring.radius_m)}",
         f"ring.normal_ned={json.dumps(list(ring.normal_ned))}",
-        f"synthetic_seed={pilot_seed(participant, seed)}",
+        f"synthetic.seed={pilot_seed(participant, seed)}",
         "exit_when_done=false",  # the flight lasts --duration, as in process
     ]
     argv = [sys.executable, "-m", "services.cli", "sim", "--lockstep", "--no-telemetry",

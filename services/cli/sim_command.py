@@ -59,7 +59,7 @@ def sim(
     vehicle_file: VehicleFileOpt = None,
     driver_set: Annotated[list[str] | None, typer.Option("--driver-set", help="Pass --set KEY=VALUE to the driver (repeatable).")] = None,
     controller_set: Annotated[list[str] | None, typer.Option("--controller-set", help="Pass --set KEY=VALUE to the controller (repeatable).")] = None,
-    pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. synthetic_seed=7.")] = None,
+    pilot_set: Annotated[list[str] | None, typer.Option("--pilot-set", help="Pass --set KEY=VALUE to the pilot (repeatable), e.g. rate_hz=100, or a plugin input's own synthetic.seed=7.")] = None,
     telemetry_set: Annotated[list[str] | None, typer.Option("--telemetry-set", help="Pass --set KEY=VALUE to telemetry (repeatable).")] = None,
     secure: Annotated[bool, typer.Option(help="Fly through a local router with mutual TLS and per-role access control (certificates made in runs/secure/).")] = False,
 ) -> None:

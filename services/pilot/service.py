@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from schemas.common import Header, VehicleId
 from schemas.health import ServiceState
@@ -47,7 +48,10 @@ log = logging.getLogger("pilot")
 
 
 class PilotConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # extra="allow" only for a plugin input kind's own table (`[synthetic]`, `--set
+    # synthetic.seed=7`), which `_input_tables` validates with the kind's `settings` model; every
+    # other unknown key it refuses, as extra="forbid" would.
+    model_config = ConfigDict(frozen=True, extra="allow")
 
     vehicle_id: VehicleId = "blimp1"
     input: str = Field(f"script:{SHIPPED_MANEUVERS_DIR / 'default.txt'}",
@@ -65,16 +69,62 @@ class PilotConfig(BaseModel):
                    normal_ned=(4.5, 2.5, 0.0)),
         description="The pilot's target ring (centre NED, radius, passage direction): the lab's "
                     "synthetic pilot flies to it.")
-    synthetic_seed: int | None = Field(
-        None, description="Synthetic pilot's random seed; None = the participant's own.")
-    synthetic_end_after_pass_s: float | None = Field(
-        None, ge=0, description="Synthetic input ends this long after passing; None = never.")
-    synthetic_give_up_s: float | None = Field(
-        120.0, gt=0, description="Synthetic input ends (gives up) if not passed by then, s.")
     exit_when_done: bool = Field(
         False, description="Exit (code 0) once the input ended: the sim ends the session then.")
     done_grace_s: float = Field(
         1.0, ge=0, le=10, description="Neutral sticks published this long before exiting, s.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _input_tables(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        unknown = [key for key in data if key not in cls.model_fields]
+        if not unknown:
+            return data
+        settings_of = {name: kind.settings for name, kind in pilot_inputs().items()
+                       if getattr(kind, "settings", None) is not None}
+        tables = dict(data)
+        errors: list[InitErrorDetails] = []
+        for key in unknown:
+            model = settings_of.get(key)
+            if model is not None:
+                try:
+                    tables[key] = model.model_validate(data[key])
+                except ValidationError as exc:
+                    errors += [_error(str(e["type"]), e["msg"], (key, *e["loc"]), e["input"])
+                               for e in exc.errors()]
+                continue
+            moved = _moved_setting(key, settings_of)
+            if moved is None:
+                errors.append(InitErrorDetails(type="extra_forbidden", loc=(key,),
+                                               input=data[key]))
+            else:
+                errors.append(_error("moved_setting", moved, (key,), data[key]))
+        if errors:
+            raise ValidationError.from_exception_data(cls.__name__, errors)
+        return tables
+
+    def input_settings(self, kind: str) -> Any:
+        """The `[kind]` table of a plugin input kind, as its `settings` model validated it;
+        None when the config has none (the kind then uses its model's defaults)."""
+        return (self.model_extra or {}).get(kind)
+
+
+def _error(kind: str, message: str, loc: tuple[str | int, ...], value: Any) -> InitErrorDetails:
+    # no context given, so the message is kept as it is (braces included), not formatted
+    return InitErrorDetails(type=PydanticCustomError(kind, message), loc=loc, input=value)
+
+
+def _moved_setting(key: str, settings_of: dict[str, type[BaseModel]]) -> str | None:
+    """Where a `KIND_NAME` key went once a kind's settings became its own table (the synthetic
+    pilot's `synthetic_seed` is `synthetic.seed`), for a one-line error; None if nowhere."""
+    for kind, model in settings_of.items():
+        name = key.removeprefix(f"{kind}_")
+        if name != key and name in model.model_fields:
+            return (f"moved to the {kind} input's own settings: --set {kind}.{name}=VALUE "
+                    f"(`{name}` in a [{kind}] table of a config file)")
+    return None
 
 
 def make_source(config: PilotConfig) -> PilotSource:
