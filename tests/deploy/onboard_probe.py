@@ -47,7 +47,7 @@ def main() -> int:
             session.declare_subscriber(CONTROLLER_STATUS.key(vehicle_id), on_status),
         ]
         record("ready")
-        time.sleep(float(seconds))
+        time.sleep(float(seconds))  # the probe's span: it records what arrives for this long
         for sub in subs:
             sub.undeclare()
     with lock, open(out_path, "w") as out:

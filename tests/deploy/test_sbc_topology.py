@@ -141,6 +141,10 @@ class GroundWatcher:
         with self.lock:
             return dict(self.controller_counters)
 
+    def heartbeats(self) -> int:
+        with self.lock:
+            return self.suffixes.get("health/controller", 0)
+
 
 def _refused_at_open(config) -> bool:
     import zenoh
@@ -178,7 +182,7 @@ def _forge_takeovers(session, vehicle: str) -> None:
         forged = PilotCommand(header=Header(source="pilot", seq=10**6 + i,
                                             stamp_s=time.monotonic()), takeover=True, arm=True)
         publisher.put(forged.model_dump_json().encode())
-        time.sleep(0.02)
+        time.sleep(0.02)  # paced: a pilot's 50 Hz
 
 
 @pytest.mark.timeout(240)
@@ -281,16 +285,24 @@ def test_ground_link_cut_keeps_the_onboard_loop_and_fires_the_failsafe(tmp_path,
             assert dead() is None, dead()
             assert time.monotonic() < deadline, (before, watcher.counters())
             time.sleep(0.1)
-        time.sleep(1.5)  # one more controller heartbeat: no late takeover
+        # Two more controller heartbeats (the first may have been on its way already): a late
+        # takeover would be counted by then.
+        beats = watcher.heartbeats()
+        while watcher.heartbeats() < beats + 2:
+            assert dead() is None, dead()
+            assert time.monotonic() < deadline + 10, "no controller heartbeat for 10 s"
+            time.sleep(0.05)
         after = watcher.counters()
         assert dead() is None, dead()
-        time.sleep(WINDOW_S + 1.0)  # a steady armed flight before the cut
+        # The measurement window before the cut (the probe's loop rate over WINDOW_S): a span
+        # the test measures over, not a wait for something to happen.
+        time.sleep(WINDOW_S + 1.0)
         with watcher.lock:
             seen_before_cut = dict(watcher.suffixes)
         cut_s = time.monotonic()
         cut = _ip("link", "set", sbc_if, "down", ns=ns)
         assert cut.returncode == 0, cut.stderr
-        time.sleep(WINDOW_S + 1.0)
+        time.sleep(WINDOW_S + 1.0)  # the fault itself: the link down for the window after it
         assert dead() is None, dead()
         remaining = probe_s - (time.monotonic() - probe_started) + 10
         procs["probe"].wait(timeout=max(remaining, 5))

@@ -56,14 +56,22 @@ def test_controller_flies_the_emulated_gondola_over_zenoh(tmp_path):
                     # (the pilot then holds neutral until stopped).
                     armed_seen = False
                     deadline = time.monotonic() + 45
-                    while time.monotonic() < deadline:
+                    while True:
                         recent = np.array(gondola.throttle_history[-50:] or [[0.0] * 6])
                         armed_seen |= bool(recent[:, 0].max() > 0.2)
                         if armed_seen and np.allclose(recent, 0.0, atol=ONE_COUNT):
                             break
                         assert controller.poll() is None and pilot.poll() is None
+                        assert time.monotonic() < deadline, (
+                            f"not flown then neutral within 45 s (armed seen: {armed_seen})")
                         time.sleep(0.2)
-                    time.sleep(0.5)
+                    # 50 more steps of the emulated blimp (its own clock: one per IMU read) with
+                    # both processes still up: nothing falls over after the disarm.
+                    settled_at = len(gondola.throttle_history)
+                    while len(gondola.throttle_history) < settled_at + 50:
+                        assert controller.poll() is None and pilot.poll() is None
+                        assert time.monotonic() < deadline + 30, "the driver stopped stepping"
+                        time.sleep(0.05)
                     assert controller.poll() is None and pilot.poll() is None
             finally:
                 runtime.stop.set()

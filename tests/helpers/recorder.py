@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from schemas.health import ServiceState
 from schemas.topics import (
     CONTROLLER_STATUS,
     HEARTBEAT,
@@ -38,6 +39,20 @@ class Recorder:
         with self.lock:
             return list(self.messages[name])
 
+    def wait_last_words(self, timeout_s: float = 10.0) -> None:
+        """Until every service heard from has sent its last words (its STOPPING heartbeat, the
+        last message a service sends): nothing more of the session is in flight."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            beats = self.get("heartbeat")
+            missing = ({b.service for b in beats}
+                       - {b.service for b in beats if b.state is ServiceState.STOPPING})
+            if beats and not missing:
+                return
+            assert time.monotonic() < deadline, (
+                f"no last heartbeat within {timeout_s:g} s from {sorted(missing) or 'anyone'}")
+            time.sleep(0.02)
+
 
 @contextmanager
 def recording(port: int, vehicle_id: str) -> Iterator[tuple[Recorder, ZenohBus]]:
@@ -60,5 +75,5 @@ def record_sim(vehicle_id: str, *sim_args: str, timeout_s: float = 90.0) -> Reco
                    "--connect", f"tcp/127.0.0.1:{port}", *sim_args) as proc:
             out, _ = proc.communicate(timeout=timeout_s)
             assert proc.returncode == 0, out
-        time.sleep(0.2)  # the last messages in flight
+        rec.wait_last_words()
     return rec

@@ -26,15 +26,24 @@ def main() -> None:
     port, count = int(sys.argv[1]), int(sys.argv[2])
     config = build_config(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)))
     with ZenohBus(config, "bench") as bus:
-        time.sleep(1.0)  # let the subscription propagate
+        # Publish once the receiver's subscription reached this session: zenoh's own matching
+        # status, an event, with a deadline.
+        probe = bus.session.declare_publisher(IMU.key("bench"))
+        deadline = time.monotonic() + 30
+        while not probe.matching_status.matching:
+            if time.monotonic() > deadline:
+                raise SystemExit("no subscriber of the IMU topic reachable within 30 s")
+            time.sleep(0.01)
+        probe.undeclare()
         pub = bus.publisher(IMU)
         for i in range(count):
             pub.put(ImuSample(header=Header(source="driver", seq=i, stamp_s=i * 0.01),
                               gyro_rad_s=(0.0, 0.0, 0.01 * i), accel_m_s2=(0.0, 0.0, -9.81)))
             if i % 5 == 0:
                 bus.put_raw(IMU.key("bench"), BAD_PAYLOADS[(i // 5) % len(BAD_PAYLOADS)])
-            time.sleep(0.002)
-        time.sleep(0.5)
+            time.sleep(0.002)  # paced: a flood is not what the receivers of this test test
+    # Closing the session writes what its transmission queue still holds (zenoh drains it on
+    # close), so nothing sent is lost by ending here.
     print("done", flush=True)
 
 

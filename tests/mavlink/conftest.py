@@ -52,12 +52,12 @@ class Session:
 class Sticks:
     """A ground station's joystick: MANUAL_CONTROL at 25 Hz (QGC's rate while sticks move)."""
 
-    def __init__(self, gcs: Gcs, target: int,
+    def __init__(self, heard: Arrivals, gcs: Gcs, target: int,
                  axes: tuple[int, int, int, int] = (0, 0, 0, 0)) -> None:
         # The first MANUAL_CONTROL already carries `axes`: a copter-identity station's centred
         # throttle is z=500, and z=0 would be a full-down heave the bridge's rate limit then
         # takes a while to bring back (an arm sent meanwhile is rightly refused).
-        self.gcs, self.target = gcs, target
+        self.heard, self.gcs, self.target = heard, gcs, target
         self.axes = axes
         self.last_sent = 0.0
         self.stop = threading.Event()
@@ -69,8 +69,15 @@ class Sticks:
             self.last_sent = time.monotonic()
 
     def __enter__(self) -> Sticks:
+        started = time.monotonic()
         self.thread.start()
-        time.sleep(0.2)
+        # Until the bridge published what it made of them (it does at once, on arrival): from
+        # then on its input is fresh and a command that needs a flying station is answered.
+        deadline = started + 10
+        while not any(a >= started and p.header.source == "mavlink"
+                      for a, p in self.heard.get("pilot")):
+            assert time.monotonic() < deadline, "no PilotCommand from the bridge within 10 s"
+            time.sleep(0.02)
         return self
 
     def __exit__(self, *exc: object) -> None:

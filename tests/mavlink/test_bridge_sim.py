@@ -23,7 +23,7 @@ def disarmed(session: Session) -> None:
     statuses = session.rec.get("controller_status")
     if statuses and not statuses[-1].armed:
         return
-    with Sticks(session.gcs, session.sysid):
+    with Sticks(session.arrivals, session.gcs, session.sysid):
         t = session.gcs.command(session.sysid, ARM, 0)
         session.gcs.ack(ARM, t)
     wait_status(session, lambda s: not s.armed)
@@ -98,7 +98,7 @@ def test_heartbeat_and_attitude_arrive_at_their_rates_and_match_the_bus(session:
 def test_arming_mode_changes_and_disarming_are_acknowledged(session: Session):
     gcs, sysid = session.gcs, session.sysid
     disarmed(session)
-    with Sticks(gcs, sysid):
+    with Sticks(session.arrivals, gcs, sysid):
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2)
         assert gcs.ack(SET_MODE, t).result == mavlink.MAV_RESULT_ACCEPTED  # selection, disarmed
         t = gcs.command(sysid, ARM, 1)
@@ -189,7 +189,7 @@ def test_a_safety_parameter_is_locked_while_armed_and_set_once_disarmed(session:
     gcs, sysid = session.gcs, session.sysid
     disarmed(session)
     wait_status(session, lambda s: not s.armed, timeout_s=10)  # a failsafe is armed
-    with Sticks(gcs, sysid):
+    with Sticks(session.arrivals, gcs, sysid):
         t = gcs.command(sysid, ARM, 1)
         assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
         wait_status(session, lambda s: s.armed, timeout_s=2)
@@ -224,7 +224,7 @@ def test_a_safety_parameter_is_locked_while_armed_and_set_once_disarmed(session:
 def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(session: Session):
     gcs, sysid = session.gcs, session.sysid
     disarmed(session)
-    with Sticks(gcs, sysid) as sticks:
+    with Sticks(session.arrivals, gcs, sysid) as sticks:
         t = gcs.command(sysid, SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)
         gcs.ack(SET_MODE, t)
         t = gcs.command(sysid, ARM, 1)

@@ -137,7 +137,8 @@ def test_the_copter_identity_for_qgc_joystick_names_modes_as_copter_and_centres_
             beat = gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=40)
             assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_QUADROTOR,
                                                    mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
-            with Sticks(gcs, SYSID, axes=(0, 0, 500, 0)):  # QGC's throttle stick, centred
+            # QGC's throttle stick, centred
+            with Sticks(session.arrivals, gcs, SYSID, axes=(0, 0, 500, 0)):
                 t = gcs.command(SYSID, 176, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)  # ACRO
                 assert gcs.ack(176, t).result == mavlink.MAV_RESULT_ACCEPTED
                 t = gcs.command(SYSID, 400, 1)
@@ -162,7 +163,7 @@ def test_a_second_station_takes_over_only_with_centred_sticks_and_it_is_announce
         with spawn(*bridge_argv(session, f"udpout:127.0.0.1:{port}")):
             gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == SYSID, timeout_s=40)
             t = time.monotonic()
-            with Sticks(gcs, SYSID, axes=(300, 0, 0, 0)):  # station 255 flies
+            with Sticks(session.arrivals, gcs, SYSID, axes=(300, 0, 0, 0)):  # station 255 flies
                 wait_for_pilot(session, t, lambda p: p.surge_norm > 0.2)
             gcs.conn.mav.srcSystem = 254  # station 254, from the same router
             t = time.monotonic()
@@ -176,7 +177,7 @@ def test_a_second_station_takes_over_only_with_centred_sticks_and_it_is_announce
             assert "station 254: centre sticks to take over from 255" in \
                 gcs.get("STATUSTEXT", t)[-1].text
             t = time.monotonic()
-            with Sticks(gcs, SYSID, axes=(0, 0, 0, 0)):
+            with Sticks(session.arrivals, gcs, SYSID, axes=(0, 0, 0, 0)):
                 gcs.wait_for("STATUSTEXT", lambda m: m.text == "station 254 took over from "
                              "station 255", since=t, timeout_s=10)
                 sticks_from = time.monotonic()

@@ -1,8 +1,9 @@
 """A hostile peer, as a separate process: `python -m tests.safety.attacker VID N OUT ENDPOINT...`.
 
-It listens to the vehicle for a second (to learn the real pilot's, driver's and controller's
-sessions and to record payloads to replay), then sends N payloads to each input topic
-(pilot/command, imu, motors/command), interleaved and paced, in these kinds:
+It listens to the vehicle (to learn the real pilot's, driver's and controller's sessions and
+to record payloads to replay) until the vehicle has gone past the payloads it keeps, then sends
+N payloads to each input topic (pilot/command, imu, motors/command), interleaved and paced, in
+these kinds:
 malformed, oversized (and 5 of 4 MB), coerced types, duplicate keys, wrong schema version,
 wildcard keys, stale stamps, replays, foreign sources, a second pilot / controller session,
 spoofed and implausible IMU samples. Every hostile value is marked so the test can tell it
@@ -28,6 +29,8 @@ from schemas.common import SCHEMA_VERSION
 from schemas.topics import IMU, MOTOR_COMMAND, PILOT_COMMAND
 
 BIG = 4 * 1024 * 1024
+REPLAYED = 50
+"""Genuine pilot and motor payloads kept and sent again, once the vehicle has gone past them."""
 
 
 def header(source: str, session: str, seq: int, stamp: float) -> dict[str, Any]:
@@ -53,6 +56,16 @@ class Sniffer:
                 self.old.setdefault(name, []).append(payload)
         return callback
 
+    def counts(self) -> dict[str, int]:
+        with self.lock:
+            return {name: len(payloads) for name, payloads in self.old.items()}
+
+    def ready(self, replayable: int) -> bool:
+        """Every stream heard, and the replayed ones beyond `replayable` payloads."""
+        counts = self.counts()
+        return (set(counts) == {"pilot", "imu", "motor"}
+                and min(counts["pilot"], counts["motor"]) >= replayable)
+
 
 def pilot_payloads(s: Sniffer, n: int, vid: str) -> list[tuple[str, str, bytes]]:
     real = s.last["pilot"]["header"]
@@ -61,7 +74,7 @@ def pilot_payloads(s: Sniffer, n: int, vid: str) -> list[tuple[str, str, bytes]]
                "mode_request": "manual"}
     key, wild = PILOT_COMMAND.key(vid), f"blimp/*/{PILOT_COMMAND.suffix}"
     other = secrets.token_hex(8)
-    replay = s.old["pilot"][:50]
+    replay = s.old["pilot"][:REPLAYED]
     kinds = [
         ("malformed", key, lambda i: b"\x00{not json " + str(i).encode()),
         ("oversized", key, lambda i: dumps({"header": header("pilot", session, i, stamp),
@@ -122,7 +135,7 @@ def motor_payloads(s: Sniffer, n: int, vid: str) -> list[tuple[str, str, bytes]]
     full = {"armed": True, "throttle_norm": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}
     key, wild = MOTOR_COMMAND.key(vid), f"blimp/*/{MOTOR_COMMAND.suffix}"
     other = secrets.token_hex(8)
-    replay = s.old["motor"][:50]  # a second old: every one of them goes backwards now
+    replay = s.old["motor"][:REPLAYED]  # the controller went on since: each goes backwards
     kinds = [
         ("malformed", key, lambda i: b"}{" + str(i).encode()),
         ("oversized", key, lambda i: dumps({"header": header("controller", session, i, stamp),
@@ -164,10 +177,13 @@ def main() -> None:
         subs = [session.declare_subscriber(PILOT_COMMAND.key(vid), sniff.on("pilot")),
                 session.declare_subscriber(IMU.key(vid), sniff.on("imu")),
                 session.declare_subscriber(MOTOR_COMMAND.key(vid), sniff.on("motor"))]
+        # Until every stream was heard and the pilot's and controller's have gone on past the
+        # payloads kept to replay (so each replay goes backwards): counted messages, a deadline.
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and len(sniff.last) < 3:
+        while not sniff.ready(REPLAYED + 1):
+            if time.monotonic() > deadline:
+                raise SystemExit(f"the vehicle's streams were not heard: {sniff.counts()}")
             time.sleep(0.05)
-        time.sleep(1.0)  # old payloads to replay
         for sub in subs:
             sub.undeclare()
         with sniff.lock:
@@ -193,7 +209,8 @@ def main() -> None:
             for _ in range(5):  # refused by length before any copy (see big_payload_rss.py)
                 publisher(key).put(b"{" + b" " * BIG + b"}")
                 sent[topic]["oversized"] += 1
-        time.sleep(0.5)
+        # Closing the session writes what its transmission queue still holds (zenoh drains it on
+        # close): the last puts are not lost by ending here.
     with open(out_path, "w") as f:
         json.dump({k: dict(v) for k, v in sent.items()}, f)
     print("done", flush=True)

@@ -49,6 +49,8 @@ class Ground:
     arm: bool = False
     mode_request: Any = None
     publishing: bool = True
+    put_s: float = 0.0
+    """When the pilot thread last put a command (monotonic s)."""
     lock: threading.Lock = field(default_factory=threading.Lock)
     log: dict[str, list[Recorded]] = field(default_factory=dict)
     _stop: threading.Event = field(default_factory=threading.Event)
@@ -79,6 +81,7 @@ class Ground:
             self._pub.put(PilotCommand(
                 header=Header(source="pilot", seq=seq, stamp_s=time.monotonic() - t0),
                 surge_norm=self.surge, arm=self.arm, mode_request=self.mode_request))
+            self.put_s = time.monotonic()
             seq += 1
 
     def since(self, name: str, t_s: float) -> list[Recorded]:
@@ -109,6 +112,16 @@ class Ground:
                 raise AssertionError(f"only {len(got)} of {count} {name} within {timeout_s} s; "
                                      f"{self.last_state()}")
             time.sleep(0.01)
+
+    def seen(self, steps: int = 5) -> None:
+        """Until the sticks set now were put and the controller stepped `steps` times since
+        (its statuses, one per IMU sample): e.g. a release is seen before the next press."""
+        set_s = time.monotonic()
+        deadline = set_s + 5.0
+        while self.put_s <= set_s:
+            assert time.monotonic() < deadline, "the pilot thread put nothing for 5 s"
+            time.sleep(0.005)
+        self.wait_count("controller_status", steps, self.put_s)
 
     def last_state(self) -> str:
         """What the vehicle last said it was doing: the reason a wait failed."""

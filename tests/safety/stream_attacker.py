@@ -69,8 +69,12 @@ def main() -> None:
         heard = Latest()
         session.declare_subscriber(key, heard.on)
         pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
-        heard.get()
-        time.sleep(0.5)  # the rig is flying and this session's routes are up
+        heard.get()  # the rig is flying
+        deadline = time.monotonic() + 30
+        while not pub.matching_status.matching:  # and the vehicle's subscriber is known here
+            if time.monotonic() > deadline:
+                raise SystemExit(f"no subscriber of {key} reachable")
+            time.sleep(0.01)
 
         def put(payload: bytes) -> None:
             pub.put(payload)
@@ -81,7 +85,7 @@ def main() -> None:
             for i in range(25):
                 put(with_header(real, real["seq"] + 1000 + i, real["stamp_s"] + 0.05 + 0.02 * i,
                                 surge_norm=1.0, yaw_norm=-1.0, arm=True))
-                time.sleep(0.02)
+                time.sleep(0.02)  # paced: the genuine pilot's 50 Hz, a stream that looks real
         elif attack == "pilot_future":
             real = heard.get()["header"]
             put(with_header(real, real["seq"] + 3, real["stamp_s"] + 1e6,
@@ -91,21 +95,22 @@ def main() -> None:
             for i in range(10):
                 real = heard.get()["header"]
                 put(with_header(real, real["seq"] + 1000 + i, real["stamp_s"] + 0.1, **full))
-                time.sleep(0.01)
+                time.sleep(0.01)  # paced: the controller's 100 Hz
             for _ in range(10):
                 real = heard.get()["header"]
                 put(with_header(real, real["seq"] + 5, real["stamp_s"] + 1e6, **full))
-                time.sleep(0.01)
+                time.sleep(0.01)  # paced: the controller's 100 Hz
         elif attack == "imu_ahead":
             body = {"gyro_rad_s": [0.0, 0.0, -0.444], "accel_m_s2": [0.0, 0.0, -9.81]}
             end = time.monotonic() + 3.0
             while time.monotonic() < end:
                 real = heard.get()["header"]
                 put(with_header(real, real["seq"] + 3, real["stamp_s"] + 0.29, **body))
-                time.sleep(0.2)
+                time.sleep(0.2)  # paced: one forgery per 0.2 s for the attack's 3 s
         else:
             raise SystemExit(f"unknown attack {attack!r}")
-        time.sleep(0.3)
+        # Closing the session writes what its transmission queue still holds (zenoh drains it
+        # on close): the last forgeries are not lost by ending here.
     with open(out_path, "w") as f:
         json.dump({"attack": attack, "sent": len(sent), "first_s": sent[0], "last_s": sent[-1]},
                   f)

@@ -18,6 +18,13 @@ from tests.safety.rig import flight, neutral
 pytestmark = [pytest.mark.zenoh]
 
 
+def _heard_pilot(g, after_s: float):  # noqa: ANN001, ANN202
+    """The first status after `after_s` that shows the controller has the pilot back (a fresh
+    command, 0.1 s old at most, after a silence of a second or more)."""
+    return g.wait_for("controller_status",
+                      lambda s: s.pilot_age_s is not None and s.pilot_age_s < 0.1, after_s)
+
+
 def _statuses_between(g, t0: float, t1: float) -> list:  # noqa: ANN001
     return [r.message for r in g.since("controller_status", t0) if r.arrival_s < t1]
 
@@ -31,9 +38,12 @@ def test_failsafe_is_armed_neutral_and_recovers_with_centred_sticks(tmp_path):
         t0 = time.monotonic()
         lost = g.wait_for("controller_status",
                           lambda s: s.failsafe is FailsafeState.PILOT_LOST, t0)
-        time.sleep(1.0)
+        # A second without the pilot, counted in the controller's statuses (one per IMU sample,
+        # 100 Hz), not in the test's sleeping.
+        g.wait_count("controller_status", 100, lost.arrival_s)
         g.surge, g.publishing = 0.6, True  # back with the stick deflected: the failsafe holds
-        time.sleep(0.5)
+        back = _heard_pilot(g, time.monotonic())
+        g.wait_count("controller_status", 50, back.arrival_s)  # half a second of it
         held = _statuses_between(g, lost.arrival_s, time.monotonic())
         assert len(held) > 20
         for s in held:  # every status in the failsafe: armed, a cause, neutral motors
@@ -57,11 +67,12 @@ def test_after_the_disarm_time_only_an_arm_edge_arms(tmp_path):
         assert off.arrival_s - t0 >= 1.0  # the failsafe lasted its time, armed
         # The pilot returns with centred sticks, then asks for a mode: still disarmed.
         g.surge, g.publishing = 0.0, True
-        time.sleep(0.5)
+        back = _heard_pilot(g, time.monotonic())
+        g.wait_count("controller_status", 50, back.arrival_s)  # centred, half a second
         g.mode_request = Mode.CONTINUOUS
-        g.wait_for("controller_status", lambda s: s.flight_mode is Mode.CONTINUOUS,
-                   time.monotonic())
-        time.sleep(0.5)
+        moded = g.wait_for("controller_status", lambda s: s.flight_mode is Mode.CONTINUOUS,
+                           time.monotonic())
+        g.wait_count("controller_status", 50, moded.arrival_s)  # the mode held, half a second
         g.mode_request = None
         since = off.arrival_s + 0.05
         assert all(not r.message.armed for r in g.since("controller_status", since))

@@ -31,31 +31,24 @@ def rss_mb(pid: int) -> float:
     raise AssertionError("no VmRSS")
 
 
-def last_counters(ground, service: str) -> dict[str, int]:  # noqa: ANN001
-    beats = [r.message for r in ground.since("heartbeat", 0.0) if r.message.service == service]
-    return beats[-1].counters
-
-
 def settled(ground, service: str, after_s: float) -> dict[str, int]:  # noqa: ANN001
-    """The service's counters once two heartbeats after `after_s` agree on every counter of
-    refused input (nothing hostile in flight any more)."""
+    """The service's counters once two consecutive heartbeats after `after_s` agree on every
+    counter of refused input (nothing hostile in flight any more): a wait on its heartbeats."""
     words = ("rejected", "overwritten", "foreign", "not_allowed", "stale", "backwards",
              "implausible")
 
     def refused(counters: dict[str, int]) -> dict[str, int]:
         return {k: v for k, v in counters.items() if any(w in k for w in words)}
 
-    deadline = time.monotonic() + 20
-    previous = None
-    while time.monotonic() < deadline:
-        beats = [refused(r.message.counters) for r in ground.since("heartbeat", after_s)
+    def agreeing(m) -> bool:  # noqa: ANN001
+        if m.service != service:
+            return False
+        beats = [r.message for r in ground.since("heartbeat", after_s)
                  if r.message.service == service]
-        if beats and previous is not None and beats[-1] == previous:
-            return last_counters(ground, service)
-        if beats:
-            previous = beats[-1]
-        time.sleep(1.0)
-    raise AssertionError(f"{service}'s counters did not settle")
+        index = next(i for i, b in enumerate(beats) if b is m)
+        return index > 0 and refused(beats[index - 1].counters) == refused(m.counters)
+
+    return ground.wait_for("heartbeat", agreeing, after_s, 20.0).message.counters
 
 
 def accounted(topic: str, sent: dict[str, int], overwritten: int,
@@ -86,7 +79,7 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
     with flight(tmp_path, "hostile") as f:
         g = f.ground
         g.arm_and_fly(surge=0.6)
-        time.sleep(1.0)
+        g.wait_count("motor_command", 100, time.monotonic(), thrusting)  # 1 s of steady flight
         ctl, drv = f.children["controller"].proc, f.children["driver"].proc
         rss0 = {"controller": rss_mb(ctl.pid), "driver": rss_mb(drv.pid)}
         out = tmp_path / "sent.json"

@@ -150,7 +150,31 @@ def put_everything(bus: ZenohBus, source: str, n: int) -> None:
         beat.put(Heartbeat(header=_header(source, i), service=source,
                            state=ServiceState.RUNNING, uptime_s=0))
         bus.put_raw(MOTOR_COMMAND.key(VID), b"raw")
-        time.sleep(0.01)
+        time.sleep(0.01)  # paced: 100 rounds/s, so the test is of the rules, not of a flood
+
+
+def until(what: str, condition, timeout_s: float = 10.0) -> None:  # noqa: ANN001
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"{what}: not within {timeout_s:g} s"
+        time.sleep(0.02)
+
+
+def until_subscribed(bus: ZenohBus, key: str) -> None:
+    """Until a subscriber of `key` is known to `bus`'s session (zenoh's matching status)."""
+    probe = bus.session.declare_publisher(key)
+    until(f"a subscriber of {key}", lambda: probe.matching_status.matching)
+    probe.undeclare()
+
+
+def sentinel(ground: ZenohBus, heard: Inbox, seq: int) -> None:
+    """One more pilot command from the ground, put after everything before it: once the vehicle
+    heard it, the ground's earlier puts (the same link, in order) have arrived or never will,
+    and so has anything another client sent before it to the same router, as far as a later
+    message on a neighbouring link can tell."""
+    expected = heard.count("pilot_command") + 1
+    ground.publisher(PILOT_COMMAND).put(PilotCommand(header=_header("pilot", seq)))
+    until("the ground's sentinel pilot command", lambda: heard.count("pilot_command") >= expected)
 
 
 @pytest.mark.timeout(90)
@@ -164,14 +188,12 @@ def test_roles_publish_only_what_their_rules_allow(certs):
         watched = Inbox()  # what telemetry hears
         telemetry.subscribe(CONTROLLER_STATUS, watched.on("status"))
         telemetry.subscribe(MOTOR_COMMAND, watched.on("motor_command"))
-        time.sleep(1.0)
+        until_subscribed(ground, PILOT_COMMAND.key(VID))  # the vehicle's subscriptions are up
+        until_subscribed(vehicle, MOTOR_COMMAND.key(VID))  # and telemetry's
 
         put_everything(ground, "pilot", 20)
-        deadline = time.monotonic() + 10
-        while heard.count("pilot_command") < 20 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)
-        assert heard.count("pilot_command") == 20, "control: the ground's pilot command flows"
+        sentinel(ground, heard, 20)
+        assert heard.count("pilot_command") == 21, "control: the ground's pilot command flows"
         assert heard.count("heartbeat") == 20, "control: the pilot's own heartbeat flows"
         assert heard.count("imu") == 0 and heard.count("motor_command") == 0
         assert vehicle.stats.topics["motor_command"].rejected == 0, "not even raw bytes arrive"
@@ -180,17 +202,19 @@ def test_roles_publish_only_what_their_rules_allow(certs):
         pub = vehicle.publisher(MOTOR_COMMAND)
         for i in range(5):
             pub.put(MotorCommand.neutral(_header("controller", 100 + i)))
-        deadline = time.monotonic() + 10
-        while watched.count("motor_command") < 5 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        until("telemetry hearing the vehicle", lambda: watched.count("motor_command") >= 5)
         assert watched.count("motor_command") == 5
 
         before = {name: heard.count(name) for name in
                   ("pilot_command", "imu", "motor_command", "heartbeat")}
         put_everything(telemetry, "telemetry", 20)
-        time.sleep(1.0)
+        # The proof that nothing came is a message sent after telemetry's that did: the ground's
+        # sentinel, through the same router (not a pause that hopes long enough).
+        sentinel(ground, heard, 21)
         after = {name: heard.count(name) for name in before}
-        assert after == before, "nothing of telemetry's reached the vehicle"
+        assert after == {**before, "pilot_command": before["pilot_command"] + 1}, \
+            "nothing of telemetry's reached the vehicle"
+        assert vehicle.stats.topics["motor_command"].rejected == 0
 
 
 def test_the_three_routers_share_one_set_of_rules_and_policies():

@@ -70,7 +70,7 @@ class Station:
 def rearm(g, surge: float = 0.6) -> None:  # noqa: ANN001
     """Pilot A presses arm again (sticks centred), then flies."""
     g.surge, g.arm = 0.0, False
-    time.sleep(0.1)  # the release must be seen for the next press to be an edge
+    g.seen()  # the release must be seen for the next press to be an edge
     g.arm = True
     g.wait_for("controller_status", lambda s: s.motors_live, time.monotonic())
     g.arm = False
@@ -101,9 +101,9 @@ def test_a_second_station_stops_the_vehicle_pilot_a_flies(tmp_path):
                       f"motor command (controller: {step_latencies[-1] * 1000:.2f} ms from the "
                       f"stop's arrival to its output)")
                 # Pilot A keeps flying its deflected stick: the vehicle stays disarmed.
-                later = time.monotonic()
-                time.sleep(0.3)
-                assert all(neutral(r.message) for r in g.since("motor_command", later))
+                # 30 motor commands (0.3 s at the 100 Hz IMU rate), every one of them neutral.
+                later = g.wait_count("motor_command", 30, time.monotonic())
+                assert all(neutral(r.message) for r in later)
             print(f"STOP-TIME {TRIALS} trials: median {statistics.median(times) * 1000:.1f} ms, "
                   f"max {max(times) * 1000:.1f} ms, min {min(times) * 1000:.1f} ms")
         finally:
@@ -125,10 +125,10 @@ def test_blimp_stop_terminates_and_the_vehicle_refuses_to_rearm(tmp_path):
         g.wait_for("motor_command", neutral, start)
         # Pilot A tries to arm again: refused (flight termination is latched until a restart).
         g.surge, g.arm = 0.0, False
-        time.sleep(0.2)
+        g.seen()  # released, so the press is an edge
         g.arm = True
         pressed = time.monotonic()
-        time.sleep(1.0)
+        g.seen(100)  # the press, and a second of the controller's steps after it
         assert all(not r.message.armed for r in g.since("controller_status", pressed))
         g.arm = False
 
