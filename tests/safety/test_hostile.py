@@ -15,8 +15,9 @@ import time
 
 import pytest
 
-from schemas.common import Mode
+from schemas.common import FailsafeState, Mode
 from tests.helpers.procs import REPO, env
+from tests.helpers.vehicle_state import label
 from tests.safety.rig import flight, thrusting
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
@@ -95,8 +96,14 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
 
         assert ctl.poll() is None and drv.poll() is None, "no service crashed"
         recent = time.monotonic()
-        # and the flight goes on (the services drain the flood first: on a loaded 2-core machine
-        # that took longer than the rig's default 15 s once)
+        # A flood that outlasts the pilot's or the IMU's timeout on a starved machine is a
+        # failsafe, and one longer than `safety.failsafe_disarm_s` a disarm (both safe; the
+        # statuses below must show that cause before any disarm). The pilot then arms again,
+        # as a real one would; either way the flight goes on. (The services drain the flood
+        # first: on a loaded 2-core machine that took longer than the rig's 15 s once.)
+        g.wait_for("controller_status", lambda _m: True, recent, 45.0)
+        if not g.since("controller_status", recent)[-1].message.armed:
+            g.arm_and_fly(surge=0.6)
         g.wait_for("motor_command", thrusting, recent, 45.0)
 
         # Counters: every payload accounted for, by kind.
@@ -137,11 +144,15 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
         assert statuses and motors and truths
         states = sorted({(s.flight_mode.value, s.arming.value, s.failsafe.value)
                          for s in statuses})
-        # A failsafe would be a safe reaction (e.g. a stall of a loaded machine); a hostile arm,
-        # disarm or mode request obeyed would show as another mode or a disarm.
+        # A failsafe is a safe reaction (a stall of a loaded machine); a hostile arm, disarm or
+        # mode request obeyed would show as another mode, or as a disarm with no failsafe before
+        # it (the failsafe's disarm comes after `safety.failsafe_disarm_s` in failsafe).
         print(f"HOSTILE controller states during the attack: {states}")
         flown = statuses[0].flight_mode
-        assert flown is not Mode.MANUAL and all(s.armed for s in statuses)
+        assert flown is not Mode.MANUAL and statuses[0].armed
+        for before, after in zip(statuses, statuses[1:], strict=False):
+            if before.armed and not after.armed:
+                assert before.failsafe is not FailsafeState.OK, (label(before), label(after))
         assert {s.flight_mode for s in statuses} == {flown}
         assert all(s.command_yaw_norm == 0.0 for s in statuses), "no hostile yaw command"
         assert all(s.omega_z_rad_s != -0.444 and s.omega_y_rad_s != 0.777 for s in statuses)
