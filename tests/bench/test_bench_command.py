@@ -17,10 +17,10 @@ from tests.helpers.procs import run_blimp
 
 @pytest.mark.zenoh
 @pytest.mark.slow
-@pytest.mark.timeout(600)  # the rt group: 4 short onboard topologies and their references
-def test_bench_all_quick_runs_every_group(tmp_path):
-    out = tmp_path / "bench.json"
-    result = run_blimp("bench", "all", "--quick", "--json", str(out), timeout_s=580)
+@pytest.mark.xdist_group("bench")
+@pytest.mark.timeout(450)  # whichever test comes first pays for the one run
+def test_bench_all_quick_runs_every_group(quick_bench):
+    result, out = quick_bench
     # The groups' own errors first: CI shows only the head and tail of a long message.
     errors = [line.strip() for line in result.stdout.splitlines()
               if line.strip().startswith("error:")]

@@ -102,15 +102,14 @@ def test_cyclictest_histogram_quantiles():
 
 @pytest.mark.zenoh
 @pytest.mark.slow
-@pytest.mark.timeout(420)
-def test_bench_rt_reports_every_figure_from_real_runs(tmp_path):
-    out = tmp_path / "rt.json"
-    result = run_blimp("bench", "rt", "--hogs", "0", "--seconds", "1", "--json", str(out),
-                       timeout_s=400)
+@pytest.mark.xdist_group("bench")
+@pytest.mark.timeout(450)  # whichever test comes first pays for the one run
+def test_bench_rt_reports_every_figure_from_real_runs(quick_bench):
+    result, out = quick_bench
     assert result.returncode == 0, result.stdout + result.stderr
     report = BenchReport.model_validate_json(out.read_text())
-    (group,) = report.groups
-    assert group.group == "rt" and group.error is None
+    (group,) = [g for g in report.groups if g.group == "rt"]
+    assert group.error is None, group.error
     figures = report.figures()
     details = group.details
     assert details["hogs"] == 0 and figures["rt.hogs"].value == 0
