@@ -17,7 +17,6 @@ from tests.helpers.procs import run_blimp
 
 @pytest.mark.zenoh
 @pytest.mark.slow
-@pytest.mark.xdist_group("bench")
 @pytest.mark.timeout(450)  # whichever test comes first pays for the one run
 def test_bench_all_quick_runs_every_group(quick_bench):
     result, out = quick_bench

@@ -102,7 +102,6 @@ def test_cyclictest_histogram_quantiles():
 
 @pytest.mark.zenoh
 @pytest.mark.slow
-@pytest.mark.xdist_group("bench")
 @pytest.mark.timeout(450)  # whichever test comes first pays for the one run
 def test_bench_rt_reports_every_figure_from_real_runs(quick_bench):
     result, out = quick_bench
