@@ -32,7 +32,7 @@ print("\n".join(p["dependencies"] + [d for e in sys.argv[2].split(",") if e \
 for d in p["optional-dependencies"][e]]))' /tmp/build/pyproject.toml "$EXTRAS" \
       >/tmp/build/requirements.txt; \
     python3 -m venv /opt/blimp/venv; \
-    /opt/blimp/venv/bin/pip install -q "$@" -r /tmp/build/requirements.txt "setuptools>=70.1"; \
+    /opt/blimp/venv/bin/pip install -q "$@" -r /tmp/build/requirements.txt "setuptools>=77"; \
     getent passwd blimp >/dev/null || useradd --system --create-home --home-dir /home/blimp \
       --shell /usr/sbin/nologin blimp
 # The project itself, from the build context (changes with every source edit).

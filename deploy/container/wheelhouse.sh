@@ -17,7 +17,7 @@ python="${PYTHON:-python3}"
 cd "$(dirname "$0")/../.."
 tmp="$out.tmp"
 rm -rf "$tmp" && mkdir -p "$tmp/deps" "$tmp/project"
-"$python" -m pip wheel -q --wheel-dir "$tmp/deps" ".[$extras]" "setuptools>=70.1" 2>&1 \
+"$python" -m pip wheel -q --wheel-dir "$tmp/deps" ".[$extras]" "setuptools>=77" 2>&1 \
   | { grep -v -e "^WARNING: Location .* is ignored" -e "BuildBackendWarning" -e "^ *!!" \
       -e "^ *\*\*\*" -e "^ *$" -e "license" -e "corresp(dist" -e "By 2027" -e "See https" \
       -e "or your builds" -e "^ *Please use" >&2 || true; }
