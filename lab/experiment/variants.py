@@ -71,6 +71,28 @@ VARIANTS: dict[str, Variant] = {
            {"turn.max_yaw_rate_rad_s": 1.2, "turn.expo": 2.0 / 3.0, "turn.shaping": "zv",
             "turn.planar_authority_fraction": 1.0, "turn.hand_back": "literal"},
            rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-hold", Mode.ASSIST_TURN, "ASSIST_TURN as it was before the floor and "
+           "the tail's damper: the rate feedback brakes against a held stick "
+           "(opposing_torque_fraction 1) and the release tail holds the pitch target until it "
+           "has faded", {"turn.opposing_torque_fraction": 1.0, "turn.tail_balance": "hold"},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        # The frontier of goals 2-4 (`python -m lab.experiment.frontier`): one setting moved
+        # from the default at a time.
+        _v("assist_turn-oppose0.3", Mode.ASSIST_TURN, "the default with up to 30 % of the full "
+           "yaw couple allowed against a held stick", {"turn.opposing_torque_fraction": 0.3},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-oppose1", Mode.ASSIST_TURN, "the default without the floor: the rate "
+           "feedback brakes against a held stick", {"turn.opposing_torque_fraction": 1.0},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-tailhold", Mode.ASSIST_TURN, "the default with a release tail that holds "
+           "the pitch target until it has faded", {"turn.tail_balance": "hold"},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-tail1.5", Mode.ASSIST_TURN, "the default with a 1.5 s release tail "
+           "(1.0 s fade)", {"turn.release_tail_s": 1.5, "turn.tail_fade_s": 1.0},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-tail3.5", Mode.ASSIST_TURN, "the default with a 3.5 s release tail "
+           "(1.5 s fade)", {"turn.release_tail_s": 3.5, "turn.tail_fade_s": 1.5},
+           rate_param="turn.max_yaw_rate_rad_s"),
         _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)",
            rate_param="continuous.max_yaw_rate_rad_s"),
     )

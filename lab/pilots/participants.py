@@ -1,5 +1,9 @@
 """The synthetic participants: one `ParticipantTraits` per person (reaction timing, steering
-gains, beliefs, noise, seed) and the three default ones, like the paper's three."""
+gains, beliefs, noise, seed) and the five default ones: three like the paper's three, and two
+more at the edges of the issue's pilot model (eyes 0.20-0.30 s late, new decisions every
+0.25-0.6 s) so a law is judged on more than one kind of hand: a slow, heavily damping
+participant with coarse aim (p4) and a quick, under-damped one with a shaky hand (p5). Each keeps
+the same gains in every mode: none of them practises a mode."""
 
 from __future__ import annotations
 
@@ -93,5 +97,41 @@ DEFAULT_PARTICIPANTS: tuple[ParticipantTraits, ...] = (
         heading_noise_rad=0.03,
         seed=3,
     ),
+    # Slow and careful: the longest reaction of the model's range with a wide jitter, low
+    # heading gain and strong rate damping (turns late, rarely overshoots), a coarse heading
+    # percept; the stick held steady (little noise).
+    ParticipantTraits(
+        name="p4-slow",
+        delay_mean_s=0.30,
+        delay_jitter_s=0.05,
+        yaw_gain_norm_per_rad=0.8,
+        yaw_rate_gain_norm_per_rad_s=1.8,
+        yaw_persistence_norm_per_rad_s=0.3,
+        align_threshold_rad=0.35,
+        cruise_surge_norm=0.5,
+        approach_speed_fraction=0.35,
+        lookahead_m=1.3,
+        command_noise_norm=0.04,
+        heading_noise_rad=0.04,
+        seed=4,
+    ),
+    # Quick and jumpy: short reaction, the highest heading gain with the least rate damping
+    # (overshoots and corrects), pushes on a persisting error sooner, a shaky placement.
+    ParticipantTraits(
+        name="p5-jumpy",
+        delay_mean_s=0.22,
+        delay_jitter_s=0.03,
+        yaw_gain_norm_per_rad=1.8,
+        yaw_rate_gain_norm_per_rad_s=0.6,
+        yaw_persistence_norm_per_rad_s=0.7,
+        yaw_persistence_max_norm=0.7,
+        align_threshold_rad=0.5,
+        cruise_surge_norm=0.65,
+        speed_gain_norm_per_m_s=2.2,
+        lookahead_m=0.8,
+        command_noise_norm=0.06,
+        heading_noise_rad=0.015,
+        seed=5,
+    ),
 )
-"""Three participants like the paper's three, differing in delay, gains and noise."""
+"""Five participants differing in reaction delay, gains and noise (p1-p3 like the paper's)."""

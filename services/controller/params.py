@@ -417,6 +417,34 @@ class TurnParams(_Section):
         json_schema_extra=meta("s"),
     )
 
+    tail_balance: Literal["hold", "damp"] = Field(
+        "damp",
+        description="The pitch and roll loops in the release tail. 'damp': only damping, Kd "
+        "times the gyro rate less its slow mean (the gyro's bias; TAIL_RATE_MEAN_S), so the "
+        "force the tail fades out is the swing's damping alone and its end leaves no step of "
+        "the balance to swing on; 'hold': the balancing PID keeps holding the pitch target "
+        "until the tail has faded (its held force is released at the end).",
+        json_schema_extra=meta(""),
+    )
+    deflected_yaw_norm: float = Field(
+        0.15,
+        ge=0.0,
+        le=1.0,
+        description="A yaw stick beyond this is a clear turn request the law never fights "
+        "(turn.opposing_torque_fraction); twice the hand's tremor and drift.",
+        json_schema_extra=meta("stick"),
+    )
+    opposing_torque_fraction: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="While |yaw stick| > deflected_yaw_norm, the yaw torque may point against "
+        "the stick by at most this fraction of the full yaw couple (0: never; an overshoot is "
+        "then braked by cutting the torque and the yaw drag, or by the pilot's own stick; 1: no "
+        "limit, the rate feedback brakes it).",
+        json_schema_extra=meta("fraction"),
+    )
+
     @model_validator(mode="after")
     def _fade_within_tail(self) -> TurnParams:
         if self.tail_fade_s > self.release_tail_s + _WINDOW_SUM_TOLERANCE_S:

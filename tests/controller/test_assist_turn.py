@@ -118,3 +118,84 @@ def test_turn_authority_beats_the_papers_assist():
     turn, assist = held(TURN), held(Mode.ASSIST)  # ASSIST: the held-repeat preset (held())
     print(f"\nyaw 0.6 held 4 s at surge 0.4: ASSIST_TURN {turn:.0f} deg, ASSIST {assist:.0f} deg")
     assert turn > 3.0 * assist
+
+
+def eased_stick(t: float) -> StickAxes:
+    """Full yaw, then eased to a still clearly deflected 0.3 (the turn now too fast)."""
+    if t < 0.5:
+        return (0.0, 0.0, 0.0, 0.0)
+    return (0.4, 0.0, 0.0, 1.0 if t < 3.5 else 0.3)
+
+
+def against_stick_n_m(r, sticks_at) -> list[float]:
+    """Per step with the yaw stick clearly deflected: the delivered yaw torque against it."""
+    out = []
+    for t, s in zip(r.t_s[1:], r.steps[1:], strict=True):
+        yaw = sticks_at(t)[3]
+        if abs(yaw) > P.turn.deflected_yaw_norm:
+            out.append(-math.copysign(1.0, yaw) * s.delivered_mz_n_m)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_held_stick_is_never_fought_and_the_drag_slows_the_overshoot(seed):
+    r = run_closed_loop(eased_stick, 7.0, mode=TURN, noisy_imu=True, seed=seed)
+    assert max(against_stick_n_m(r, eased_stick)) <= 1e-12  # opposing_torque_fraction = 0
+    rate_at = {t: float(np.mean(r.omega_z_rad_s[r.window(t - 0.2, t)])) for t in (3.5, 7.0)}
+    # The yaw drag alone slows it (a time constant of Iz / D_z ~ 5.7 s), never reversing it.
+    assert 0.0 < rate_at[7.0] < rate_at[3.5] - 0.05
+
+
+def test_without_the_floor_the_feedback_brakes_against_the_held_stick():
+    """The same flight with opposing_torque_fraction = 1: the rate feedback and the map's
+    reference push against the stick to stop the overshoot sooner (what the floor removes)."""
+    free = apply_param_update(P, {"turn.opposing_torque_fraction": 1.0})
+    r = run_closed_loop(eased_stick, 7.0, mode=TURN, params=free, noisy_imu=True, seed=0)
+    floor = run_closed_loop(eased_stick, 7.0, mode=TURN, noisy_imu=True, seed=0)
+    assert max(against_stick_n_m(r, eased_stick)) > 0.1 * MIXER.mz_max_n_m
+    settled = r.window(5.0, 7.0)
+    assert float(np.mean(np.abs(r.omega_z_rad_s[settled] - 0.3 * P.turn.max_yaw_rate_rad_s))) < \
+        float(np.mean(np.abs(floor.omega_z_rad_s[settled] - 0.3 * P.turn.max_yaw_rate_rad_s)))
+
+
+def test_a_partial_floor_bounds_the_torque_against_the_stick():
+    fraction = 0.2
+    params = apply_param_update(P, {"turn.opposing_torque_fraction": fraction})
+    r = run_closed_loop(eased_stick, 7.0, mode=TURN, params=params, noisy_imu=True, seed=1)
+    against = against_stick_n_m(r, eased_stick)
+    assert max(against) <= fraction * MIXER.mz_max_n_m + 1e-12
+    assert max(against) > 0.5 * fraction * MIXER.mz_max_n_m  # it is used, to brake
+
+
+def test_a_stick_under_the_threshold_keeps_the_full_braking():
+    """Spinning faster than a small stick asks: below deflected_yaw_norm the feedback brakes
+    against it as before (the pilot eases the stick to get the brake)."""
+    small = 0.5 * P.turn.deflected_yaw_norm
+    r = run_closed_loop(lambda t: (0.0, 0.0, 0.0, small if t >= 0.5 else 0.0), 3.0, mode=TURN,
+                        state0=BlimpState.make(w_rad_s=(0.0, 0.0, 0.5)))
+    assert min(s.delivered_mz_n_m for s in r.steps[60:]) < -0.1 * MIXER.mz_max_n_m
+
+
+def swing_3s_after(r, release_s: float) -> float:
+    """Half the pitch's peak-to-peak over one swing period from 3 s after the release, deg."""
+    return math.degrees(0.5 * float(np.ptp(r.euler_rad[r.window(release_s + 3.0,
+                                                                release_s + 4.43), 1])))
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_the_tail_damps_without_holding_so_its_end_leaves_no_swing(seed):
+    """Released while coasting: a tail that holds the pitch target releases a steady force at
+    its end and the pendulum swings towards the coasting balance; the damping tail does not."""
+    hold = apply_param_update(P, {"turn.tail_balance": "hold"})
+    sticks = held_then_released(0.6, 0.5, 4.0)
+    damped = run_closed_loop(sticks, 8.5, mode=TURN, noisy_imu=True, seed=seed)
+    held = run_closed_loop(sticks, 8.5, mode=TURN, params=hold, noisy_imu=True, seed=seed)
+    assert swing_3s_after(damped, 4.0) < 0.8 * swing_3s_after(held, 4.0)
+    tail = [s for t, s in zip(damped.t_s, damped.steps, strict=True)
+            if 4.0 < t < 4.0 + P.turn.release_tail_s and s.in_tail]
+    assert tail
+    # Damping only: the planar feedback pushes against the measured pitch rate (the gyro's
+    # bias, <= 0.0087 rad/s, aside), within the PID's output limit.
+    swinging = [s for s in tail if abs(s.omega_y_rad_s) > 0.03 and s.window_fade > 0.5]
+    assert swinging and all(s.automatic_fx_n * s.omega_y_rad_s < 0.0 for s in swinging)
+    assert max(abs(s.automatic_fx_n) for s in tail) <= P.balancing.output_limit_n + 1e-12

@@ -151,10 +151,14 @@ class TestFairnessAndDeterminism:
 
     def test_participants_differ(self) -> None:
         delays = [p.delay_mean_s for p in DEFAULT_PARTICIPANTS]
-        assert delays == [0.20, 0.25, 0.30]
-        assert len({p.yaw_gain_norm_per_rad for p in DEFAULT_PARTICIPANTS}) == 3
-        assert len({p.command_noise_norm for p in DEFAULT_PARTICIPANTS}) == 3
-        assert len({p.seed for p in DEFAULT_PARTICIPANTS}) == 3
+        n = len(DEFAULT_PARTICIPANTS)
+        assert n >= 5
+        assert delays[:3] == [0.20, 0.25, 0.30]
+        assert all(0.2 <= d <= 0.3 for d in delays)  # the model's 0.20-0.30 s eyes
+        assert len({(p.delay_mean_s, p.delay_jitter_s) for p in DEFAULT_PARTICIPANTS}) == n
+        assert len({p.yaw_gain_norm_per_rad for p in DEFAULT_PARTICIPANTS}) == n
+        assert len({p.command_noise_norm for p in DEFAULT_PARTICIPANTS}) == n
+        assert len({p.seed for p in DEFAULT_PARTICIPANTS}) == n
 
     def test_start_presses_arm_and_mode_then_releases(self) -> None:
         pilot = SyntheticPilot(DEFAULT_PARTICIPANTS[0], RING_AHEAD, mode=Mode.ASSIST)

@@ -16,6 +16,18 @@ the window's `fade` (1, falling to 0 over the tail's last `tail_fade_s`):
 - STABILISING: the bang-bang on omega_z - r_ref (the yaw oscillation and the map's model error),
   with u the yaw authority left after the translation, and the PID if pid_in_stabilising_phase.
 - IDLE: the map alone.
+In the release tail (`tail_balance = damp`) the pitch and roll loops hold nothing: they only damp
+the swing, Kd on the gyro's pitch and roll rates less their slow means (the gyro's bias), about
+wherever the vehicle balances as it coasts. The force the tail fades out is then the damping of
+what swing is left, not a held balance (holding the pitch target while the blimp still coasts
+takes a steady force, and releasing it at the tail's end set the pendulum swinging towards the
+coasting balance; 'hold' keeps that behaviour).
+With the yaw stick clearly deflected (|yaw| > `deflected_yaw_norm`), the yaw torque never points
+against the stick by more than `opposing_torque_fraction` of the full yaw couple, in every phase:
+the map's reference slows a turn no faster than that torque and the yaw drag slow the vehicle
+(so it stays what the vehicle does), and the feedback is cut where it would push further. An
+overshoot while the stick is held is then left to the drag and to the pilot, who owns the stick:
+easing it under the threshold gives the feedback its full braking back.
 Entering mid-flight (`enter`): the rate reference starts at the measured yaw rate (so a switch
 mid-turn holds the turn and joins the stick's rate at the map's own acceleration limit instead
 of starting from rest, which asked for full reverse torque), and the PID's integrators are
@@ -34,6 +46,10 @@ from services.controller.params import ControllerParams
 from services.controller.shaping import ZvShaper, swing_of
 from services.controller.stabiliser import BangBangStabiliser
 
+TAIL_RATE_MEAN_S = 2.0 * 1.43
+"""Time constant of the slow mean of the gyro's pitch and roll rates the tail's damper removes,
+s: two free-swing periods, so the swing itself passes (gain 0.99, 5 deg of lead at 0.70 Hz) and
+what is left is the gyro's bias (a pendulum's mean rate is zero)."""
 JOINED_RAD_S = 0.01
 """The reference counts as joined to the stick's rate within this, rad/s (below gyro noise)."""
 JOIN_STICK_MOVE_NORM = 0.05
@@ -62,6 +78,8 @@ class AssistTurnLaw:
                                         params.stabiliser.hysteresis_rad_s)
         self._r_ref = 0.0
         self._accel = 0.0
+        self._rate_mean = (0.0, 0.0)
+        """Slow means of the measured pitch and roll rates (their bias), rad/s."""
         self._joining_yaw: float | None = None
         """The yaw stick at `enter` while the reference joins its rate (None: joined)."""
         period_s, zeta = swing_of(vehicle)
@@ -92,12 +110,18 @@ class AssistTurnLaw:
         self._tau = turn.rate_time_constant_s
         self._kp = turn.yaw_kp_n_m_s_per_rad
         self._join_accel = min(params.transfer.yaw_accel_rad_s2, turn.yaw_accel_rad_s2)
+        self._tail_damp = turn.tail_balance == "damp"
+        self._kd = balancing.kd_n_s_per_rad
+        self._balance_limit_n = balancing.output_limit_n
+        self._deflected = turn.deflected_yaw_norm
+        self._opposing_n_m = turn.opposing_torque_fraction * mixer.mz_max_n_m
 
     def enter(self, entry: EntryState) -> str | None:
         surge, sway, _, _ = entry.sticks
         self._pid.seed(surge, sway, entry.pitch_rad, entry.roll_rad, entry.pitch_rate_rad_s,
                        entry.roll_rate_rad_s, entry.feedback_fx_n, entry.feedback_fy_n)
         self._bang.reset()
+        self._rate_mean = (entry.pitch_rate_rad_s, entry.roll_rate_rad_s)
         # From another mode: continue its turn. From neutral motors (sticks centred, nothing
         # delivered): start at rest, so the stick map keeps depending on the sticks alone and the
         # windows' feedback stops a residual rotation, as at any other time.
@@ -145,12 +169,46 @@ class AssistTurnLaw:
                 # the join never pushes against the turn (the map's torque keeps its sign).
                 coast = self._drag * abs(self._r_ref) / self._iz
                 accel = max(-coast, min(coast, accel))
+            sign = self._stick_sign(yaw_norm)
+            if sign:
+                # A held stick: the map's torque stays within the opposing floor.
+                floor = -(self._opposing_n_m + sign * self._drag * self._r_ref) / self._iz
+                accel = sign * max(sign * accel, floor)
             self._r_ref += accel * dt
             self._accel = accel
         return self._iz * self._accel + self._drag * self._r_ref
 
+    def _stick_sign(self, yaw_norm: float) -> float:
+        """+1/-1 for a clearly deflected yaw stick, 0 otherwise."""
+        if abs(yaw_norm) <= self._deflected:
+            return 0.0
+        return 1.0 if yaw_norm > 0.0 else -1.0
+
+    def _within_floor(self, yaw_norm: float, mz_n_m: float) -> float:
+        """`mz_n_m` limited to at most the opposing floor against a deflected stick."""
+        sign = self._stick_sign(yaw_norm)
+        if sign and sign * mz_n_m < -self._opposing_n_m:
+            return -sign * self._opposing_n_m
+        return mz_n_m
+
+    def _track_rate_means(self, ctx: LawContext) -> None:
+        if ctx.dt_s <= 0.0:
+            return
+        a = min(1.0, ctx.dt_s / TAIL_RATE_MEAN_S)
+        q, p = self._rate_mean
+        self._rate_mean = (q + a * (ctx.pitch_rate_rad_s - q), p + a * (ctx.roll_rate_rad_s - p))
+
+    def _tail_damping(self, ctx: LawContext) -> tuple[float, float]:
+        """(dfx, dfy) of the tail's damper: -Kd on the swing's pitch rate, +Kd on its roll rate
+        (the balancing PID's signs), within the PID's output limit."""
+        lim = self._balance_limit_n
+        dfx = -self._kd * (ctx.pitch_rate_rad_s - self._rate_mean[0])
+        dfy = self._kd * (ctx.roll_rate_rad_s - self._rate_mean[1])
+        return max(-lim, min(lim, dfx)), max(-lim, min(lim, dfy))
+
     def demand(self, ctx: LawContext) -> Demand:
         w = ctx.window
+        self._track_rate_means(ctx)
         surge, sway, _, yaw = ctx.sticks
         r_cmd = self._rate_request(yaw)
         if self._shaping:
@@ -168,14 +226,21 @@ class AssistTurnLaw:
                 fx_map,
                 fy_map,
                 ctx.fz_n,
-                mz_map,
+                self._within_floor(yaw, mz_map),
                 bal.pitch_target_rad,
                 bal.pitch_error_rad,
                 rate_setpoint_rad_s=self._r_ref,
             )
-        bal = windowed_balance(self._pid, ctx, w, shaped_surge, shaped_sway)
         fade = w.fade
-        dfx, dfy = fade * bal.delta_fx_n, fade * bal.delta_fy_n
+        if w.in_tail and self._tail_damp:
+            # Sticks centred: damp the swing about wherever the vehicle balances, hold nothing.
+            self._pid.reset()
+            bal = self._pid.idle_output(shaped_surge, shaped_sway, ctx.pitch_rad, ctx.roll_rad)
+            tail_fx, tail_fy = self._tail_damping(ctx)
+            dfx, dfy = fade * tail_fx, fade * tail_fy
+        else:
+            bal = windowed_balance(self._pid, ctx, w, shaped_surge, shaped_sway)
+            dfx, dfy = fade * bal.delta_fx_n, fade * bal.delta_fy_n
         fx, fy = fx_map + dfx, fy_map + dfy
         stab = 0.0
         if w.phase is WindowPhase.BALANCING:
@@ -191,6 +256,14 @@ class AssistTurnLaw:
             self._bang.reset()
             feedback = 0.0
         auto_mz = fade * feedback
+        stab_mz = fade * stab
+        limited = self._within_floor(yaw, mz_map + auto_mz)
+        if limited != mz_map + auto_mz:
+            # The cut is the feedback's (the map alone keeps within the floor but for a step
+            # whose stick changed sign at dt = 0, which is cut too).
+            kept = (limited - mz_map) / auto_mz if auto_mz else 0.0
+            stab_mz *= max(0.0, kept)
+            auto_mz = limited - mz_map
         return Demand(
             fx_n=fx,
             fy_n=fy,
@@ -199,7 +272,7 @@ class AssistTurnLaw:
             pitch_target_rad=bal.pitch_target_rad,
             pitch_error_rad=bal.pitch_error_rad,
             balance_force_n=dfx,
-            stabiliser_torque_n_m=fade * stab,
+            stabiliser_torque_n_m=stab_mz,
             stabiliser_active=self._bang.active and w.phase is WindowPhase.STABILISING,
             automatic_mz_n_m=auto_mz,
             automatic_fx_n=dfx,
