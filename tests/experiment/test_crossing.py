@@ -221,7 +221,7 @@ def test_cli_small_run(tmp_path):
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["pilot", "--input", "synthetic:9", "--lockstep"], "participant must be 1..3"),
+    (["pilot", "--input", "synthetic:9", "--lockstep"], "participant must be 1..5"),
     (["sim", "--lockstep", "--pilot", "synthetic:1", "--pilot-set", "novalue"], "KEY=VALUE"),
 ])
 def test_synthetic_pilot_cli_errors_are_one_line(args, needle):

@@ -82,3 +82,22 @@ def test_zenoh_flight_of_the_shaped_turn_law_on_a_hard_ring_is_bit_identical():
     b = run_metrics(remote, params=params)
     assert (a.opposing_torque_share, a.idle_while_steady_share) == (
         b.opposing_torque_share, b.idle_while_steady_share)
+
+
+@pytest.mark.timeout(180)
+def test_zenoh_flight_of_the_default_through_its_release_tail_is_bit_identical():
+    # the default ASSIST_TURN (the floor against a held stick, the damping release tail) on a
+    # near ring passed in ~8 s, flown on through the whole tail after the release
+    cfg = CrossingConfig(ring_centre_ned_m=(1.2, 0.0, -1.5), ring_normal_ned=(1.0, 0.0, 0.0),
+                         ring_radius_m=0.5, max_flight_s=14.0, stop_after_pass_s=3.5,
+                         participants=(1,), seeds=1, zenoh_timeout_s=150.0)
+    local = run_flight_in_process(cfg, 1, "assist_turn", 0, "analog")
+    remote = run_flight_zenoh(cfg, 1, "assist_turn", 0, pilot_kind="analog")
+    assert local.release_t_s is not None and remote.release_t_s == local.release_t_s
+    assert len(remote) == len(local)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(remote, name), getattr(local, name), err_msg=name)
+    params = cfg.controller_params_obj("assist_turn")
+    a, b = run_metrics(local, params=params), run_metrics(remote, params=params)
+    assert (a.opposing_torque_share, a.idle_while_steady_share) == (
+        b.opposing_torque_share, b.idle_while_steady_share)
