@@ -7,8 +7,9 @@ Reads the flights of `blimp experiment crossing` results (metrics.json; several 
 flight flown twice counts once), of one pilot kind (analog by default), and per variant takes
 the medians over participants and seeds of the hand's measures (hand_measures.py: from the motor
 commands, not the law's labels) and of the flight measures. Two panels:
-- yaw torque against a clearly deflected stick (goal 3) against the ring time over MANUAL's
-  (goal 1): braking an overshoot while the stick is held is what pushes against the hand;
+- yaw torque against a clearly deflected stick (goal 3) against RMS omega_y over CONTINUOUS's
+  (goal 2; each point also names its rings and its time over MANUAL's, goal 1): braking an
+  overshoot while the stick is held is what pushes against the hand, and what damps;
 - the share of the steady-and-calm time with no action (goal 4) against the swing 3 s after the
   release over CONTINUOUS's (goal 2): the longer and stronger the release tail, the less swing
   and the less time handed back.
@@ -33,6 +34,7 @@ from services.controller.shaping import swing_of
 
 GOAL_OPPOSING = 0.10
 GOAL_TIME_RATIO = 1.0
+GOAL_OMEGA_Y_RATIO = 1.05
 GOAL_SWING_RATIO = 1.0
 GOAL_IDLE = 0.50
 
@@ -144,26 +146,40 @@ def plot(path: Path, rows: list[dict[str, Any]], lim: dict[str, float], title: s
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.4))
     panels = (
-        (axes[0], "opposing_torque_share", "time_ratio_manual",
-         "yaw torque against a deflected stick (% of samples)", "ring time / MANUAL's (median)",
-         GOAL_OPPOSING, GOAL_TIME_RATIO, "goal 3: <= 10 %", "goal 1: <= 1.0"),
+        (axes[0], "opposing_torque_share", "omega_y_ratio_continuous",
+         "yaw torque against a deflected stick (% of samples)",
+         "RMS omega_y / CONTINUOUS's (median)",
+         GOAL_OPPOSING, GOAL_OMEGA_Y_RATIO, "goal 3: <= 10 %", "goal 2: <= 1.05"),
         (axes[1], "idle_while_steady_share", "swing_ratio_continuous",
          "no action while steady and calm (% of that time)",
          "swing 3 s after release / CONTINUOUS's (median)",
          GOAL_IDLE, GOAL_SWING_RATIO, "goal 4: >= 50 %", "goal 2: <= 1.0"),
     )
     for ax, xkey, ykey, xlabel, ylabel, xgoal, ygoal, xnote, ynote in panels:
+        # Points that land on one spot (settings that do not move this pair) share one label.
+        spots: dict[tuple[float, float], list[str]] = {}
         for r in rows:
             x, y = r[xkey], r[ykey]
             if x is None or y is None:
                 continue
+            if r["label"] == "manual" and xkey == "opposing_torque_share":
+                # 0 % by construction and far above on omega_y: named, not plotted.
+                ax.annotate(f"MANUAL: 0 %, {y:.1f}x (off the panel) {r['passed']}/"
+                            f"{r['flights']}", (0.02, 0.6), xycoords="axes fraction",
+                            fontsize=7, va="top")
+                continue
             default = r["label"] == "assist_turn"
-            ax.plot(100 * x, y, "*" if default else "o", ms=12 if default else 6,
-                    color="tab:red" if default else "tab:blue")
-            ax.annotate(f"{r['label']} ({r['passed']}/{r['flights']})", (100 * x, y),
-                        fontsize=7, xytext=(4, 3), textcoords="offset points")
+            ax.plot(100 * x, y, "*" if default else "o", ms=13 if default else 6,
+                    color="tab:red" if default else "tab:blue", zorder=3 if default else 2)
+            name = r["label"].removeprefix("assist_turn-") if r["label"] != "assist_turn" \
+                else "assist_turn (default)"
+            spots.setdefault((round(100 * x), round(y, 2)), []).append(
+                f"{name} {r['passed']}/{r['flights']}")
+        for k, ((x, y), names) in enumerate(sorted(spots.items())):
+            ax.annotate("; ".join(names), (x, y), fontsize=7,
+                        xytext=(5, 6 if k % 2 else -11), textcoords="offset points")
         if ykey == "swing_ratio_continuous":
-            ax.set_yscale("log")  # MANUAL swings ~20x CONTINUOUS
+            ax.set_yscale("log")  # MANUAL swings ~25x CONTINUOUS
         ax.axvline(100 * xgoal, color="k", lw=0.7, ls=":")
         ax.axhline(ygoal, color="k", lw=0.7, ls="--")
         ax.annotate(xnote, (100 * xgoal, 1.0), xycoords=("data", "axes fraction"),
@@ -200,7 +216,7 @@ def write(out: Path, sources: list[Path], pilot_kind: str, command: str) -> dict
     seeds = sorted({int(r["seed"]) for r in runs})
     title = (f"ASSIST_TURN settings on the hard rings, {pilot_kind} pilot, participants "
              f"{','.join(map(str, participants))} x seeds {seeds[0]}..{seeds[-1]} (medians; "
-             "star: the default; in brackets: rings passed)")
+             "star: the default; after each name: rings passed)")
     plot(out / "frontier.png", rows, lim, title)
     (out / "frontier.json").write_text(json.dumps(
         {"command": command, "sources": [str(s) for s in sources], "pilot_kind": pilot_kind,
