@@ -33,6 +33,11 @@ from services.common.vehicle import VehicleParams, allocation_matrix, command_to
 
 DEFLECTED_YAW_NORM = 0.15
 """A yaw stick beyond this is a clear request (twice the pilot's tremor and drift)."""
+LIGHT_YAW_NORM = 0.05
+"""The same share over every yaw stick beyond this (just past the tremor): a sensitivity
+figure. ASSIST_TURN's floor uses DEFLECTED_YAW_NORM as its own threshold by default, so the
+share at DEFLECTED_YAW_NORM is met by the law's design; this one also counts the light sticks
+the floor leaves to the feedback."""
 OPPOSING_TOL_FRACTION = 0.02
 """A yaw torque against the stick counts beyond this fraction of the full yaw couple (below it,
 the mixer's rounding and a corner at its floor)."""
@@ -61,19 +66,22 @@ def full_yaw_couple_n_m(vehicle: VehicleParams) -> float:
 
 
 def opposing_torque_mask(vehicle: VehicleParams, throttle: np.ndarray, yaw_stick: np.ndarray,
-                         armed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(deflected, opposing): per sample, the stick is clearly deflected (armed), and the
-    commanded yaw torque points against it."""
+                         armed: np.ndarray, deflected_norm: float = DEFLECTED_YAW_NORM,
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(deflected, opposing): per sample, the stick is deflected beyond `deflected_norm`
+    (armed), and the commanded yaw torque points against it."""
     yaw = np.asarray(yaw_stick, dtype=float)
-    deflected = np.asarray(armed, dtype=bool) & (np.abs(yaw) > DEFLECTED_YAW_NORM)
+    deflected = np.asarray(armed, dtype=bool) & (np.abs(yaw) > deflected_norm)
     mz = yaw_torque_n_m(vehicle, throttle)
     against = mz * np.sign(yaw) < -OPPOSING_TOL_FRACTION * full_yaw_couple_n_m(vehicle)
     return deflected, deflected & against
 
 
 def opposing_torque_share(vehicle: VehicleParams, throttle: np.ndarray, yaw_stick: np.ndarray,
-                          armed: np.ndarray) -> float | None:
-    deflected, opposing = opposing_torque_mask(vehicle, throttle, yaw_stick, armed)
+                          armed: np.ndarray, deflected_norm: float = DEFLECTED_YAW_NORM,
+                          ) -> float | None:
+    deflected, opposing = opposing_torque_mask(vehicle, throttle, yaw_stick, armed,
+                                               deflected_norm)
     n = int(np.sum(deflected))
     return float(np.sum(opposing)) / n if n else None
 

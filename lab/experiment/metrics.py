@@ -38,7 +38,11 @@ from typing import Any
 import numpy as np
 
 from lab.experiment.flightlog import FlightLog, participant_name
-from lab.experiment.hand_measures import idle_while_steady_share, opposing_torque_share
+from lab.experiment.hand_measures import (
+    LIGHT_YAW_NORM,
+    idle_while_steady_share,
+    opposing_torque_share,
+)
 from lab.experiment.signals import (  # noqa: F401  (re-exported: the measures' one entry)
     DISTINCT_PEAK_RATIO,
     PEAK_BAND_HZ,
@@ -184,6 +188,9 @@ class RunMetrics:
     opposing_torque_share: float | None = None
     """Piloted span: share of the clearly deflected yaw-stick samples whose commanded yaw torque
     (motor commands through the thruster geometry) points against the stick."""
+    opposing_torque_light_share: float | None = None
+    """The same over every yaw stick beyond hand_measures.LIGHT_YAW_NORM (sensitivity: the
+    default law's floor shares the clear-deflection threshold)."""
     idle_while_steady_share: float | None = None
     """Whole span: share of the steady-stick, calm-vehicle samples whose motor commands equal
     MANUAL's mixing of the same sticks."""
@@ -245,6 +252,8 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
                                       & (pilot_ev <= t[span][-1] + 1e-9))) if n else 0
     opposing = opposing_torque_share(vehicle, log.throttle[span], log.sticks[span, 3],
                                      armed[span])
+    opposing_light = opposing_torque_share(vehicle, log.throttle[span], log.sticks[span, 3],
+                                           armed[span], LIGHT_YAW_NORM)
     idle_manual, steady_n = idle_while_steady_share(t[whole], log.sticks[whole], log.rate[whole],
                                                     armed[whole], log.throttle[whole],
                                                     log.manual_throttle[whole])
@@ -312,6 +321,7 @@ def run_metrics(log: FlightLog, vehicle: VehicleParams | None = None,
         yaw_limit_mean_surge_rad_s=yaw_authority_limit_rad_s(vehicle, params, mean_surge,
                                                              log.mode),
         opposing_torque_share=opposing,
+        opposing_torque_light_share=opposing_light,
         idle_while_steady_share=idle_manual,
         idle_while_steady_own_map_share=idle_own,
         steady_calm_samples=steady_n,

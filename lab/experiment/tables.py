@@ -62,6 +62,7 @@ MODE_COLUMNS = (
      "%"),
     ("median_self_reported_auto_outside_pilot_window_share", "law's own report outside", "%"),
     ("median_opposing_torque_share", "yaw torque against stick", "%"),
+    ("median_opposing_torque_light_share", "(any stick > 0.05)", "%"),
     ("median_idle_while_steady_share", "idle while steady", "%"),
     ("median_idle_while_steady_own_map_share", "(vs own map)", "%"),
 )
@@ -133,6 +134,7 @@ SUMMARY_COLUMNS = (
     ("median_auto_outside_pilot_window_share", "auto outside pilot win", "%"),
     ("median_self_reported_auto_outside_pilot_window_share", "(law's own report)", "%"),
     ("median_opposing_torque_share", "yaw torque against stick", "%"),
+    ("median_opposing_torque_light_share", "(any stick > 0.05)", "%"),
     ("median_idle_while_steady_share", "idle while steady", "%"),
 )
 
@@ -140,6 +142,7 @@ PARTICIPANT_COLUMNS = (
     ("median_time_to_pass_s", "time s", 1), ("median_rms_omega_y_rad_s", "RMS wy", 3),
     ("median_release_pitch_swing_deg", "release swing deg", 3),
     ("median_opposing_torque_share", "against stick", "%"),
+    ("median_opposing_torque_light_share", "(> 0.05)", "%"),
     ("median_idle_while_steady_share", "idle steady", "%"),
 )
 

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 from statistics import median
 from typing import Any
 
+from lab.experiment.hand_measures import LIGHT_YAW_NORM
 from lab.experiment.metrics import (
     FAST_TURN_RAD_S,
     PERCEPTION_THRESHOLD_RAD_S,
@@ -109,8 +110,8 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
         "auto_outside_stick_window_steps_share",
         "differs_from_manual_outside_stick_window_steps_share",
         "self_reported_auto_outside_pilot_window_share", "yaw_limit_zero_surge_rad_s",
-        "yaw_limit_mean_surge_rad_s", "opposing_torque_share", "idle_while_steady_share",
-        "idle_while_steady_own_map_share")}
+        "yaw_limit_mean_surge_rad_s", "opposing_torque_share", "opposing_torque_light_share",
+        "idle_while_steady_share", "idle_while_steady_own_map_share")}
     duration = sum(r.flight_time_s for r in rs)
     return {
         "runs": len(rs),
@@ -144,7 +145,8 @@ def mode_summary(runs: list[RunMetrics], mode: str, kind: str | None = None) -> 
 
 
 PARTICIPANT_FIELDS = ("time_to_pass_s", "rms_omega_y_rad_s", "release_pitch_swing_deg",
-                      "opposing_torque_share", "idle_while_steady_share")
+                      "opposing_torque_share", "opposing_torque_light_share",
+                      "idle_while_steady_share")
 
 
 def _min(values: list[float | None]) -> float | None:
@@ -208,7 +210,9 @@ def hand_goals(runs: list[RunMetrics], kind: str, candidate: str) -> list[Target
     o = s["median_opposing_torque_share"]
     add(f"3. {name}: yaw torque against a deflected yaw stick (median)", o, "<= 0.10",
         _le(o, 0.10), f"worst participant {_pct(_worst(s, 'opposing_torque_share'), 1)}; "
-        f"worst flight {_pct(s['max_opposing_torque_share'], 1)}")
+        f"worst flight {_pct(s['max_opposing_torque_share'], 1)}; over every |yaw| > "
+        f"{LIGHT_YAW_NORM:g} {_pct(s['median_opposing_torque_light_share'], 1)} (worst "
+        f"participant {_pct(_worst(s, 'opposing_torque_light_share'), 1)})")
     i = s["median_idle_while_steady_share"]
     add(f"4. {name}: no action beyond MANUAL's mixing while steady and calm (median)", i,
         ">= 0.50", None if i is None else i >= 0.5,

@@ -420,10 +420,10 @@ class TurnParams(_Section):
     tail_balance: Literal["hold", "damp"] = Field(
         "damp",
         description="The pitch and roll loops in the release tail. 'damp': only damping, Kd "
-        "times the gyro rate less its slow mean (the gyro's bias; TAIL_RATE_MEAN_S), so the "
-        "force the tail fades out is the swing's damping alone and its end leaves no step of "
-        "the balance to swing on; 'hold': the balancing PID keeps holding the pitch target "
-        "until the tail has faded (its held force is released at the end).",
+        "times the gyro rate less its slow mean (the gyro's bias, a mean over two swing "
+        "periods), so the force the tail fades out is the swing's damping alone and its end "
+        "leaves no step of the balance to swing on; 'hold': the balancing PID keeps holding "
+        "the pitch target until the tail has faded (its held force is released at the end).",
         json_schema_extra=meta(""),
     )
     deflected_yaw_norm: float = Field(

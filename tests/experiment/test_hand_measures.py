@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lab.experiment.hand_measures import (
+    LIGHT_YAW_NORM,
     idle_while_steady_share,
     opposing_torque_share,
     steady_sticks,
@@ -34,6 +35,8 @@ def test_opposing_counts_only_a_deflected_stick_and_a_torque_against_it():
     # deflected: samples 0, 1, 3; against: sample 0 only (3 has no torque at all)
     assert opposing_torque_share(VEHICLE, throttle, yaw, armed) == 1 / 3
     assert opposing_torque_share(VEHICLE, throttle, np.zeros(4), armed) is None
+    # the sensitivity figure also counts the light stick (sample 2, against it)
+    assert opposing_torque_share(VEHICLE, throttle, yaw, armed, LIGHT_YAW_NORM) == 2 / 4
 
 
 def test_steady_needs_a_full_window_of_still_sticks():

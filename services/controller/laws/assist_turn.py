@@ -46,10 +46,10 @@ from services.controller.params import ControllerParams
 from services.controller.shaping import ZvShaper, swing_of
 from services.controller.stabiliser import BangBangStabiliser
 
-TAIL_RATE_MEAN_S = 2.0 * 1.43
+TAIL_RATE_MEAN_SWING_PERIODS = 2.0
 """Time constant of the slow mean of the gyro's pitch and roll rates the tail's damper removes,
-s: two free-swing periods, so the swing itself passes (gain 0.99, 5 deg of lead at 0.70 Hz) and
-what is left is the gyro's bias (a pendulum's mean rate is zero)."""
+in free-swing periods of the vehicle: two, so the swing itself passes (gain 0.99, 5 deg of lead
+at the swing's frequency) and what is left is the gyro's bias (a pendulum's mean rate is zero)."""
 JOINED_RAD_S = 0.01
 """The reference counts as joined to the stick's rate within this, rad/s (below gyro noise)."""
 JOIN_STICK_MOVE_NORM = 0.05
@@ -83,6 +83,7 @@ class AssistTurnLaw:
         self._joining_yaw: float | None = None
         """The yaw stick at `enter` while the reference joins its rate (None: joined)."""
         period_s, zeta = swing_of(vehicle)
+        self._rate_mean_tc_s = TAIL_RATE_MEAN_SWING_PERIODS * period_s
         self._shapers = (ZvShaper(period_s, zeta), ZvShaper(period_s, zeta),
                          ZvShaper(period_s, zeta))
         """Surge, sway and the requested turn rate (turn.shaping = 'zv')."""
@@ -194,7 +195,7 @@ class AssistTurnLaw:
     def _track_rate_means(self, ctx: LawContext) -> None:
         if ctx.dt_s <= 0.0:
             return
-        a = min(1.0, ctx.dt_s / TAIL_RATE_MEAN_S)
+        a = min(1.0, ctx.dt_s / self._rate_mean_tc_s)
         q, p = self._rate_mean
         self._rate_mean = (q + a * (ctx.pitch_rate_rad_s - q), p + a * (ctx.roll_rate_rad_s - p))
 
