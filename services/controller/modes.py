@@ -41,6 +41,10 @@ from schemas.pilot import PilotCommand
 from schemas.stop import StopAction
 from services.controller.law_table import DEFAULT_FLIGHT_MODE, FLIGHT_MODES
 
+ARM_MEMORY_SESSIONS = 16
+"""Pilot sessions whose arm button is remembered (the most recently heard): more stations than
+a vehicle has; a forgotten session's next arm press counts as a press, as a new pilot's does."""
+
 __all__ = ["DEFAULT_FLIGHT_MODE", "FLIGHT_MODES", "ModeMachine", "ModeState", "sticks_neutral"]
 
 
@@ -89,7 +93,7 @@ class ModeMachine:
         "_arming",
         "_flight_mode",
         "_cause",
-        "_prev_arm_button",
+        "_arm_button_by_session",
         "_failsafe_elapsed_s",
         "_last_t_s",
         "_terminated",
@@ -111,7 +115,11 @@ class ModeMachine:
         self._arming = ArmingState.DISARMED
         self._flight_mode = initial_flight_mode
         self._cause = FailsafeState.OK
-        self._prev_arm_button = False
+        self._arm_button_by_session: dict[str | None, bool] = {}
+        """Each pilot session's arm button at its previous command: an arm press is an edge
+        of one pilot's own button. (One memory for every sender let another station's
+        commands, interleaved while nobody holds the vehicle, turn a button held through a
+        stop into a fresh press that undid the stop.)"""
         self._failsafe_elapsed_s = 0.0
         self._last_t_s: float | None = None
         self._terminated = False
@@ -182,8 +190,7 @@ class ModeMachine:
             pilot is not None and pilot_age_s is not None and pilot_age_s <= self.pilot_timeout_s
         )
         if pilot is not None and fresh:
-            arm_edge = pilot.arm and not self._prev_arm_button
-            self._prev_arm_button = pilot.arm
+            arm_edge = self._arm_edge(pilot)
             neutral = sticks_neutral(pilot, self.neutral_tolerance_norm)
             request = pilot.mode_request
             if request is not None and request in FLIGHT_MODES:
@@ -219,6 +226,16 @@ class ModeMachine:
             previous_flight_mode=previous_mode,
             pilot_fresh=fresh,
         )
+
+    def _arm_edge(self, pilot: PilotCommand) -> bool:
+        """Whether this command presses its pilot's arm button (released at its previous)."""
+        session = pilot.header.session
+        memory = self._arm_button_by_session
+        edge = pilot.arm and not memory.pop(session, False)
+        memory[session] = pilot.arm  # re-inserted: the newest session is last
+        while len(memory) > ARM_MEMORY_SESSIONS:
+            del memory[next(iter(memory))]  # the longest-silent session goes first
+        return edge
 
     def _disarm(self) -> None:
         self._arming = ArmingState.DISARMED

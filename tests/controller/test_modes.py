@@ -177,6 +177,38 @@ def test_a_stop_disarms_at_once_from_any_state(action):
         assert rearmed is (action is StopAction.DISARM)  # terminate latches
 
 
+def _of(session: str, **kw) -> PilotCommand:
+    return PilotCommand(header=Header(source="pilot", session=session, seq=0, stamp_s=0.0), **kw)
+
+
+def test_an_arm_button_held_through_a_stop_stays_held_between_another_stations_commands():
+    # Pilot A holds its arm button; a stop from elsewhere disarms. While nobody holds the
+    # vehicle, pilot B's commands (button released) interleave with A's: A's held button is
+    # still no press, so the stop stays; A releasing and pressing again arms.
+    a, b = "a" * 16, "b" * 16
+    m = ModeMachine(Mode.MANUAL, pilot_timeout_s=0.5, failsafe_disarm_s=5.0)
+    m.update(0.0, _of(a), 0.0)
+    assert m.update(0.01, _of(a, arm=True), 0.0).arming is ARMED
+    m.stop(StopAction.DISARM)
+    t = 0.02
+    for _ in range(10):
+        for command in (_of(b), _of(a, arm=True)):
+            t += 0.01
+            assert m.update(t, command, 0.0).arming is DISARMED
+    m.update(t + 0.01, _of(a), 0.0)
+    assert m.update(t + 0.02, _of(a, arm=True), 0.0).arming is ARMED
+
+
+def test_the_arm_memory_is_bounded_and_a_forgotten_pilot_presses_anew():
+    from services.controller.modes import ARM_MEMORY_SESSIONS
+
+    m = ModeMachine(Mode.MANUAL, pilot_timeout_s=0.5, failsafe_disarm_s=5.0)
+    m.update(0.0, _of("0" * 16, arm=True, surge_norm=0.5), 0.0)  # deflected: no arm
+    for k in range(1, ARM_MEMORY_SESSIONS + 1):
+        m.update(0.01 * k, _of(f"{k:016x}"), 0.0)
+    assert m.update(1.0, _of("0" * 16, arm=True), 0.0).arming is ARMED
+
+
 def test_an_internal_fault_is_a_failsafe_with_its_own_cause():
     m = armed_machine()
     m.internal_fault()

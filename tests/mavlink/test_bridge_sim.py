@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import math
 import statistics
+import threading
 import time
 
 import pytest
 
-from schemas.common import FailsafeState, Mode
+from schemas.common import FailsafeState, Header, Mode
+from schemas.pilot import PilotCommand
+from schemas.topics import PILOT_COMMAND
 from services.controller.attitude import euler_from_quaternion
 from tests.helpers.vehicle_state import flying
 from tests.mavlink.conftest import Session, Sticks, query_params, wait_status
@@ -284,6 +287,59 @@ def test_manual_control_flies_the_sim_blimp_and_losing_it_fires_the_failsafe(ses
     gcs.wait_for("STATUSTEXT", lambda m: "FAILSAFE" in m.text, since=last_sent)
     gcs.wait_for("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL
                  and m.custom_mode == 0, since=last_sent)
+
+
+class ZenohPilot:
+    """Another ground station's pilot on the bus (not the bridge): it arms, then holds a
+    deflected surge stick at 50 Hz, so the controller is bound to its session."""
+
+    def __init__(self, session: Session) -> None:
+        self.pub = session.bus.publisher(PILOT_COMMAND)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        t0, seq = time.monotonic(), 0
+        while not self.stop.wait(0.02):
+            t = time.monotonic() - t0
+            self.pub.put(PilotCommand(header=Header(source="pilot", seq=seq, stamp_s=t),
+                                      arm=t < 0.3, surge_norm=0.0 if t < 0.6 else 0.5,
+                                      mode_request=Mode.MANUAL if t < 0.3 else None))
+            seq += 1
+
+    def __enter__(self) -> ZenohPilot:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join(timeout=2)
+
+
+def test_a_force_disarm_stops_the_vehicle_another_pilot_holds(session: Session):
+    """MAV_CMD_COMPONENT_ARM_DISARM(0, 21196) from the station is a stop: honoured although a
+    pilot on the bus (not this station) holds the vehicle, acknowledged once the status shows
+    it, and the other pilot's deflected stick does not move a motor after it."""
+    gcs, sysid = session.gcs, session.sysid
+    disarmed(session)
+    with ZenohPilot(session):
+        held = wait_status(session, lambda s: s.motors_live and s.pilot_session is not None,
+                           timeout_s=10)
+        with Sticks(session.arrivals, gcs, sysid):  # a flying station, its sticks ignored
+            t = gcs.command(sysid, ARM, 0, 21196)
+            assert gcs.ack(ARM, t).result == mavlink.MAV_RESULT_ACCEPTED
+            stopped = wait_status(session, lambda s: not s.armed, timeout_s=2)
+        assert stopped.stop and "mavlink" in stopped.stop, stopped.stop
+        after = len(session.rec.get("motor_command"))
+        _until("50 more motor commands",
+               lambda: len(session.rec.get("motor_command")) >= after + 50)
+        moving = [(m.header.stamp_s, m.armed, m.throttle_norm)
+                  for m in session.rec.get("motor_command")[after:]
+                  if m.armed or any(v != 0.0 for v in m.throttle_norm)]
+        assert not moving, (stopped.header.stamp_s, moving[:5], len(moving))
+        assert held.pilot_session is not None
+    # the other pilot gone: its loss releases the vehicle for the tests after this one
+    wait_status(session, lambda s: s.pilot_session is None or not s.armed, timeout_s=5)
 
 
 def test_garbage_and_out_of_range_input_move_nothing_and_the_bridge_keeps_answering(

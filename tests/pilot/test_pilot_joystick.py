@@ -65,6 +65,17 @@ def test_sticks_and_buttons_reach_raw_sticks(source: JoystickSource) -> None:
         assert out.disarm and not out.arm
 
 
+def test_the_stop_button_is_a_disarm(source: JoystickSource) -> None:
+    # the layout's emergency stop (Guide), sent by the pilot service as a StopCommand
+    with _pad() as pad:
+        pad.set_button("a", True)
+        assert _poll(source, 0.0).arm
+        pad.set_button("a", False)
+        pad.set_button(source.config.layout.stop, True)
+        out = _poll(source, 0.1)
+        assert out.disarm and not out.arm
+
+
 MODE_BUTTONS = [("x", Mode.MANUAL), ("y", Mode.ASSIST), ("back", Mode.CONTINUOUS),
                 ("start", Mode.ASSIST_RATE)]
 

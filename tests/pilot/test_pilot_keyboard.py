@@ -12,6 +12,7 @@ import pytest
 from schemas.common import Mode
 from services.pilot.inputs import Sticks
 from services.pilot.keyboard import (
+    STOP_KEY,
     KeyboardConfig,
     KeyboardPilot,
     KeyboardSource,
@@ -125,6 +126,15 @@ class TestStateMachine:
         pilot.press(0.0, "enter")
         pilot.press(0.0, "W")
         pilot.press(0.1, key)
+        out = pilot.sample(0.2)
+        assert out.disarm and not out.arm and out.surge_norm == 0.0
+
+    def test_the_emergency_stop_key_is_a_disarm_with_centred_sticks(
+            self, pilot: KeyboardPilot) -> None:
+        # `!` goes out as a disarm press, which the pilot service sends as a StopCommand
+        pilot.press(0.0, "enter")
+        pilot.press(0.0, "W")
+        pilot.press(0.1, STOP_KEY)
         out = pilot.sample(0.2)
         assert out.disarm and not out.arm and out.surge_norm == 0.0
 

@@ -113,6 +113,42 @@ def test_a_second_station_stops_the_vehicle_pilot_a_flies(tmp_path):
 
 
 @pytest.mark.timeout(180)
+def test_a_second_pilots_disarm_button_is_a_stop_while_pilot_a_holds_the_vehicle(tmp_path):
+    """The pilot service end to end: a second `blimp pilot` whose script presses disarm (the
+    keyboard's `!` and the joystick's stop button are the same disarm) sends a StopCommand; its
+    sticks are ignored (pilot A holds the vehicle) but the stop is honoured."""
+    script = tmp_path / "second.txt"
+    script.write_text("0.0 0 0 0 0\n1.0 0 0 0 0 disarm\n1.5 neutral\n2.5 end\n")
+    with flight(tmp_path, "fstopp") as f:
+        g = f.ground
+        g.arm_and_fly()
+        start = time.monotonic()
+        second = subprocess.Popen(
+            [*BLIMP, "pilot", "--vehicle-id", "fstopp", "--input", f"script:{script}",
+             "--connect", f"tcp/127.0.0.1:{f.ports['controller']}",
+             "--set", "exit_when_done=true"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env(),
+            start_new_session=True)
+        try:
+            stopped = g.wait_for("controller_status", lambda s: not s.armed, start,
+                                 timeout_s=90.0)
+            # the status names the stop's sender (the second pilot's session) and its reason
+            assert stopped.message.stop and "by pilot" in stopped.message.stop
+            assert "emergency-stop button" in stopped.message.stop, stopped.message.stop
+            # Pilot A keeps its deflected stick: 30 motor commands later, all neutral.
+            later = g.wait_count("motor_command", 30, time.monotonic())
+            assert all(neutral(r.message) for r in later)
+            out, _ = second.communicate(timeout=60)
+        finally:
+            if second.poll() is None:
+                second.kill()
+                second.communicate(timeout=10)
+        assert second.returncode == 0, out[-2000:]
+        controller = f.children["controller"].output()
+        assert "STOP (disarm)" in controller, controller[-2000:]
+
+
+@pytest.mark.timeout(180)
 def test_blimp_stop_terminates_and_the_vehicle_refuses_to_rearm(tmp_path):
     with flight(tmp_path, "fterm") as f:
         g = f.ground
