@@ -62,7 +62,10 @@ VARIANTS: dict[str, Variant] = {
            "(0.4 rad/s at full stick, linear, 0.85 planar authority, windows back to back "
            "while a stick is held)",
            {"turn.max_yaw_rate_rad_s": 0.4, "turn.expo": 0.0, "turn.shaping": "none",
-            "turn.planar_authority_fraction": 0.85, "turn.hand_back": "repeat"},
+            "turn.planar_authority_fraction": 0.85, "turn.hand_back": "repeat",
+            "turn.opposing_torque_fraction": 1.0, "turn.tail_balance": "hold",
+            "turn.release_tail_s": 2.5, "turn.tail_fade_s": 1.5,
+            "turn.pitch_kd_n_s_per_rad": 0.45},
            rate_param="turn.max_yaw_rate_rad_s"),
         _v("assist_turn-shaped", Mode.ASSIST_TURN, "ASSIST_TURN with the turn authority "
            "measured on the vehicle (1.2 rad/s at full stick, expo keeping 0.4 rad/s per unit "
@@ -74,7 +77,10 @@ VARIANTS: dict[str, Variant] = {
         _v("assist_turn-hold", Mode.ASSIST_TURN, "ASSIST_TURN as it was before the floor and "
            "the tail's damper: the rate feedback brakes against a held stick "
            "(opposing_torque_fraction 1) and the release tail holds the pitch target until it "
-           "has faded", {"turn.opposing_torque_fraction": 1.0, "turn.tail_balance": "hold"},
+           "has faded (and its 2.5 s tail, ASSIST's Kd)",
+           {"turn.opposing_torque_fraction": 1.0, "turn.tail_balance": "hold",
+            "turn.release_tail_s": 2.5, "turn.tail_fade_s": 1.5,
+            "turn.pitch_kd_n_s_per_rad": 0.45},
            rate_param="turn.max_yaw_rate_rad_s"),
         # The frontier of goals 2-4 (`python -m lab.experiment.frontier`): one setting moved
         # from the default at a time.
@@ -93,6 +99,18 @@ VARIANTS: dict[str, Variant] = {
         _v("assist_turn-tail3.5", Mode.ASSIST_TURN, "the default with a 3.5 s release tail "
            "(1.5 s fade)", {"turn.release_tail_s": 3.5, "turn.tail_fade_s": 1.5},
            rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-tail2.5", Mode.ASSIST_TURN, "the default with the 2.5 s release tail "
+           "(1.5 s fade) of the previous default", {"turn.release_tail_s": 2.5,
+                                                     "turn.tail_fade_s": 1.5},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-kd0.45", Mode.ASSIST_TURN, "the default with the balancing Kd of ASSIST "
+           "(0.45, the previous default)", {"turn.pitch_kd_n_s_per_rad": 0.45},
+           rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-kd0.8", Mode.ASSIST_TURN, "the default with the balancing Kd at 0.8",
+           {"turn.pitch_kd_n_s_per_rad": 0.8}, rate_param="turn.max_yaw_rate_rad_s"),
+        _v("assist_turn-literal-windows", Mode.ASSIST_TURN, "the default with one window per "
+           "command event while a stick is held (turn.hand_back literal), then the stick map "
+           "alone", {"turn.hand_back": "literal"}, rate_param="turn.max_yaw_rate_rad_s"),
         _v("continuous", Mode.CONTINUOUS, "always-on stabiliser (the peer)",
            rate_param="continuous.max_yaw_rate_rad_s"),
     )

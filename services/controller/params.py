@@ -400,16 +400,18 @@ class TurnParams(_Section):
         json_schema_extra=meta(""),
     )
     release_tail_s: float = Field(
-        2.5,
+        2.0,
         ge=0.0,
         le=5.0,
         description="After the sticks centre, windows continue this long, s: stopping 0.4 "
         "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs action over more than "
-        "a period (1.5 s left 0.28 deg of swing 3 s after a release, 2.5 s 0.19; 10 seeds).",
+        "a period (hard rings, 5 participants x 10 seeds, damping tail: median swing 3 s after "
+        "release 0.015-0.018 deg at 2.0 s, 0.019-0.021 at 2.5 s, 0.026-0.027 at 1.5 s; every "
+        "second of tail is a second not handed back).",
         json_schema_extra=meta("s"),
     )
     tail_fade_s: float = Field(
-        1.5,
+        1.25,
         ge=0.0,
         le=5.0,
         description="The last part of the tail over which the automatic action fades to zero, "
@@ -417,6 +419,25 @@ class TurnParams(_Section):
         json_schema_extra=meta("s"),
     )
 
+    pitch_kd_n_s_per_rad: float = Field(
+        0.6,
+        ge=0.0,
+        le=10.0,
+        description="ASSIST_TURN's balancing Kd in its windows, force per rad/s of pitch rate "
+        "(balancing.kd_n_s_per_rad stays ASSIST's): 0.6 brought RMS omega_y from 1.05x "
+        "CONTINUOUS's to 0.79-0.89x on the hard rings at no cost in rings or time; 0.8 lowers "
+        "it further but passes fewer rings.",
+        json_schema_extra=meta("N s/rad"),
+    )
+    tail_kd_n_s_per_rad: float = Field(
+        0.45,
+        ge=0.0,
+        le=10.0,
+        description="Kd of the release tail's damper (tail_balance = damp), N s/rad: a larger "
+        "gain than the windows' overshoots the coasting swing through the motors' lag (0.6 "
+        "left 1.8x the swing 3 s after a release from surge 0.6 and yaw 0.5).",
+        json_schema_extra=meta("N s/rad"),
+    )
     tail_balance: Literal["hold", "damp"] = Field(
         "damp",
         description="The pitch and roll loops in the release tail. 'damp': only damping, Kd "
@@ -466,10 +487,12 @@ class TransferParams(_Section):
         json_schema_extra=meta("rad/s^2"),
     )
     feedback_blend_s: float = Field(
-        0.5, ge=0.0, le=2.0,
+        0.8, ge=0.0, le=2.0,
         description="After a mode is entered its planar feedback (the balancing PID's force) "
         "is blended in from what the previous mode's was over this time, s: the new PID acts "
-        "on a swing the old mode left without a step in force (0: at once).",
+        "on a swing the old mode left without a step in force (0: at once). 0.8: entering "
+        "ASSIST_TURN (Kd 0.6) from a steady MANUAL surge went 0.0059 N past both modes' "
+        "steady force over 0.5 s, 0.0031 N over 0.8 s (python -m tests.controller.bumps).",
         json_schema_extra=meta("s"),
     )
 

@@ -74,6 +74,8 @@ SHORT_NAMES: tuple[tuple[str, str], ...] = (
     ("TURN_TAIL_BAL", "turn.tail_balance"),
     ("TURN_DEFLECT", "turn.deflected_yaw_norm"),
     ("TURN_OPPOSE", "turn.opposing_torque_fraction"),
+    ("TURN_KD", "turn.pitch_kd_n_s_per_rad"),
+    ("TURN_TAIL_KD", "turn.tail_kd_n_s_per_rad"),
     ("HEAVE_GAIN", "vertical.heave_gain"),
     ("DESCENT_COMP", "vertical.descent_compensation_n"),
     ("ATT_FUSED_TC", "attitude.fused_time_constant_s"),

@@ -42,7 +42,7 @@ from services.common.vehicle import VehicleParams
 from services.controller.balancing import BalancingController
 from services.controller.laws import Demand, EntryState, LawContext, windowed_balance
 from services.controller.mixer import Mixer
-from services.controller.params import ControllerParams
+from services.controller.params import BalancingParams, ControllerParams
 from services.controller.shaping import ZvShaper, swing_of
 from services.controller.stabiliser import BangBangStabiliser
 
@@ -61,6 +61,12 @@ def yaw_drag_n_m_s(vehicle: VehicleParams) -> float:
     return vehicle.rotational_drag_n_m_s[2] + vehicle.linear_drag_n_s_m[0] * vehicle.r3_m**2
 
 
+def _own_balancing(params: ControllerParams) -> BalancingParams:
+    """The balancing PID's gains with ASSIST_TURN's own pitch-rate damping in its windows
+    (turn.pitch_kd_n_s_per_rad in place of balancing.kd_n_s_per_rad, which stays ASSIST's)."""
+    return params.balancing.model_copy(update={"kd_n_s_per_rad": params.turn.pitch_kd_n_s_per_rad})
+
+
 class AssistTurnLaw:
     windowed = True
     # Its declared window policy: `turn.hand_back` (its stick map runs in every phase, so
@@ -73,7 +79,7 @@ class AssistTurnLaw:
         self._mixer = mixer
         self._vehicle = vehicle
         self._iz = vehicle.inertia_cg_kg_m2[2]
-        self._pid = BalancingController.from_params(params.balancing)
+        self._pid = BalancingController.from_params(_own_balancing(params))
         self._bang = BangBangStabiliser(params.stabiliser.deadband_rad_s,
                                         params.stabiliser.hysteresis_rad_s)
         self._r_ref = 0.0
@@ -90,8 +96,8 @@ class AssistTurnLaw:
         self.configure(params)
 
     def configure(self, params: ControllerParams) -> None:
-        turn, balancing, stabiliser, mixer = (params.turn, params.balancing, params.stabiliser,
-                                              self._mixer)
+        turn, balancing, stabiliser, mixer = (params.turn, _own_balancing(params),
+                                              params.stabiliser, self._mixer)
         self.release_tail_s = turn.release_tail_s
         self.tail_fade_s = turn.tail_fade_s
         self.protect_window = turn.protect_window
@@ -112,7 +118,7 @@ class AssistTurnLaw:
         self._kp = turn.yaw_kp_n_m_s_per_rad
         self._join_accel = min(params.transfer.yaw_accel_rad_s2, turn.yaw_accel_rad_s2)
         self._tail_damp = turn.tail_balance == "damp"
-        self._kd = balancing.kd_n_s_per_rad
+        self._tail_kd = turn.tail_kd_n_s_per_rad
         self._balance_limit_n = balancing.output_limit_n
         self._deflected = turn.deflected_yaw_norm
         self._opposing_n_m = turn.opposing_torque_fraction * mixer.mz_max_n_m
@@ -203,8 +209,8 @@ class AssistTurnLaw:
         """(dfx, dfy) of the tail's damper: -Kd on the swing's pitch rate, +Kd on its roll rate
         (the balancing PID's signs), within the PID's output limit."""
         lim = self._balance_limit_n
-        dfx = -self._kd * (ctx.pitch_rate_rad_s - self._rate_mean[0])
-        dfy = self._kd * (ctx.roll_rate_rad_s - self._rate_mean[1])
+        dfx = -self._tail_kd * (ctx.pitch_rate_rad_s - self._rate_mean[0])
+        dfy = self._tail_kd * (ctx.roll_rate_rad_s - self._rate_mean[1])
         return max(-lim, min(lim, dfx)), max(-lim, min(lim, dfy))
 
     def demand(self, ctx: LawContext) -> Demand:
