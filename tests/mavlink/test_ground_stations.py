@@ -1,11 +1,16 @@
-"""Real ground-station software against `blimp mavlink`: MAVProxy headless over UDP, and a TCP
-endpoint; each with its own bridge process on the shared sim of this package's fixture."""
+"""Real ground-station software against `blimp mavlink`: MAVProxy headless over UDP, typed at on a
+pseudo-terminal as in a shell, and a TCP endpoint; each with its own bridge process on the
+shared sim of this package's fixture."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+import pty
+import re
 import subprocess
 import sys
+import termios
 import threading
 import time
 from pathlib import Path
@@ -28,26 +33,46 @@ def bridge_argv(session: Session, url: str) -> list[str]:
 
 
 class Console:
-    """A line-oriented program driven through stdin, its output collected by a thread."""
+    """A line-oriented program on a pseudo-terminal, as a person runs it in a shell: its stdin,
+    stdout and stderr are the pty's slave end (so it sees a terminal, not pipes), the test types
+    into the master end and a thread collects what it prints, line by line (ANSI control
+    sequences and carriage returns stripped)."""
+
+    _CONTROL = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|\x1b[()][A-Za-z0-9]|\r")
 
     def __init__(self, argv: list[str], cwd: Path) -> None:
-        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, cwd=cwd, env=env(),
-                                     start_new_session=True)
+        self.master, slave = pty.openpty()
+        attrs = termios.tcgetattr(slave)
+        attrs[3] &= ~termios.ECHO  # the typed commands are not printed back as output
+        termios.tcsetattr(slave, termios.TCSANOW, attrs)
+        try:
+            self.proc = subprocess.Popen(argv, stdin=slave, stdout=slave, stderr=slave,
+                                         cwd=cwd, env=env(), start_new_session=True)
+        finally:
+            os.close(slave)
         self.lines: list[str] = []
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
 
     def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip())
+        pending = b""
+        while True:
+            try:
+                chunk = os.read(self.master, 4096)
+            except OSError:  # EIO: the program closed the terminal (it exited)
+                break
+            if not chunk:
+                break
+            pending += chunk
+            *complete, pending = pending.split(b"\n")
+            for raw in complete:
+                self.lines.append(self._CONTROL.sub("", raw.decode(errors="replace")).rstrip())
+        if pending:
+            self.lines.append(self._CONTROL.sub("", pending.decode(errors="replace")).rstrip())
 
     def send(self, line: str) -> int:
-        assert self.proc.stdin is not None
         mark = len(self.lines)
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
+        os.write(self.master, (line + "\n").encode())
         return mark
 
     def wait_for(self, text: str, since: int = 0, timeout_s: float = 20.0) -> str:
@@ -64,10 +89,11 @@ class Console:
         with contextlib.suppress(Exception):
             self.proc.kill()
         self.proc.wait(timeout=5)
+        # The reader ends on EIO once no process holds the terminal; the master is closed after
+        # it, so its descriptor cannot be reused under a read still running.
         self.thread.join(timeout=5)
-        for pipe in (self.proc.stdin, self.proc.stdout):
-            with contextlib.suppress(Exception):
-                pipe.close()
+        with contextlib.suppress(OSError):
+            os.close(self.master)
 
 
 def test_mavproxy_sees_the_vehicle_lists_parameters_and_switches_mode(session: Session,
