@@ -28,6 +28,7 @@ import numpy as np
 from lab.closed_loop import SWING_PERIOD_S, run_closed_loop, swing_amplitude_rad
 from schemas.common import Mode
 from services.controller.params import ControllerParams, apply_param_update
+from services.controller.presets import PRESETS
 
 
 @dataclass(frozen=True)
@@ -48,15 +49,15 @@ class Variant:
         }.get(self.mode, 0.0)
 
 
-LITERAL = (("window.hand_back", "literal"),)
 VARIANTS = (
     Variant("MANUAL", Mode.MANUAL),
-    Variant("ASSIST", Mode.ASSIST),
-    Variant("ASSIST literal", Mode.ASSIST, LITERAL),
+    Variant("ASSIST", Mode.ASSIST),  # the paper, literally: one window per command event
+    Variant("ASSIST held-repeat", Mode.ASSIST, tuple(PRESETS["held-repeat"].items())),
     Variant("ASSIST paper preempt", Mode.ASSIST, (("window.protected_s", 0.0),)),
     Variant("ASSIST_RATE", Mode.ASSIST_RATE),
     Variant("ASSIST_TURN", Mode.ASSIST_TURN),
-    Variant("ASSIST_TURN literal", Mode.ASSIST_TURN, LITERAL),
+    # ASSIST_TURN's own window policy is turn.hand_back (window.hand_back is ASSIST's)
+    Variant("ASSIST_TURN literal", Mode.ASSIST_TURN, (("turn.hand_back", "literal"),)),
     Variant("CONTINUOUS", Mode.CONTINUOUS),
 )
 
