@@ -49,6 +49,19 @@ def test_compose_commands_parse(name, command):
         assert option in result.stdout, f"{name}: {option} is not an option of {command[0]}"
 
 
+def test_compose_flies_the_default_flight_mode_as_blimp_sim_does():
+    """No --flight-mode for the controller, and the pilot's maneuver asks for no other mode."""
+    from services.controller.law_table import DEFAULT_FLIGHT_MODE
+    from services.pilot.script import load_maneuver
+
+    commands = dict(_compose_commands())
+    assert "--flight-mode" not in commands["controller"]
+    pilot = commands["pilot"]
+    script = pilot[pilot.index("--input") + 1].removeprefix("script:")
+    requested = {k.sticks.mode_request for k in load_maneuver(REPO / script).keyframes} - {None}
+    assert requested <= {DEFAULT_FLIGHT_MODE}, requested
+
+
 @pytest.mark.parametrize("name", ["docker-compose.yml", "deploy/Dockerfile", ".dockerignore"])
 def test_the_files_the_container_recipes_name_exist(name):
     import re
