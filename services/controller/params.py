@@ -405,9 +405,9 @@ class TurnParams(_Section):
         le=5.0,
         description="After the sticks centre, windows continue this long, s: stopping 0.4 "
         "rad/s takes >= 0.56 s at surge 0.4 and the 1.43 s swing needs action over more than "
-        "a period (hard rings, 5 participants x 10 seeds, damping tail: median swing 3 s after "
-        "release 0.015-0.018 deg at 2.0 s, 0.019-0.021 at 2.5 s, 0.026-0.027 at 1.5 s; every "
-        "second of tail is a second not handed back).",
+        "a period, and every second of tail is a second not handed back (hard rings, analog "
+        "pilot, 50 flights each: median swing 3 s after release 0.027 deg at 1.5 s, 0.018 at "
+        "2.0 and 2.5 s, 0.016 at 3.5 s; steady time handed back 77, 69, 61, 44 %).",
         json_schema_extra=meta("s"),
     )
     tail_fade_s: float = Field(
