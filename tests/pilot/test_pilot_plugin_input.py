@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from lab.pilots.participants import DEFAULT_PARTICIPANTS
 from lab.pilots.synthetic import SyntheticSource
 from services.common.config import ConfigError, load_layered, parse_set
 from services.pilot.inputs import Sticks
@@ -37,7 +38,8 @@ def test_a_synthetic_source_gives_up_at_its_time():
 
 def test_blimp_sim_checks_the_argument_and_draws_the_ring_for_a_ring_pilot():
     maneuvers = REPO / "deploy" / "maneuvers"
-    with pytest.raises(ConfigError, match="participant must be 1..3"):
+    with pytest.raises(ConfigError,
+                       match=rf"participant must be 1\.\.{len(DEFAULT_PARTICIPANTS)}$"):
         prepare_pilot("synthetic:9", maneuvers)
     assert prepare_pilot("synthetic:2", maneuvers)[0] == "synthetic:2"
     ports = {"driver": 1, "controller": 2, "pilot": 3, "telemetry": 4}
