@@ -59,6 +59,40 @@ def _blimp(cwd: Path, runtime: Path, *args: str, keys: str | None = None,
                           cwd=cwd, env=environ, stdin=subprocess.DEVNULL)
 
 
+def _bridge_reads_the_secure_vehicle(cwd: Path, runtime: Path) -> None:
+    from tests.helpers.procs import free_port
+    from tests.mavlink.gcs import Gcs, mavlink
+
+    port = free_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    environ = {**env(), "BLIMP_RUNTIME_DIR": str(runtime)}
+    environ.pop("BLIMP_KEYS", None)
+    bridge = subprocess.Popen(
+        [*BLIMP, "mavlink", "--vehicle", f"{VID}=5", "--mavlink", f"udpout:127.0.0.1:{port}"],
+        cwd=cwd, env=environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        try:
+            gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == 5
+                         and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, timeout_s=60)
+            t = time.monotonic()
+            gcs.conn.mav.param_request_read_send(5, 1, b"WIN_T", -1)
+            assert gcs.wait_for("PARAM_VALUE", since=t, timeout_s=10).param_value == \
+                pytest.approx(0.2)
+        except AssertionError:
+            bridge.kill()
+            raise AssertionError(bridge.communicate(timeout=10)[0][-3000:]) from None
+    finally:
+        gcs.close()
+        if bridge.poll() is None:
+            bridge.terminate()
+            try:
+                bridge.communicate(timeout=20)
+            except subprocess.TimeoutExpired:
+                bridge.kill()
+                bridge.communicate(timeout=10)
+
+
 class Watch:
     """The controller's heartbeat counters and status, seen with the telemetry certificate."""
 
@@ -134,6 +168,11 @@ def test_a_secure_sim_is_reachable_and_unsigned_or_wrongly_signed_commands_are_r
             assert "signed with the ground key" in second.stderr, second.stderr[-1500:]
             _wait(lambda: watch.counters.get("pilot_foreign", 0) > 0, 20,
                   "the second pilot's commands counted as another session's", proc)
+
+            # The MAVLink bridge attaches too, no flags: the armed vehicle's heartbeat, and a
+            # parameter read (a query the controller answers only when signed with the ground
+            # key).
+            _bridge_reads_the_secure_vehicle(tmp_path, runtime)
 
             # A parameter set with another deployment's ground key, and with none at all.
             other = tmp_path / "other-keys"
