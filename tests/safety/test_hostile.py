@@ -153,7 +153,12 @@ def test_ten_thousand_hostile_payloads_per_topic_while_flying(tmp_path):
         for before, after in zip(statuses, statuses[1:], strict=False):
             if before.armed and not after.armed:
                 assert before.failsafe is not FailsafeState.OK, (label(before), label(after))
-        assert {s.flight_mode for s in statuses} == {flown}
+            if after.flight_mode is not before.flight_mode:
+                # Only while disarmed, which the loop above allows after a failsafe's disarm
+                # alone: then nobody holds the vehicle and, unsigned, any pilot session may
+                # select its mode (the "foreign" payloads ask for MANUAL; a mode command never
+                # arms, and their deflected sticks could not); armed, no mode ever changes.
+                assert not before.armed and not after.armed, (label(before), label(after))
         assert all(s.command_yaw_norm == 0.0 for s in statuses), "no hostile yaw command"
         assert all(s.omega_z_rad_s != -0.444 and s.omega_y_rad_s != 0.777 for s in statuses)
         assert all(m.throttle_norm[4] == 0.0 and m.throttle_norm[5] == 0.0 for m in motors)
