@@ -29,7 +29,8 @@ from services.common.bus import ZenohBus
 from services.common.bus_signing import BusSigning
 from services.common.keys import init_keys, load_keys
 from services.common.zenoh_config import ZenohSettings, build_config
-from tests.helpers.procs import BLIMP, env
+from tests.helpers.procs import BLIMP, env, free_port
+from tests.mavlink.gcs import Gcs, mavlink
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow]
 VID = "signed1"
@@ -49,28 +50,29 @@ def _wait(predicate, timeout_s: float, what: str, proc=None):
         time.sleep(0.1)
 
 
-def _blimp(cwd: Path, runtime: Path, *args: str, keys: str | None = None,
-           timeout_s: float = 60) -> subprocess.CompletedProcess[str]:
+def _session_env(runtime: Path, keys: str | None = None) -> dict[str, str]:
+    """A CLI user's environment: the sim's runtime folder, and no keys but `keys` (the session
+    file names the sim's own)."""
     environ = {**env(), "BLIMP_RUNTIME_DIR": str(runtime)}
     environ.pop("BLIMP_KEYS", None)
     if keys is not None:
         environ["BLIMP_KEYS"] = keys
+    return environ
+
+
+def _blimp(cwd: Path, runtime: Path, *args: str, keys: str | None = None,
+           timeout_s: float = 60) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*BLIMP, *args], capture_output=True, text=True, timeout=timeout_s,
-                          cwd=cwd, env=environ, stdin=subprocess.DEVNULL)
+                          cwd=cwd, env=_session_env(runtime, keys), stdin=subprocess.DEVNULL)
 
 
 def _bridge_reads_the_secure_vehicle(cwd: Path, runtime: Path) -> None:
-    from tests.helpers.procs import free_port
-    from tests.mavlink.gcs import Gcs, mavlink
-
     port = free_port()
     gcs = Gcs(f"udpin:127.0.0.1:{port}")
-    environ = {**env(), "BLIMP_RUNTIME_DIR": str(runtime)}
-    environ.pop("BLIMP_KEYS", None)
     bridge = subprocess.Popen(
         [*BLIMP, "mavlink", "--vehicle", f"{VID}=5", "--mavlink", f"udpout:127.0.0.1:{port}"],
-        cwd=cwd, env=environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        stdin=subprocess.DEVNULL, start_new_session=True)
+        cwd=cwd, env=_session_env(runtime), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True, stdin=subprocess.DEVNULL, start_new_session=True)
     try:
         try:
             gcs.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == 5

@@ -21,7 +21,7 @@ import time
 
 import pytest
 
-from tests.helpers.procs import BLIMP, REPO, env, run_blimp
+from tests.helpers.procs import BLIMP, REPO, env, run_blimp, spawn
 from tests.safety.rig import flight, neutral, thrusting
 
 pytestmark = [pytest.mark.zenoh]
@@ -123,13 +123,9 @@ def test_a_second_pilots_disarm_button_is_a_stop_while_pilot_a_holds_the_vehicle
         g = f.ground
         g.arm_and_fly()
         start = time.monotonic()
-        second = subprocess.Popen(
-            [*BLIMP, "pilot", "--vehicle-id", "fstopp", "--input", f"script:{script}",
-             "--connect", f"tcp/127.0.0.1:{f.ports['controller']}",
-             "--set", "exit_when_done=true"],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env(),
-            start_new_session=True)
-        try:
+        with spawn(*BLIMP, "pilot", "--vehicle-id", "fstopp", "--input", f"script:{script}",
+                   "--connect", f"tcp/127.0.0.1:{f.ports['controller']}",
+                   "--set", "exit_when_done=true") as second:
             stopped = g.wait_for("controller_status", lambda s: not s.armed, start,
                                  timeout_s=90.0)
             # the status names the stop's sender (the second pilot's session) and its reason
@@ -139,10 +135,6 @@ def test_a_second_pilots_disarm_button_is_a_stop_while_pilot_a_holds_the_vehicle
             later = g.wait_count("motor_command", 30, time.monotonic())
             assert all(neutral(r.message) for r in later)
             out, _ = second.communicate(timeout=60)
-        finally:
-            if second.poll() is None:
-                second.kill()
-                second.communicate(timeout=10)
         assert second.returncode == 0, out[-2000:]
         controller = f.children["controller"].output()
         assert "STOP (disarm)" in controller, controller[-2000:]
